@@ -1,0 +1,42 @@
+"""pedsimkit: crowd-aware robot navigation with pedestrian behaviour models as plug-ins.
+
+Importing pedsimkit registers the Gymnasium environment ``pedsimkit/CrowdNav-v0``.
+"""
+
+from pedsimkit.core import (
+    Behavior,
+    Policy,
+    Scene,
+    Sensor,
+    StepContext,
+    World,
+    WorldConfig,
+    WorldState,
+    get_registry,
+    hookimpl,
+    make_scene,
+)
+from pedsimkit.errors import PedsimkitError
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "Behavior",
+    "PedsimkitError",
+    "Policy",
+    "Scene",
+    "Sensor",
+    "StepContext",
+    "World",
+    "WorldConfig",
+    "WorldState",
+    "__version__",
+    "get_registry",
+    "hookimpl",
+    "make_scene",
+]
+
+try:  # The environments need torch and gymnasium; the core does not.
+    from pedsimkit.envs import registration as _registration  # noqa: F401
+except ImportError:  # pragma: no cover - envs not built yet or optional deps missing
+    pass

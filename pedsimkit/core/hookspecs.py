@@ -1,0 +1,51 @@
+"""Every hook pedsimkit calls, in one module.
+
+Plug-ins are plain modules (or objects) named in the ``pedsimkit`` entry-point group of their
+distribution; each implements any of the hooks below with a function of the same name decorated
+with :data:`hookimpl`. pedsimkit's own ORCA, SFM, sensors and policies are registered exactly the
+same way, from pedsimkit's own ``pyproject.toml``.
+
+Hook results are collected from all plug-ins (none is ``firstresult``). All hooks take no
+arguments and are called once, when the registry is built.
+
+.. versionadded:: 0.1
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import pluggy
+
+from pedsimkit.core.behavior import Behavior
+from pedsimkit.core.policy import Policy
+from pedsimkit.core.sensor import Sensor
+
+__all__ = ["ENTRY_POINT_GROUP", "PROJECT_NAME", "hookimpl", "hookspec"]
+
+PROJECT_NAME = "pedsimkit"
+ENTRY_POINT_GROUP = "pedsimkit"
+
+hookspec = pluggy.HookspecMarker(PROJECT_NAME)
+hookimpl = pluggy.HookimplMarker(PROJECT_NAME)
+
+
+# --- registration phase: called once per process, when the plug-in registry is built ---------
+
+
+@hookspec
+def pedsimkit_behaviors() -> Sequence[type[Behavior]]:  # type: ignore[empty-body]
+    """Return the pedestrian strategy classes this plug-in provides.
+
+    Each must subclass :class:`pedsimkit.core.behavior.Behavior` and set a unique ``name``.
+    """
+
+
+@hookspec
+def pedsimkit_sensors() -> Sequence[type[Sensor]]:  # type: ignore[empty-body]
+    """Return the sensor classes this plug-in provides (subclasses of ``Sensor``)."""
+
+
+@hookspec
+def pedsimkit_policies() -> Sequence[type[Policy]]:  # type: ignore[empty-body]
+    """Return the policy classes this plug-in provides (subclasses of ``Policy``)."""

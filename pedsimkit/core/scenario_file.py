@@ -1,0 +1,140 @@
+"""Scenario files (YAML): one scene, metres and seconds (format in docs/scenario-format.md).
+
+Example::
+
+    dt: 0.1
+    obstacles:
+      - [[1.0, 1.0], [2.0, 1.0], [2.0, 2.0], [1.0, 2.0]]
+    pedestrians:
+      - {position: [-4.0, 0.0], goal: [4.0, 0.0], behavior: orca}
+    robots:
+      - {position: [0.0, -4.0], goal: [0.0, 4.0], heading: 1.5708}
+    behaviors:
+      orca: {neighbor_dist: 10.0, max_neighbors: 10, time_horizon: 5.0, time_horizon_obst: 5.0}
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any, Literal
+
+import numpy as np
+import yaml
+from pydantic import BaseModel, ConfigDict, Field, ValidationError
+
+from pedsimkit.core.scene import (
+    DEFAULT_PEDESTRIAN_MAX_SPEED,
+    DEFAULT_PEDESTRIAN_RADIUS,
+    DEFAULT_ROBOT_RADIUS,
+    PedestrianSpec,
+    RobotSpec,
+    Scene,
+)
+from pedsimkit.core.state import GoalMode
+from pedsimkit.errors import ScenarioError
+
+__all__ = ["ScenarioFile", "load_scenario_file", "parse_scenario"]
+
+Point = tuple[float, float]
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", strict=False)
+
+
+class PedestrianEntry(_Strict):
+    position: Point
+    goal: Point
+    behavior: str = "orca"
+    radius: float = Field(DEFAULT_PEDESTRIAN_RADIUS, gt=0)
+    max_speed: float = Field(DEFAULT_PEDESTRIAN_MAX_SPEED, gt=0)
+    velocity: Point = (0.0, 0.0)
+    on_goal: Literal["stop", "return", "new_goal"] = "stop"
+
+
+class RobotEntry(_Strict):
+    position: Point
+    goal: Point
+    heading: float = 0.0
+    radius: float = Field(DEFAULT_ROBOT_RADIUS, gt=0)
+    goal_heading: float | None = None
+
+
+class CircleEntry(_Strict):
+    center: Point
+    radius: float = Field(gt=0)
+
+
+class ScenarioFile(_Strict):
+    """Schema of a scenario file; every field but ``pedestrians`` is optional."""
+
+    dt: float = Field(0.1, gt=0)
+    bounds: tuple[float, float, float, float] | None = None
+    obstacles: list[list[Point]] = Field(default_factory=list)
+    circles: list[CircleEntry] = Field(default_factory=list)
+    pedestrians: list[PedestrianEntry]
+    robots: list[RobotEntry] = Field(default_factory=list)
+    behaviors: dict[str, dict[str, Any]] = Field(default_factory=dict)
+    goal_region: tuple[float, float, float, float] | None = None
+    min_goal_distance: float = Field(3.0, ge=0)
+
+
+def _location(loc: tuple[int | str, ...]) -> str:
+    out = ""
+    for part in loc:
+        out += f"[{part}]" if isinstance(part, int) else (f".{part}" if out else str(part))
+    return out or "<root>"
+
+
+def parse_scenario(data: Any, source: str) -> tuple[Scene, float]:
+    """Validate parsed YAML ``data`` into a scene and its time step.
+
+    Raises:
+        ScenarioError: ``"<source>: <field>: <problem>"``.
+    """
+    if not isinstance(data, dict):
+        raise ScenarioError(f"{source}: a scenario file is a mapping with at least `pedestrians`, got {type(data).__name__}")
+    try:
+        parsed = ScenarioFile.model_validate(data)
+    except ValidationError as exc:
+        err = exc.errors()[0]
+        got = err.get("input")
+        shown = "" if isinstance(got, dict | list) else f" (got {got!r})"
+        more = f" (and {len(exc.errors()) - 1} more problems)" if len(exc.errors()) > 1 else ""
+        raise ScenarioError(f"{source}: {_location(err['loc'])}: {err['msg']}{shown}{more}") from None
+    scene = Scene(
+        name=Path(source).stem,
+        pedestrians=[
+            PedestrianSpec(p.position, p.goal, p.behavior, p.radius, p.max_speed, p.velocity, GoalMode[p.on_goal.upper()])
+            for p in parsed.pedestrians
+        ],
+        robots=[RobotSpec(r.position, r.goal, r.heading, r.radius, r.goal_heading) for r in parsed.robots],
+        polygons=[np.asarray(poly, dtype=np.float64) for poly in parsed.obstacles],
+        circles=[(c.center[0], c.center[1], c.radius) for c in parsed.circles],
+        bounds=parsed.bounds,
+        goal_region=parsed.goal_region,
+        min_goal_distance=parsed.min_goal_distance,
+        behavior_params=parsed.behaviors,
+    )
+    scene.validate(source)
+    return scene, parsed.dt
+
+
+def load_scenario_file(path: str | Path) -> tuple[Scene, float]:
+    """Read and validate a scenario file; returns (scene, dt in s).
+
+    Raises:
+        ScenarioError: unreadable file, YAML syntax error, or an invalid field (named).
+    """
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise ScenarioError(f"{path}: cannot read scenario file: {exc.strerror or exc}") from None
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f" at line {mark.line + 1}" if mark is not None else ""
+        raise ScenarioError(f"{path}: invalid YAML{where}: {getattr(exc, 'problem', exc)}") from None
+    return parse_scenario(data, str(path))
