@@ -1,0 +1,1 @@
+"""The ``pedsimkit`` command line (typer)."""

@@ -1,0 +1,14 @@
+"""Entry-point module of pedsimkit's built-in policies."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+from pedsimkit.core.hookspecs import hookimpl
+from pedsimkit.core.policy import Policy
+from pedsimkit.policies.straight import StraightToGoal
+
+
+@hookimpl
+def pedsimkit_policies() -> Sequence[type[Policy]]:
+    return [StraightToGoal]
