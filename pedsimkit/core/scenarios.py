@@ -213,6 +213,7 @@ def _circle_scene(
     scene = Scene(name=name, bounds=_room(params), min_goal_distance=params.min_start_goal_distance)
     lo, hi = params.start_margin, params.room_size - params.start_margin
     scene.goal_region = (lo, lo, hi, hi)
+    scene.start_circle = (float(centre[0]), float(centre[1]), float(radius))
     for angle, is_robot in zip(angles, kinds, strict=True):
         direction = np.array([np.cos(angle), np.sin(angle)])
         start, goal = centre + radius * direction, centre - radius * direction

@@ -88,6 +88,8 @@ class Scene:
             and respawned robots draw starts and goals; None: the bounds, else a 10 m square.
         min_goal_distance: minimum distance of a newly drawn goal from the current position, m.
         behavior_params: parameters per strategy name, e.g. ``{"orca": {"time_horizon": 5.0}}``.
+        start_circle: (x, y, radius) m when the scene's agents start on a circle and aim at its
+            opposite point; respawned robots then do the same. None: starts anywhere in the region.
         name: the scenario that produced it (for reports).
     """
 
@@ -99,6 +101,7 @@ class Scene:
     goal_region: tuple[float, float, float, float] | None = None
     min_goal_distance: float = 3.0
     behavior_params: dict[str, dict[str, Any]] = field(default_factory=dict)
+    start_circle: tuple[float, float, float] | None = None
     name: str = "scene"
 
     def region(self) -> tuple[float, float, float, float]:
@@ -147,7 +150,7 @@ class Scene:
         for label, centre, radius in discs:
             hit = self.obstacle_overlap(centre, radius)
             if hit:
-                raise ScenarioError(f"{label}: the start {tuple(centre.round(3))} overlaps {hit}")
+                raise ScenarioError(f"{label}: the start ({centre[0]:.3g}, {centre[1]:.3g}) overlaps {hit}")
         for a in range(len(discs)):
             for b in range(a + 1, len(discs)):
                 gap = np.linalg.norm(discs[a][1] - discs[b][1]) - discs[a][2] - discs[b][2]

@@ -1,0 +1,10 @@
+"""Registers the Gymnasium id ``pedsimkit/CrowdNav-v0`` (done on ``import pedsimkit``)."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+
+ENV_ID = "pedsimkit/CrowdNav-v0"
+
+if ENV_ID not in gym.registry:
+    gym.register(id=ENV_ID, entry_point="pedsimkit.envs.gym_env:CrowdNavEnv", max_episode_steps=None)
