@@ -1,0 +1,151 @@
+"""``sfm``: the social force model of libpedsim (chgloor/pedsim), the SFM the paper's simulator used.
+
+Forces (full formulas and constants in docs/behaviors/sfm.md), for pedestrian i with desired
+direction e (unit vector to the goal) and max speed v_max (``world.pedestrians.max_speed``):
+
+- desired force: libpedsim's v_max·e (``integration="pedsim"``), or the relaxation
+  (v0·e - v)/τ (``integration="relaxation"``, the default), v0 = min(v_max, |g - p| / t_slow);
+- social force: Moussaïd et al. (2009) in libpedsim's form (λ 2.0, γ 0.35, n 2, n' 3, factor 2.1),
+  summed over every valid pedestrian of the environment within 8 m, whatever its strategy, and
+  over the present robots when ``robot_mode="agent"``;
+- obstacle force: exp(-(d - r)/σ)·n from the nearest obstacle surface only (σ 0.8 m, r the
+  pedestrian's radius), over polygon edges, room walls and circles;
+- look-ahead force: 0.5·(a unit normal of e), away from the side where more oncoming walkers are.
+
+Velocity update, from the pre-step state (h = dt):
+
+- ``"pedsim"``: v' = 0.5·v + h·a, |v'| <= v_max (libpedsim's ``Tagent::move``);
+- ``"relaxation"``: v' = v + h·a (semi-implicit Euler: the world then moves p by h·v'), |v'| <= v_max.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from typing import Any, Literal
+
+import numpy as np
+from numpy.typing import NDArray
+from pydantic import BaseModel, ConfigDict, Field
+
+from pedsimkit.behaviors._sfm_kernel import PARAM_INDEX, sfm_step
+from pedsimkit.core.behavior import Behavior, StepContext
+from pedsimkit.core.hookspecs import hookimpl
+from pedsimkit.core.state import WorldState
+from pedsimkit.errors import ConfigError
+
+__all__ = ["SocialForce", "SocialForceParams"]
+
+FloatArray = NDArray[np.float64]
+BoolArray = NDArray[np.bool_]
+
+_FLOAT_PARAMS = (
+    "lambda_importance", "gamma", "n", "n_prime", "social_cutoff", "look_ahead_range", "obstacle_sigma",
+    "relaxation_time", "momentum", "slowdown_time", "desired_factor", "social_factor", "obstacle_factor",
+    "look_ahead_factor",
+)
+
+
+class SocialForceParams(BaseModel):
+    """Parameters of ``sfm``; the defaults are libpedsim's (``Ped::Tagent``) unless said otherwise."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    integration: Literal["relaxation", "pedsim"] = Field(
+        "relaxation",
+        description="velocity update: 'relaxation' (free speed = max speed at any dt) or 'pedsim' "
+        "(libpedsim's v' = 0.5 v + h a; free speed min(v_max, 2 h v_max))",
+    )
+    robot_mode: Literal["agent", "ignore"] = Field(
+        "agent",
+        description="'agent': present robots exert the social force like pedestrians; 'ignore': they do not",
+    )
+    relaxation_time: float = Field(
+        0.5, gt=0, description="τ of the relaxation desired force, s (relaxation mode)"
+    )
+    slowdown_time: float = Field(
+        1.0, gt=0, description="desired speed min(v_max, distance to goal / this), s: a damped stop at a goal"
+    )
+    momentum: float = Field(
+        0.5, ge=0, lt=1, description="libpedsim's velocity carry-over per step (pedsim mode)"
+    )
+    desired_factor: float = Field(1.0, ge=0, description="factor of the desired force")
+    social_factor: float = Field(2.1, ge=0, description="factor of the social force (libpedsim: 2.1)")
+    obstacle_factor: float = Field(1.0, ge=0, description="factor of the obstacle force")
+    look_ahead_factor: float = Field(1.0, ge=0, description="factor of the look-ahead force")
+    obstacle_sigma: float = Field(0.8, gt=0, description="decay length of the obstacle force, m")
+    obstacle_radius: float | None = Field(
+        None, ge=0, description="obstacle distance offset, m; None: each pedestrian's radius (libpedsim: 0.2)"
+    )
+    lambda_importance: float = Field(2.0, ge=0, description="λ, weight of the velocity difference in D")
+    gamma: float = Field(0.35, gt=0, description="γ in B = γ|D|")
+    n: float = Field(2.0, ge=0, description="n, angular decay of the sideways term")
+    n_prime: float = Field(3.0, ge=0, description="n', angular decay of the deceleration term")
+    social_cutoff: float = Field(8.0, gt=0, description="neighbours farther away exert no social force, m")
+    look_ahead_range: float = Field(20.0, ge=0, description="oncoming walkers within this range vote, m")
+
+
+class SocialForce(Behavior):
+    """libpedsim's social force model, batched over environments (numba kernel)."""
+
+    name = "sfm"
+    description = "libpedsim's social force model: Moussaïd social, nearest-obstacle and look-ahead forces"
+    Params = SocialForceParams
+
+    params: SocialForceParams
+
+    def __init__(self, params: Mapping[str, Any] | None = None) -> None:
+        super().__init__(params)
+        self._debug: dict[str, FloatArray] = {}
+
+    def compute_velocities(self, world: WorldState, controlled: BoolArray, ctx: StepContext) -> FloatArray:
+        """New velocities (E, N, 2) m/s of the ``controlled`` (E, N) pedestrians; zero elsewhere."""
+        prm = self.params
+        dt = float(ctx.dt)
+        if prm.integration == "relaxation" and dt >= 2.0 * prm.relaxation_time:
+            raise ConfigError(
+                f"behavior 'sfm': dt = {dt} s is unstable for relaxation_time = {prm.relaxation_time} s "
+                "(need dt < 2 relaxation_time); raise relaxation_time or lower dt"
+            )
+        p, r, o = world.pedestrians, world.robots, world.obstacles
+        mask = np.ascontiguousarray(controlled & p.valid)
+        c = np.ascontiguousarray
+        f64 = np.float64
+        new_velocity, desired, social, obstacle, look = sfm_step(
+            c(p.position, f64), c(p.velocity, f64), c(p.goal, f64), c(p.radius, f64), c(p.max_speed, f64),
+            c(p.valid, np.bool_), mask, c(r.position, f64), c(r.velocity, f64), c(r.present, np.bool_),
+            c(o.vertices, f64), c(o.next_index, np.int64), c(o.vertex_valid, np.bool_),
+            c(o.polygon_id, np.int64), c(o.bounds, f64), c(o.circles, f64), c(o.circle_valid, np.bool_),
+            self._kernel_params(dt),
+        )
+        self._debug = {
+            "sfm/desired": desired, "sfm/social": social, "sfm/obstacle": obstacle, "sfm/look_ahead": look,
+        }
+        return new_velocity  # type: ignore[no-any-return]
+
+    def _kernel_params(self, dt: float) -> FloatArray:
+        """The scalar parameters as the kernel's vector (order of ``PARAM_INDEX``)."""
+        prm = self.params
+        values = {
+            **{name: float(getattr(prm, name)) for name in _FLOAT_PARAMS},
+            "obstacle_radius": -1.0 if prm.obstacle_radius is None else prm.obstacle_radius,
+            "pedsim_integration": 1.0 if prm.integration == "pedsim" else 0.0,
+            "robots_as_agents": 1.0 if prm.robot_mode == "agent" else 0.0,
+            "dt": dt,
+        }
+        vector = np.zeros(len(PARAM_INDEX))
+        for name, k in PARAM_INDEX.items():
+            vector[k] = values[name]
+        return vector
+
+    def debug_info(self) -> dict[str, FloatArray]:
+        """Forces of the last call, each (E, N, 2) m/s^2 and already multiplied by its factor.
+
+        Keys ``sfm/desired``, ``sfm/social``, ``sfm/obstacle``, ``sfm/look_ahead``; their sum is the
+        acceleration a of the velocity update. Zero for pedestrians this strategy did not drive.
+        """
+        return dict(self._debug)
+
+
+@hookimpl
+def pedsimkit_behaviors() -> Sequence[type[Behavior]]:
+    return [SocialForce]
