@@ -1,0 +1,701 @@
+"""numba kernels of the ``orca`` behaviour: RVO2 2.0.3's ORCA, in float64, for many agents at once.
+
+The algorithm is RVO2's (van den Berg, Guy, Snape, Lin, Manocha; snape/RVO2, Apache-2.0), rewritten
+in pedsimkit's own code from its published structure:
+
+- :func:`build_obstacle_tree` -- RVO2's obstacle BSP tree, including the edges it splits, so that
+  obstacle neighbours come out in RVO2's order (the order decides which edges an earlier line
+  already "covers");
+- :func:`solve_agents` -- per agent: obstacle neighbours (BSP query), agent neighbours (uniform-grid
+  top-k, the same set as RVO2's kd-tree), obstacle ORCA lines, agent ORCA lines, then the
+  2-D linear program and, only when it is infeasible, the fallback program.
+
+Vectors are passed as scalar pairs ``(x, y)`` to keep the inner loops allocation-free. A line is a
+point and a unit direction; velocity v satisfies it when det(direction, point - v) <= 0, i.e. v lies
+on the left of the directed line. Units: m, s, m/s, world frame.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+
+RVO_EPSILON = 1e-5
+"""RVO2's one tolerance: (almost) parallel lines and the obstacle tree's side tests."""
+
+_TINY = 1e-12
+"""Below this length a vector has no direction (coincident points); only a fallback applies."""
+
+
+# --- small vector helpers ------------------------------------------------------------------------
+
+
+@numba.njit(cache=True)
+def _det(ax: float, ay: float, bx: float, by: float) -> float:
+    """2-D cross product a × b."""
+    return ax * by - ay * bx
+
+
+@numba.njit(cache=True)
+def _unit(x: float, y: float, fx: float, fy: float) -> tuple[float, float]:
+    """(x, y) normalised; the fallback (fx, fy) when it has no length (a case RVO2 turns into NaN)."""
+    n = math.sqrt(x * x + y * y)
+    if n < _TINY:
+        return fx, fy
+    return x / n, y / n
+
+
+# --- the three linear programs -------------------------------------------------------------------
+
+
+@numba.njit(cache=True)
+def _lp1(dirs, pts, no, radius, ox, oy, direction_opt):
+    """1-D program on line ``no``: the best point of it inside the speed disc and lines 0..no-1.
+
+    Returns (feasible, x, y). With ``direction_opt`` the extreme point along (ox, oy) is taken,
+    otherwise the point closest to (ox, oy).
+    """
+    dx, dy = dirs[no, 0], dirs[no, 1]
+    px, py = pts[no, 0], pts[no, 1]
+    dot = px * dx + py * dy
+    discriminant = dot * dot + radius * radius - (px * px + py * py)
+    if discriminant < 0.0:
+        # The speed disc lies entirely outside line ``no``.
+        return False, 0.0, 0.0
+    root = math.sqrt(discriminant)
+    t_left = -dot - root
+    t_right = -dot + root
+    for i in range(no):
+        denominator = _det(dx, dy, dirs[i, 0], dirs[i, 1])
+        numerator = _det(dirs[i, 0], dirs[i, 1], px - pts[i, 0], py - pts[i, 1])
+        if abs(denominator) <= RVO_EPSILON:
+            # (Almost) parallel: infeasible if line i excludes line ``no``, else no bound.
+            if numerator < 0.0:
+                return False, 0.0, 0.0
+            continue
+        t = numerator / denominator
+        if denominator >= 0.0:
+            t_right = min(t_right, t)  # line i bounds line ``no`` on the right
+        else:
+            t_left = max(t_left, t)  # line i bounds line ``no`` on the left
+        if t_left > t_right:
+            return False, 0.0, 0.0
+    if direction_opt:
+        t = t_right if ox * dx + oy * dy > 0.0 else t_left
+    else:
+        t = dx * (ox - px) + dy * (oy - py)
+        t = min(max(t, t_left), t_right)
+    return True, px + t * dx, py + t * dy
+
+
+@numba.njit(cache=True)
+def _lp2(dirs, pts, n, radius, ox, oy, direction_opt):
+    """2-D program: closest point to (ox, oy) (or extreme along it) satisfying lines 0..n-1 in the disc.
+
+    Returns (fail, x, y): ``fail`` is n on success, else the first line that made it infeasible,
+    with (x, y) the result just before that line.
+    """
+    if direction_opt:
+        rx, ry = ox * radius, oy * radius  # (ox, oy) is a unit vector here
+    elif ox * ox + oy * oy > radius * radius:
+        ux, uy = _unit(ox, oy, 0.0, 0.0)
+        rx, ry = ux * radius, uy * radius
+    else:
+        rx, ry = ox, oy
+    for i in range(n):
+        if _det(dirs[i, 0], dirs[i, 1], pts[i, 0] - rx, pts[i, 1] - ry) > 0.0:
+            ok, nx, ny = _lp1(dirs, pts, i, radius, ox, oy, direction_opt)
+            if not ok:
+                return i, rx, ry
+            rx, ry = nx, ny
+    return n, rx, ry
+
+
+@numba.njit(cache=True)
+def _lp3(dirs, pts, n, n_obstacle, begin, radius, rx, ry, proj_dirs, proj_pts):
+    """Fallback when the 2-D program fails at line ``begin``: obstacle lines stay hard, and the largest
+    violation of the agent lines is minimised. Returns the new (x, y)."""
+    distance = 0.0
+    for i in range(begin, n):
+        dix, diy = dirs[i, 0], dirs[i, 1]
+        if _det(dix, diy, pts[i, 0] - rx, pts[i, 1] - ry) <= distance:
+            continue
+        m = n_obstacle
+        proj_dirs[:m] = dirs[:m]
+        proj_pts[:m] = pts[:m]
+        for j in range(n_obstacle, i):
+            determinant = _det(dix, diy, dirs[j, 0], dirs[j, 1])
+            if abs(determinant) <= RVO_EPSILON:
+                if dix * dirs[j, 0] + diy * dirs[j, 1] > 0.0:
+                    continue  # parallel, same direction: the bisector is undefined and not needed
+                qx = 0.5 * (pts[i, 0] + pts[j, 0])  # antiparallel: the mid line
+                qy = 0.5 * (pts[i, 1] + pts[j, 1])
+            else:
+                s = _det(dirs[j, 0], dirs[j, 1], pts[i, 0] - pts[j, 0], pts[i, 1] - pts[j, 1]) / determinant
+                qx = pts[i, 0] + s * dix
+                qy = pts[i, 1] + s * diy
+            bx, by = _unit(dirs[j, 0] - dix, dirs[j, 1] - diy, -diy, dix)
+            proj_pts[m, 0], proj_pts[m, 1] = qx, qy
+            proj_dirs[m, 0], proj_dirs[m, 1] = bx, by
+            m += 1
+        fail, nx, ny = _lp2(proj_dirs, proj_pts, m, radius, -diy, dix, True)
+        if fail >= m:
+            # RVO2: failure here is floating-point noise only; the previous result is kept.
+            rx, ry = nx, ny
+        distance = _det(dix, diy, pts[i, 0] - rx, pts[i, 1] - ry)
+    return rx, ry
+
+
+# --- ORCA lines ----------------------------------------------------------------------------------
+
+
+@numba.njit(cache=True)
+def _agent_line(rel_x, rel_y, rv_x, rv_y, combined_radius, inv_tau, inv_dt, fallback_sign):
+    """ORCA half-plane of one neighbour, before the responsibility factor.
+
+    Args: relative position p_j - p_i and velocity v_i - v_j; r_i + r_j; 1/time_horizon; 1/dt;
+    ``fallback_sign`` picks a separation direction for exactly coincident agents.
+
+    Returns (dir_x, dir_y, u_x, u_y): the line direction and the smallest change u of the relative
+    velocity that leaves the velocity obstacle.
+    """
+    dist_sq = rel_x * rel_x + rel_y * rel_y
+    r_sq = combined_radius * combined_radius
+    if dist_sq > r_sq:
+        # No collision: w runs from the cut-off centre to the relative velocity.
+        wx = rv_x - inv_tau * rel_x
+        wy = rv_y - inv_tau * rel_y
+        w_sq = wx * wx + wy * wy
+        dot1 = wx * rel_x + wy * rel_y
+        if dot1 < 0.0 and dot1 * dot1 > r_sq * w_sq:
+            # Project on the cut-off circle.
+            w_len = math.sqrt(w_sq)
+            ux, uy = wx / w_len, wy / w_len
+            return uy, -ux, (combined_radius * inv_tau - w_len) * ux, (combined_radius * inv_tau - w_len) * uy
+        leg = math.sqrt(dist_sq - r_sq)
+        if _det(rel_x, rel_y, wx, wy) > 0.0:
+            # Project on the left leg.
+            dx = (rel_x * leg - rel_y * combined_radius) / dist_sq
+            dy = (rel_x * combined_radius + rel_y * leg) / dist_sq
+        else:
+            # Project on the right leg.
+            dx = -(rel_x * leg + rel_y * combined_radius) / dist_sq
+            dy = -(-rel_x * combined_radius + rel_y * leg) / dist_sq
+        dot2 = rv_x * dx + rv_y * dy
+        return dx, dy, dot2 * dx - rv_x, dot2 * dy - rv_y
+    # Collision: project on the cut-off circle of one time step.
+    wx = rv_x - inv_dt * rel_x
+    wy = rv_y - inv_dt * rel_y
+    w_len = math.sqrt(wx * wx + wy * wy)
+    ux, uy = _unit(wx, wy, -fallback_sign, 0.0)
+    return uy, -ux, (combined_radius * inv_dt - w_len) * ux, (combined_radius * inv_dt - w_len) * uy
+
+
+@numba.njit(cache=True)
+def _push(dirs, pts, n, dx, dy, px, py):
+    """Append line (point, direction) at index n; return n + 1."""
+    dirs[n, 0], dirs[n, 1] = dx, dy
+    pts[n, 0], pts[n, 1] = px, py
+    return n + 1
+
+
+@numba.njit(cache=True)
+def _obstacle_legs(o1, o2, r1x, r1y, r2x, r2y, s, dist_sq_line, radius, convex, udir):
+    """Legs of an edge's velocity obstacle (tangents to the radius discs at its vertices).
+
+    Returns (usable, o1, o2, left_x, left_y, right_x, right_y); when the edge is seen obliquely both
+    legs come from one vertex and o1 == o2. ``usable`` is False for an oblique non-convex vertex.
+    """
+    r_sq = radius * radius
+    d1 = r1x * r1x + r1y * r1y
+    d2 = r2x * r2x + r2y * r2y
+    if s < 0.0 and dist_sq_line <= r_sq:
+        # Seen obliquely: the left vertex defines the velocity obstacle.
+        if not convex[o1]:
+            return False, o1, o2, 0.0, 0.0, 0.0, 0.0
+        leg = math.sqrt(d1 - r_sq)
+        return (True, o1, o1, (r1x * leg - r1y * radius) / d1, (r1x * radius + r1y * leg) / d1,
+                (r1x * leg + r1y * radius) / d1, (-r1x * radius + r1y * leg) / d1)
+    if s > 1.0 and dist_sq_line <= r_sq:
+        # Seen obliquely: the right vertex defines the velocity obstacle.
+        if not convex[o2]:
+            return False, o1, o2, 0.0, 0.0, 0.0, 0.0
+        leg = math.sqrt(d2 - r_sq)
+        return (True, o2, o2, (r2x * leg - r2y * radius) / d2, (r2x * radius + r2y * leg) / d2,
+                (r2x * leg + r2y * radius) / d2, (-r2x * radius + r2y * leg) / d2)
+    # Usual situation; at a non-convex vertex the leg extends the cut-off line.
+    if convex[o1]:
+        leg = math.sqrt(d1 - r_sq)
+        lx, ly = (r1x * leg - r1y * radius) / d1, (r1x * radius + r1y * leg) / d1
+    else:
+        lx, ly = -udir[o1, 0], -udir[o1, 1]
+    if convex[o2]:
+        leg = math.sqrt(d2 - r_sq)
+        rx, ry = (r2x * leg + r2y * radius) / d2, (-r2x * radius + r2y * leg) / d2
+    else:
+        rx, ry = udir[o1, 0], udir[o1, 1]
+    return True, o1, o2, lx, ly, rx, ry
+
+
+@numba.njit(cache=True)
+def _obstacle_collision_line(o1, o2, r1x, r1y, r2x, r2y, s, dist_sq_line, radius, convex, udir):
+    """The agent disc already touches edge o1 -> o2: RVO2's line through velocity 0.
+
+    Returns (case, dir_x, dir_y): case 0 no collision, 1 collision with a line, 2 collision that
+    adds no line (a non-convex vertex, or one the neighbouring edge handles).
+    """
+    r_sq = radius * radius
+    if s < 0.0 and r1x * r1x + r1y * r1y <= r_sq:
+        if not convex[o1]:
+            return 2, 0.0, 0.0
+        dx, dy = _unit(-r1y, r1x, -udir[o1, 0], -udir[o1, 1])
+        return 1, dx, dy
+    if s > 1.0 and r2x * r2x + r2y * r2y <= r_sq:
+        if not (convex[o2] and _det(r2x, r2y, udir[o2, 0], udir[o2, 1]) >= 0.0):
+            return 2, 0.0, 0.0
+        dx, dy = _unit(-r2y, r2x, -udir[o1, 0], -udir[o1, 1])
+        return 1, dx, dy
+    if 0.0 <= s <= 1.0 and dist_sq_line <= r_sq:
+        return 1, -udir[o1, 0], -udir[o1, 1]
+    return 0, 0.0, 0.0
+
+
+@numba.njit(cache=True)
+def _add_obstacle_line(o1, px, py, vx, vy, radius, inv_tau, opt, nxt, prv, udir, convex, dirs, pts, n):
+    """Append the ORCA line of obstacle edge o1 -> next[o1] for an agent at p with velocity v.
+
+    The obstacle takes no share of the avoidance (no 1/2 factor). Returns the new line count.
+    """
+    o2 = nxt[o1]
+    r1x, r1y = opt[o1, 0] - px, opt[o1, 1] - py
+    r2x, r2y = opt[o2, 0] - px, opt[o2, 1] - py
+    # Skip an edge whose cut-off points an earlier obstacle line already covers.
+    for j in range(n):
+        c1 = _det(inv_tau * r1x - pts[j, 0], inv_tau * r1y - pts[j, 1], dirs[j, 0], dirs[j, 1])
+        c2 = _det(inv_tau * r2x - pts[j, 0], inv_tau * r2y - pts[j, 1], dirs[j, 0], dirs[j, 1])
+        if c1 - inv_tau * radius >= -RVO_EPSILON and c2 - inv_tau * radius >= -RVO_EPSILON:
+            return n
+    ex, ey = opt[o2, 0] - opt[o1, 0], opt[o2, 1] - opt[o1, 1]
+    s = (-r1x * ex - r1y * ey) / (ex * ex + ey * ey)
+    dist_sq_line = (-r1x - s * ex) ** 2 + (-r1y - s * ey) ** 2
+    case, cdx, cdy = _obstacle_collision_line(o1, o2, r1x, r1y, r2x, r2y, s, dist_sq_line, radius, convex,
+                                              udir)
+    if case == 1:
+        return _push(dirs, pts, n, cdx, cdy, 0.0, 0.0)
+    if case == 2:
+        return n
+    usable, o1, o2, lx, ly, rx, ry = _obstacle_legs(o1, o2, r1x, r1y, r2x, r2y, s, dist_sq_line, radius,
+                                                    convex, udir)
+    if not usable:
+        return n
+    # A leg never points into the neighbouring edge at a convex vertex: that edge's direction is
+    # taken instead and marked "foreign" (projecting on it adds no line).
+    nb = prv[o1]
+    left_foreign = convex[o1] and _det(lx, ly, -udir[nb, 0], -udir[nb, 1]) >= 0.0
+    if left_foreign:
+        lx, ly = -udir[nb, 0], -udir[nb, 1]
+    right_foreign = convex[o2] and _det(rx, ry, udir[o2, 0], udir[o2, 1]) <= 0.0
+    if right_foreign:
+        rx, ry = udir[o2, 0], udir[o2, 1]
+    return _project_on_obstacle_vo(o1, o2, px, py, vx, vy, radius, inv_tau, opt, udir,
+                                   lx, ly, rx, ry, left_foreign, right_foreign, dirs, pts, n)
+
+
+@numba.njit(cache=True)
+def _project_on_obstacle_vo(o1, o2, px, py, vx, vy, radius, inv_tau, opt, udir,
+                            lx, ly, rx, ry, left_foreign, right_foreign, dirs, pts, n):
+    """Project the current velocity on the nearest part of the edge's truncated velocity obstacle
+    (left or right cut-off circle, cut-off segment, left or right leg) and append that line."""
+    lcx, lcy = inv_tau * (opt[o1, 0] - px), inv_tau * (opt[o1, 1] - py)
+    rcx, rcy = inv_tau * (opt[o2, 0] - px), inv_tau * (opt[o2, 1] - py)
+    cvx, cvy = rcx - lcx, rcy - lcy
+    same = o1 == o2
+    t = 0.5 if same else ((vx - lcx) * cvx + (vy - lcy) * cvy) / (cvx * cvx + cvy * cvy)
+    t_left = (vx - lcx) * lx + (vy - lcy) * ly
+    t_right = (vx - rcx) * rx + (vy - rcy) * ry
+    shift = radius * inv_tau
+    if (t < 0.0 and t_left < 0.0) or (same and t_left < 0.0 and t_right < 0.0):
+        # Left cut-off circle.
+        ux, uy = _unit(vx - lcx, vy - lcy, -udir[o1, 1], udir[o1, 0])
+        return _push(dirs, pts, n, uy, -ux, lcx + shift * ux, lcy + shift * uy)
+    if t > 1.0 and t_right < 0.0:
+        # Right cut-off circle.
+        ux, uy = _unit(vx - rcx, vy - rcy, -udir[o1, 1], udir[o1, 0])
+        return _push(dirs, pts, n, uy, -ux, rcx + shift * ux, rcy + shift * uy)
+    inf = np.inf
+    d_cut = inf if (t < 0.0 or t > 1.0 or same) else (vx - lcx - t * cvx) ** 2 + (vy - lcy - t * cvy) ** 2
+    d_left = inf if t_left < 0.0 else (vx - lcx - t_left * lx) ** 2 + (vy - lcy - t_left * ly) ** 2
+    d_right = inf if t_right < 0.0 else (vx - rcx - t_right * rx) ** 2 + (vy - rcy - t_right * ry) ** 2
+    if d_cut <= d_left and d_cut <= d_right:
+        # Cut-off segment.
+        dx, dy = -udir[o1, 0], -udir[o1, 1]
+        return _push(dirs, pts, n, dx, dy, lcx - shift * dy, lcy + shift * dx)
+    if d_left <= d_right:
+        if left_foreign:
+            return n
+        return _push(dirs, pts, n, lx, ly, lcx - shift * ly, lcy + shift * lx)
+    if right_foreign:
+        return n
+    return _push(dirs, pts, n, -rx, -ry, rcx + shift * ry, rcy - shift * rx)
+
+
+# --- neighbour queries ---------------------------------------------------------------------------
+
+
+@numba.njit(cache=True)
+def _obstacle_neighbors(px, py, range_sq, opt, nxt, node_obst, node_left, node_right, stack, out_idx,
+                        out_dist):
+    """RVO2's obstacle query: edges within sqrt(range_sq) with the agent strictly on their right, in
+    the order RVO2's BSP traversal and stable insertion sort give. Returns their count."""
+    count = 0
+    if node_obst[0] < 0:
+        return 0
+    top = 0
+    stack[0, 0], stack[0, 1] = 0, 0
+    top = 1
+    while top > 0:
+        top -= 1
+        node, phase = stack[top, 0], stack[top, 1]
+        o1 = node_obst[node]
+        o2 = nxt[o1]
+        ax, ay = opt[o1, 0], opt[o1, 1]
+        bx, by = opt[o2, 0], opt[o2, 1]
+        left_of = _det(ax - px, ay - py, bx - ax, by - ay)
+        near = node_left[node] if left_of >= 0.0 else node_right[node]
+        far = node_right[node] if left_of >= 0.0 else node_left[node]
+        if phase == 0:
+            # Visit the near side first, then come back to this node.
+            stack[top, 0], stack[top, 1] = node, 1
+            top += 1
+            if near >= 0:
+                stack[top, 0], stack[top, 1] = near, 0
+                top += 1
+            continue
+        if left_of * left_of / ((bx - ax) ** 2 + (by - ay) ** 2) >= range_sq:
+            continue
+        if left_of < 0.0:
+            d = _dist_sq_point_segment(ax, ay, bx, by, px, py)
+            if d < range_sq:
+                k = count
+                while k > 0 and d < out_dist[k - 1]:
+                    out_dist[k] = out_dist[k - 1]
+                    out_idx[k] = out_idx[k - 1]
+                    k -= 1
+                out_dist[k] = d
+                out_idx[k] = o1
+                count += 1
+        if far >= 0:
+            stack[top, 0], stack[top, 1] = far, 0
+            top += 1
+    return count
+
+
+@numba.njit(cache=True)
+def _dist_sq_point_segment(ax, ay, bx, by, cx, cy):
+    """Squared distance from point c to segment a-b."""
+    ex, ey = bx - ax, by - ay
+    r = ((cx - ax) * ex + (cy - ay) * ey) / (ex * ex + ey * ey)
+    if r < 0.0:
+        return (cx - ax) ** 2 + (cy - ay) ** 2
+    if r > 1.0:
+        return (cx - bx) ** 2 + (cy - by) ** 2
+    return (cx - ax - r * ex) ** 2 + (cy - ay - r * ey) ** 2
+
+
+@numba.njit(cache=True)
+def _agent_neighbors(self_k, px, py, range_sq, k_max, pos, grid_origin, cell, nx, ny, cell_start, cell_items,
+                     out_idx, out_dist):
+    """The k_max nearest candidates closer than sqrt(range_sq), sorted by distance (RVO2's set).
+
+    Searches grid rings outwards; the range shrinks to the k-th distance once the list is full,
+    and a ring stops the search once it lies wholly beyond the range.
+    """
+    count = 0
+    if k_max <= 0:
+        return 0
+    x0, y0 = grid_origin[0], grid_origin[1]
+    cx = min(max(int((px - x0) / cell), 0), nx - 1)
+    cy = min(max(int((py - y0) / cell), 0), ny - 1)
+    for ring in range(max(nx, ny)):
+        if ring >= 1 and ((ring - 1) * cell) ** 2 >= range_sq:
+            break
+        for gy in range(cy - ring, cy + ring + 1):
+            if gy < 0 or gy >= ny:
+                continue
+            edge_row = gy == cy - ring or gy == cy + ring
+            step = 1 if edge_row else 2 * ring
+            for gx in range(cx - ring, cx + ring + 1, max(step, 1)):
+                if gx < 0 or gx >= nx:
+                    continue
+                bx0, by0 = x0 + gx * cell, y0 + gy * cell
+                ddx = max(0.0, bx0 - px, px - bx0 - cell)
+                ddy = max(0.0, by0 - py, py - by0 - cell)
+                if ddx * ddx + ddy * ddy >= range_sq:
+                    continue
+                c = gy * nx + gx
+                for slot in range(cell_start[c], cell_start[c + 1]):
+                    j = cell_items[slot]
+                    if j == self_k:
+                        continue
+                    d = (pos[j, 0] - px) ** 2 + (pos[j, 1] - py) ** 2
+                    if d >= range_sq:
+                        continue
+                    if count < k_max:
+                        count += 1
+                    k = count - 1
+                    while k > 0 and d < out_dist[k - 1]:
+                        out_dist[k] = out_dist[k - 1]
+                        out_idx[k] = out_idx[k - 1]
+                        k -= 1
+                    out_dist[k] = d
+                    out_idx[k] = j
+                    if count == k_max:
+                        range_sq = out_dist[k_max - 1]
+    return count
+
+
+@numba.njit(cache=True)
+def build_grids(pos, valid, origin, cell, dims, cell_start, cell_items):
+    """Counting-sort the valid candidates of every environment into its uniform grid.
+
+    Args: pos (E, K, 2) m; valid (E, K); origin (E, 2) m; cell (E,) m; dims (E, 2) cells (nx, ny).
+    Fills cell_start (E, Cmax + 1) and cell_items (E, K) (candidate indices, ascending per cell).
+    """
+    for e in range(pos.shape[0]):
+        nx, ny = dims[e, 0], dims[e, 1]
+        cells = np.empty(pos.shape[1], np.int64)
+        cell_start[e, :] = 0
+        for j in range(pos.shape[1]):
+            if not valid[e, j]:
+                cells[j] = -1
+                continue
+            gx = min(max(int((pos[e, j, 0] - origin[e, 0]) / cell[e]), 0), nx - 1)
+            gy = min(max(int((pos[e, j, 1] - origin[e, 1]) / cell[e]), 0), ny - 1)
+            cells[j] = gy * nx + gx
+            cell_start[e, cells[j] + 1] += 1
+        for c in range(nx * ny):
+            cell_start[e, c + 1] += cell_start[e, c]
+        fill = cell_start[e, : nx * ny].copy()
+        for j in range(pos.shape[1]):
+            if cells[j] >= 0:
+                cell_items[e, fill[cells[j]]] = j
+                fill[cells[j]] += 1
+
+
+# --- one agent, then all agents ------------------------------------------------------------------
+
+
+@numba.njit(cache=True)
+def _solve_one(e, i, ped_speed, pref, cand_pos, cand_vel, cand_radius, cand_share, grid_origin, grid_cell,
+               grid_dims, cell_start, cell_items, opt, nxt, prv, udir, convex, node_obst, node_left,
+               node_right, params, stack, on_idx, on_dist, an_idx, an_dist, dirs, pts, proj_dirs, proj_pts):
+    """New velocity of pedestrian i of environment e (candidate i of the same environment).
+
+    Returns (vx, vy, number of lines, number of obstacle lines).
+    """
+    neighbor_dist, max_neighbors = params[0], int(params[1])
+    tau, tau_obst, dt = params[2], params[3], params[4]
+    px, py = cand_pos[e, i, 0], cand_pos[e, i, 1]
+    vx, vy = cand_vel[e, i, 0], cand_vel[e, i, 1]
+    radius, vmax = cand_radius[e, i], ped_speed[e, i]
+    inv_tau_o = 1.0 / tau_obst
+    # Obstacle lines first (hard constraints of the fallback program).
+    n_on = _obstacle_neighbors(px, py, (tau_obst * vmax + radius) ** 2, opt[e], nxt[e], node_obst[e],
+                               node_left[e], node_right[e], stack, on_idx, on_dist)
+    n = 0
+    for k in range(n_on):
+        n = _add_obstacle_line(on_idx[k], px, py, vx, vy, radius, inv_tau_o, opt[e], nxt[e], prv[e],
+                               udir[e], convex[e], dirs, pts, n)
+    n_obstacle = n
+    # Then one line per agent neighbour, nearest first; each takes its share of the correction.
+    n_an = _agent_neighbors(i, px, py, neighbor_dist * neighbor_dist, max_neighbors, cand_pos[e],
+                            grid_origin[e], grid_cell[e], grid_dims[e, 0], grid_dims[e, 1], cell_start[e],
+                            cell_items[e], an_idx, an_dist)
+    for k in range(n_an):
+        j = an_idx[k]
+        dx, dy, ux, uy = _agent_line(cand_pos[e, j, 0] - px, cand_pos[e, j, 1] - py,
+                                     vx - cand_vel[e, j, 0], vy - cand_vel[e, j, 1],
+                                     radius + cand_radius[e, j], 1.0 / tau, 1.0 / dt, 1.0 if i < j else -1.0)
+        share = cand_share[e, j]
+        n = _push(dirs, pts, n, dx, dy, vx + share * ux, vy + share * uy)
+    fail, rx, ry = _lp2(dirs, pts, n, vmax, pref[e, i, 0], pref[e, i, 1], False)
+    if fail < n:
+        rx, ry = _lp3(dirs, pts, n, n_obstacle, fail, vmax, rx, ry, proj_dirs, proj_pts)
+    return rx, ry, n, n_obstacle
+
+
+@numba.njit(cache=True, parallel=True)
+def solve_agents(env_idx, ped_idx, ped_speed, pref, cand_pos, cand_vel, cand_radius, cand_share, grid_origin,
+                 grid_cell, grid_dims, cell_start, cell_items, opt, nxt, prv, udir, convex, node_obst,
+                 node_left, node_right, params, chunks, out_vel, out_lines):
+    """ORCA's new velocity for agents a = 0..A-1, pedestrian ped_idx[a] of environment env_idx[a].
+
+    Args:
+        env_idx, ped_idx: (A,) int64.
+        ped_speed: (E, N) m/s max speed. pref: (E, N, 2) m/s preferred velocity.
+        cand_pos, cand_vel: (E, K, 2) m, m/s of all candidates (pedestrians first, so pedestrian i
+            is candidate i). cand_radius: (E, K) m. cand_share: (E, K) share of the avoidance
+            taken toward each (1/2 reciprocal, 1 full).
+        grid_origin (E, 2), grid_cell (E,), grid_dims (E, 2), cell_start, cell_items: see build_grids.
+        opt, nxt, prv, udir, convex, node_obst, node_left, node_right: (E, M, ...) obstacle vertices
+            and tree per environment (build_obstacle_tree).
+        params: (neighbor_dist m, max_neighbors, time_horizon s, time_horizon_obst s, dt s).
+        chunks: agents are split into this many contiguous blocks, one scratch buffer each.
+        out_vel: (A, 2) m/s, written. out_lines: (A, 2) int64, written: lines, of which obstacle lines.
+
+    Every agent is solved independently, so the result depends neither on threads nor on chunks.
+    """
+    count = env_idx.shape[0]
+    chunks = max(1, min(count, chunks))
+    max_vertices = opt.shape[1]
+    max_lines = max_vertices + int(params[1]) + 1
+    for c in numba.prange(chunks):
+        stack = np.empty((2 * max_vertices + 2, 2), np.int64)
+        on_idx = np.empty(max_vertices + 1, np.int64)
+        on_dist = np.empty(max_vertices + 1)
+        an_idx = np.empty(int(params[1]) + 1, np.int64)
+        an_dist = np.empty(int(params[1]) + 1)
+        dirs = np.empty((max_lines, 2))
+        pts = np.empty((max_lines, 2))
+        proj_dirs = np.empty((max_lines, 2))
+        proj_pts = np.empty((max_lines, 2))
+        for a in range(c * count // chunks, (c + 1) * count // chunks):
+            vx, vy, n, n_obstacle = _solve_one(
+                env_idx[a], ped_idx[a], ped_speed, pref, cand_pos, cand_vel, cand_radius, cand_share,
+                grid_origin, grid_cell, grid_dims, cell_start, cell_items, opt, nxt, prv, udir, convex,
+                node_obst, node_left, node_right, params, stack, on_idx, on_dist, an_idx, an_dist, dirs, pts,
+                proj_dirs, proj_pts)
+            out_vel[a, 0], out_vel[a, 1] = vx, vy
+            out_lines[a, 0], out_lines[a, 1] = n, n_obstacle
+
+
+# --- the obstacle tree ---------------------------------------------------------------------------
+
+
+@numba.njit(cache=True)
+def _split_less(l1, r1, l2, r2):
+    """RVO2's split quality: (max, min) of the two side sizes, compared lexicographically."""
+    a, b = max(l1, r1), max(l2, r2)
+    if a != b:
+        return a < b
+    return min(l1, r1) < min(l2, r2)
+
+
+@numba.njit(cache=True)
+def _side(opt, i1, i2, j):
+    """RVO2's leftOf: > 0 when vertex j lies left of the line i1 -> i2."""
+    return _det(opt[i1, 0] - opt[j, 0], opt[i1, 1] - opt[j, 1],
+                opt[i2, 0] - opt[i1, 0], opt[i2, 1] - opt[i1, 1])
+
+
+@numba.njit(cache=True)
+def _best_split(ids, opt, nxt):
+    """The edge of ``ids`` whose line splits the others most evenly; returns (position, left, right)."""
+    n = ids.shape[0]
+    best, min_l, min_r = 0, n, n
+    for a in range(n):
+        i1 = ids[a]
+        i2 = nxt[i1]
+        left = right = 0
+        for b in range(n):
+            if a == b:
+                continue
+            s1 = _side(opt, i1, i2, ids[b])
+            s2 = _side(opt, i1, i2, nxt[ids[b]])
+            if s1 >= -RVO_EPSILON and s2 >= -RVO_EPSILON:
+                left += 1
+            elif s1 <= RVO_EPSILON and s2 <= RVO_EPSILON:
+                right += 1
+            else:
+                left += 1
+                right += 1
+            if not _split_less(left, right, min_l, min_r):
+                break  # already no better than the best split
+        if _split_less(left, right, min_l, min_r):
+            best, min_l, min_r = a, left, right
+    return best, min_l, min_r
+
+
+@numba.njit(cache=True)
+def build_obstacle_tree(opt, nxt, prv, udir, convex, count):
+    """Build RVO2's obstacle BSP tree over edges 0..count-1, splitting edges that straddle a node's
+    line exactly as RVO2 does (new vertices appended at ``count``..., convex, same direction).
+
+    Args: vertex arrays with spare capacity (C, ...): opt (C, 2) m, nxt, prv (C,), udir (C, 2),
+    convex (C,); modified in place.
+
+    Returns:
+        (count, node_obst, node_left, node_right): the vertex count after splitting and the tree
+        (node 0 is the root; -1 marks no child), or count -1 when the capacity was too small.
+    """
+    cap = opt.shape[0]
+    node_obst = np.full(cap, -1, np.int64)
+    node_left = np.full(cap, -1, np.int64)
+    node_right = np.full(cap, -1, np.int64)
+    if count == 0:
+        return 0, node_obst, node_left, node_right
+    stack_ids = [np.arange(count)]
+    stack_parent = [-1]
+    n_nodes = 0
+    while len(stack_ids) > 0:
+        ids = stack_ids.pop()
+        parent = stack_parent.pop()
+        node = n_nodes
+        n_nodes += 1
+        if parent >= 0:
+            if parent % 2 == 0:
+                node_left[parent // 2] = node
+            else:
+                node_right[parent // 2] = node
+        best, n_left, n_right = _best_split(ids, opt, nxt)
+        i1 = ids[best]
+        i2 = nxt[i1]
+        left_ids = np.empty(n_left, np.int64)
+        right_ids = np.empty(n_right, np.int64)
+        lc = rc = 0
+        for b in range(ids.shape[0]):
+            if b == best:
+                continue
+            j1 = ids[b]
+            j2 = nxt[j1]
+            s1 = _side(opt, i1, i2, j1)
+            s2 = _side(opt, i1, i2, j2)
+            if s1 >= -RVO_EPSILON and s2 >= -RVO_EPSILON:
+                left_ids[lc] = j1
+                lc += 1
+            elif s1 <= RVO_EPSILON and s2 <= RVO_EPSILON:
+                right_ids[rc] = j1
+                rc += 1
+            else:
+                if count >= cap:
+                    return -1, node_obst, node_left, node_right
+                # Split edge j at the node's line; the new vertex starts the far part.
+                ix, iy = opt[i2, 0] - opt[i1, 0], opt[i2, 1] - opt[i1, 1]
+                t = _det(ix, iy, opt[j1, 0] - opt[i1, 0], opt[j1, 1] - opt[i1, 1]) / _det(
+                    ix, iy, opt[j1, 0] - opt[j2, 0], opt[j1, 1] - opt[j2, 1])
+                new = count
+                count += 1
+                opt[new, 0] = opt[j1, 0] + t * (opt[j2, 0] - opt[j1, 0])
+                opt[new, 1] = opt[j1, 1] + t * (opt[j2, 1] - opt[j1, 1])
+                prv[new], nxt[new] = j1, j2
+                convex[new] = True
+                udir[new, 0], udir[new, 1] = udir[j1, 0], udir[j1, 1]
+                nxt[j1] = new
+                prv[j2] = new
+                if s1 > 0.0:
+                    left_ids[lc], right_ids[rc] = j1, new
+                else:
+                    right_ids[rc], left_ids[lc] = j1, new
+                lc += 1
+                rc += 1
+        node_obst[node] = i1
+        # Depth first, left subtree before right (RVO2's recursion order, hence its split order).
+        if rc > 0:
+            stack_ids.append(right_ids)
+            stack_parent.append(2 * node + 1)
+        if lc > 0:
+            stack_ids.append(left_ids)
+            stack_parent.append(2 * node)
+    return count, node_obst, node_left, node_right

@@ -1,0 +1,385 @@
+"""The ``orca`` behaviour: Optimal Reciprocal Collision Avoidance as in RVO2 2.0.3, batched.
+
+Every pedestrian this strategy drives picks, each step, the velocity closest to its preferred
+velocity (toward its goal at max speed, slowed so as not to overshoot) that is collision-free for
+``time_horizon`` s against its ``max_neighbors`` nearest agents within ``neighbor_dist`` and for
+``time_horizon_obst`` s against static obstacles (van den Berg et al., "Reciprocal n-body collision
+avoidance", ISRR 2009; the RVO2 library, snape/RVO2). The geometry, the linear programs, the
+neighbour rules and the obstacle tree follow RVO2 exactly, in float64 (RVO2 is float32); the
+kernels live in :mod:`pedsimkit.behaviors._orca_kernel`. See docs/behaviors/orca.md.
+
+Neighbours are all valid pedestrians of the same environment, whatever their strategy (each is
+assumed to reciprocate, as in RVO2), and, depending on ``robot_mode``, the robots that are present.
+Obstacles are the scene's convex polygons, its circles (as regular polygons circumscribing them)
+and its room bounds (an inside-out, clockwise polygon, as RVO2 supports).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any, Literal
+
+import numba
+import numpy as np
+from numpy.typing import NDArray
+from pydantic import BaseModel, ConfigDict, Field
+
+from pedsimkit.behaviors import _orca_kernel as kernel
+from pedsimkit.behaviors._common import preferred_velocity
+from pedsimkit.core.behavior import Behavior, StepContext
+from pedsimkit.core.geometry import circle_polygon
+from pedsimkit.core.hookspecs import hookimpl
+from pedsimkit.core.state import ObstacleState, WorldState
+from pedsimkit.errors import ConfigError
+
+__all__ = ["Orca", "OrcaParams", "obstacle_polygons"]
+
+FloatArray = NDArray[np.float64]
+BoolArray = NDArray[np.bool_]
+IntArray = NDArray[np.int64]
+
+_ROBOT_SHARE = {"ignore": 0.0, "reciprocal": 0.5, "avoid": 1.0}
+"""Share of the avoidance a pedestrian takes toward a robot, per ``robot_mode``."""
+
+
+class OrcaParams(BaseModel):
+    """Parameters of ``orca`` (RVO2's agent parameters; defaults from RVO2's examples)."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    neighbor_dist: float = Field(
+        10.0, ge=0.0,
+        description="m; other agents whose centres are farther than this are ignored (larger is slower, "
+        "too small is unsafe)",
+    )
+    max_neighbors: int = Field(
+        10, ge=0, description="how many of the nearest agents within neighbor_dist are used"
+    )
+    time_horizon: float = Field(
+        5.0, gt=0.0,
+        description="s; velocities stay collision-free against agents this long (larger reacts earlier, "
+        "with less freedom)",
+    )
+    time_horizon_obst: float = Field(
+        5.0, gt=0.0, description="s; the same against obstacles, which are also searched within "
+        "time_horizon_obst * max_speed + radius",
+    )
+    robot_mode: Literal["ignore", "reciprocal", "avoid"] = Field(
+        "reciprocal",
+        description="robots: 'ignore' (not seen), 'reciprocal' (an ORCA agent taking half of the avoidance, "
+        "as when a robot is added to RVO2 as an agent), 'avoid' (the pedestrian takes all of it)",
+    )
+    circle_sides: int = Field(
+        8, ge=3, le=256, description="sides of the regular polygon circumscribing a circle obstacle"
+    )
+
+
+@dataclass
+class _ObstacleCache:
+    """RVO2's obstacle structure per environment, after the tree has split edges.
+
+    Attributes:
+        points: (E, M, 2) m, world frame; vertices (M = largest count of the batch, padded).
+        next_index, prev_index: (E, M) int64, within the environment.
+        direction: (E, M, 2) unit edge directions.
+        convex: (E, M) bool.
+        node_obstacle, node_left, node_right: (E, M) int64, the BSP tree (node 0 is the root, -1 none).
+        source: copies of the obstacle arrays this was built from, to notice changes.
+    """
+
+    points: FloatArray
+    next_index: IntArray
+    prev_index: IntArray
+    direction: FloatArray
+    convex: BoolArray
+    node_obstacle: IntArray
+    node_left: IntArray
+    node_right: IntArray
+    source: tuple[NDArray[np.generic], ...]
+
+
+def obstacle_polygons(obstacles: ObstacleState, env: int, circle_sides: int) -> list[FloatArray]:
+    """The obstacles of environment ``env`` as RVO2 polygons, in the order they are added to it.
+
+    Args:
+        obstacles: the batch's obstacles.
+        env: environment index.
+        circle_sides: sides of the regular polygon circumscribing each circle.
+
+    Returns:
+        (K, 2) float64 arrays, m, world frame: the scene's polygons (counter-clockwise), then one
+        counter-clockwise polygon per circle, then, if the room has bounds, its walls as a
+        clockwise (inside-out) rectangle.
+    """
+    polygons: list[FloatArray] = []
+    valid = obstacles.vertex_valid[env]
+    ids = obstacles.polygon_id[env]
+    for k in np.unique(ids[valid]):
+        polygons.append(obstacles.vertices[env][valid & (ids == k)].astype(np.float64))
+    for x, y, r in obstacles.circles[env][obstacles.circle_valid[env]]:
+        polygons.append(circle_polygon(np.array([x, y]), float(r), circle_sides))
+    if obstacles.has_bounds[env]:
+        x0, y0, x1, y1 = obstacles.bounds[env]
+        polygons.append(np.array([[x0, y0], [x0, y1], [x1, y1], [x1, y0]], dtype=np.float64))
+    return polygons
+
+
+_Vertices = tuple[FloatArray, IntArray, IntArray, FloatArray, BoolArray]
+_Tree = tuple[FloatArray, IntArray, IntArray, FloatArray, BoolArray, IntArray, IntArray, IntArray]
+
+
+def _rvo2_vertices(polygons: Sequence[FloatArray]) -> _Vertices:
+    """RVO2's ``addObstacle`` for each polygon in turn: vertices, next, prev, unit direction, convexity."""
+    if not polygons:
+        none = np.zeros(0, np.int64)
+        return np.zeros((0, 2)), none, none.copy(), np.zeros((0, 2)), np.zeros(0, bool)
+    points = np.concatenate(polygons, axis=0)
+    sizes = np.array([len(p) for p in polygons])
+    starts = np.repeat(np.cumsum(sizes) - sizes, sizes)
+    local = np.arange(len(points)) - starts
+    size = np.repeat(sizes, sizes)
+    nxt = starts + (local + 1) % size
+    prv = starts + (local - 1) % size
+    edge = points[nxt] - points
+    direction = edge / np.linalg.norm(edge, axis=1, keepdims=True)
+    # RVO2: convex when the vertex lies left of (or on) the line from its previous to its next vertex.
+    a, b, c = points[prv], points, points[nxt]
+    left_of = (a[:, 0] - c[:, 0]) * (b[:, 1] - a[:, 1]) - (a[:, 1] - c[:, 1]) * (b[:, 0] - a[:, 0])
+    convex = (left_of >= 0.0) | (size == 2)
+    return points, nxt.astype(np.int64), prv.astype(np.int64), direction, convex
+
+
+def _build_tree(polygons: Sequence[FloatArray]) -> _Tree:
+    """RVO2's ``processObstacles`` for one environment: vertices after splitting, and the tree."""
+    points, nxt, prv, direction, convex = _rvo2_vertices(polygons)
+    count = len(points)
+    capacity = 2 * count + 8
+    while True:
+        opt = np.zeros((capacity, 2))
+        opt[:count] = points
+        nx_, pv_ = np.zeros(capacity, np.int64), np.zeros(capacity, np.int64)
+        nx_[:count], pv_[:count] = nxt, prv
+        ud = np.zeros((capacity, 2))
+        ud[:count] = direction
+        cv = np.zeros(capacity, bool)
+        cv[:count] = convex
+        total, node_obst, node_left, node_right = kernel.build_obstacle_tree(opt, nx_, pv_, ud, cv, count)
+        if total >= 0:
+            return (opt[:total], nx_[:total], pv_[:total], ud[:total], cv[:total],
+                    node_obst[:total], node_left[:total], node_right[:total])
+        capacity *= 2  # more edges were split than there was room for
+
+
+class Orca(Behavior):
+    """RVO2's ORCA for every pedestrian of the strategy in every environment, in one call."""
+
+    name = "orca"
+    description = "Optimal Reciprocal Collision Avoidance as in RVO2 2.0.3 (agents, obstacles, robots)"
+    Params = OrcaParams
+
+    params: OrcaParams
+
+    def __init__(self, params: Mapping[str, Any] | None = None) -> None:
+        super().__init__(params)
+        self._obstacles: _ObstacleCache | None = None
+        self._debug: dict[str, FloatArray] = {}
+
+    # --- obstacles --------------------------------------------------------------------------
+
+    def reset(self, world: WorldState, env_mask: BoolArray, ctx: StepContext) -> None:
+        """Rebuild the obstacle trees of the environments in ``env_mask`` (E,) (idempotent)."""
+        self._update_obstacles(world.obstacles, np.asarray(env_mask, dtype=bool))
+
+    def _update_obstacles(self, obstacles: ObstacleState, force: BoolArray | None = None) -> _ObstacleCache:
+        """The cache, rebuilt for environments whose obstacles changed since it was built (or ``force``)."""
+        source = (obstacles.vertices, obstacles.vertex_valid, obstacles.polygon_id, obstacles.circles,
+                  obstacles.circle_valid, np.nan_to_num(obstacles.bounds, nan=np.inf))
+        num_envs = obstacles.bounds.shape[0]
+        cache = self._obstacles
+        if cache is None or any(a.shape != b.shape for a, b in zip(source, cache.source, strict=True)):
+            stale = np.ones(num_envs, bool)
+        else:
+            stale = np.zeros(num_envs, bool)
+            for now, then in zip(source, cache.source, strict=True):
+                stale |= np.any((now != then).reshape(num_envs, -1), axis=1)
+        if force is not None:
+            stale |= force
+        if not stale.any() and cache is not None:
+            return cache
+        built = {int(e): _build_tree(obstacle_polygons(obstacles, int(e), self.params.circle_sides))
+                 for e in np.nonzero(stale)[0]}
+        self._obstacles = cache = self._merge(cache, built, num_envs, tuple(a.copy() for a in source))
+        return cache
+
+    @staticmethod
+    def _merge(cache: _ObstacleCache | None, built: dict[int, tuple[NDArray[np.generic], ...]], num_envs: int,
+               source: tuple[NDArray[np.generic], ...]) -> _ObstacleCache:
+        """Write freshly built environments into the padded arrays, growing them when needed."""
+        old = 0 if cache is None or cache.points.shape[0] != num_envs else cache.points.shape[1]
+        width = max([old, 1] + [len(b[0]) for b in built.values()])
+        if cache is None or width != old:
+            grown = _ObstacleCache(
+                np.zeros((num_envs, width, 2)), np.zeros((num_envs, width), np.int64),
+                np.zeros((num_envs, width), np.int64), np.zeros((num_envs, width, 2)),
+                np.zeros((num_envs, width), bool), np.full((num_envs, width), -1, np.int64),
+                np.full((num_envs, width), -1, np.int64), np.full((num_envs, width), -1, np.int64), source)
+            if old:
+                assert cache is not None
+                for name in ("points", "next_index", "prev_index", "direction", "convex", "node_obstacle",
+                             "node_left", "node_right"):
+                    getattr(grown, name)[:, :old] = getattr(cache, name)
+            cache = grown
+        cache.source = source
+        for e, (points, nxt, prv, direction, convex, node_obst, node_left, node_right) in built.items():
+            m = len(points)
+            cache.node_obstacle[e] = cache.node_left[e] = cache.node_right[e] = -1
+            cache.points[e, :m], cache.next_index[e, :m], cache.prev_index[e, :m] = points, nxt, prv
+            cache.direction[e, :m], cache.convex[e, :m] = direction, convex
+            cache.node_obstacle[e, :m] = node_obst
+            cache.node_left[e, :m], cache.node_right[e, :m] = node_left, node_right
+        return cache
+
+    # --- velocities -------------------------------------------------------------------------
+
+    def preferred_velocities(self, world: WorldState) -> FloatArray:
+        """(E, N, 2) m/s, world frame: toward the goal at max speed, slowed so as not to overshoot."""
+        return preferred_velocity(world)
+
+    def compute_velocities(self, world: WorldState, controlled: BoolArray, ctx: StepContext) -> FloatArray:
+        """ORCA velocities (E, N, 2) m/s, world frame, for the ``controlled`` (E, N) pedestrians."""
+        preferred = self.preferred_velocities(world)
+        return self.solve(world, controlled, preferred, ctx.dt)
+
+    def solve(self, world: WorldState, controlled: BoolArray, preferred: FloatArray, dt: float) -> FloatArray:
+        """ORCA's new velocity for given preferred velocities (one RVO2 ``doStep`` without the update).
+
+        Args:
+            world: the state before the step; positions, velocities, radii and max speeds are read.
+            controlled: (E, N) bool, the pedestrians to solve for.
+            preferred: (E, N, 2) float64, m/s, world frame.
+            dt: time step, s (used for agents that already overlap).
+
+        Returns:
+            (E, N, 2) float64, m/s, world frame; zero outside ``controlled``.
+        """
+        p = world.pedestrians
+        num_envs, n_ped = p.valid.shape
+        preferred = np.ascontiguousarray(preferred, dtype=np.float64)
+        if preferred.shape != (num_envs, n_ped, 2):
+            raise ConfigError(f"orca: preferred velocities have shape {preferred.shape}, expected "
+                              f"{(num_envs, n_ped, 2)} (E, N, 2)")
+        obstacles = self._update_obstacles(world.obstacles)
+        cand = _Candidates.gather(world, _ROBOT_SHARE[self.params.robot_mode])
+        env_idx, ped_idx = np.nonzero(np.asarray(controlled, dtype=bool) & p.valid)
+        out_vel = np.zeros((len(env_idx), 2))
+        out_lines = np.zeros((len(env_idx), 2), np.int64)
+        prm = self.params
+        params = np.array([prm.neighbor_dist, prm.max_neighbors, prm.time_horizon, prm.time_horizon_obst, dt])
+        if len(env_idx):
+            kernel.solve_agents(
+                env_idx, ped_idx, _f64(p.max_speed), preferred, cand.position, cand.velocity, cand.radius,
+                cand.share, cand.origin, cand.cell, cand.dims, cand.cell_start, cand.cell_items,
+                obstacles.points, obstacles.next_index, obstacles.prev_index, obstacles.direction,
+                obstacles.convex, obstacles.node_obstacle, obstacles.node_left, obstacles.node_right, params,
+                4 * numba.get_num_threads(), out_vel, out_lines)
+        velocity = np.zeros((num_envs, n_ped, 2))
+        velocity[env_idx, ped_idx] = out_vel
+        lines = np.zeros((num_envs, n_ped))
+        obstacle_lines = np.zeros((num_envs, n_ped))
+        lines[env_idx, ped_idx] = out_lines[:, 0]
+        obstacle_lines[env_idx, ped_idx] = out_lines[:, 1]
+        self._debug = {
+            "orca/preferred_velocity": np.where(controlled[..., None], preferred, 0.0),
+            "orca/new_velocity": velocity,
+            "orca/num_lines": lines,
+            "orca/num_obstacle_lines": obstacle_lines,
+        }
+        return velocity
+
+    def debug_info(self) -> dict[str, FloatArray]:
+        """Internals of the last call, all (E, N, ...) and zero outside the controlled pedestrians.
+
+        ``orca/preferred_velocity`` and ``orca/new_velocity`` (E, N, 2) m/s, world frame;
+        ``orca/num_lines`` (E, N) ORCA half-planes used (obstacle and agent lines);
+        ``orca/num_obstacle_lines`` (E, N) of which from obstacles.
+        """
+        return dict(self._debug)
+
+
+def _f64(array: NDArray[np.generic]) -> FloatArray:
+    """A contiguous float64 array (what the kernels take)."""
+    return np.ascontiguousarray(array, dtype=np.float64)
+
+
+@dataclass
+class _Candidates:
+    """Everything an ORCA agent may avoid: pedestrians 0..N-1, then robots N..N+R-1, with their grid.
+
+    Attributes:
+        position, velocity: (E, N + R, 2) m, m/s, world frame.
+        radius: (E, N + R) m.
+        valid: (E, N + R) bool; valid pedestrians of any strategy, robots per ``robot_mode``.
+        share: (E, N + R) the share of the avoidance taken toward each (RVO2: 1/2).
+        origin, cell, dims, cell_start, cell_items: the uniform grid (see :func:`_grid_layout`).
+    """
+
+    position: FloatArray
+    velocity: FloatArray
+    radius: FloatArray
+    valid: BoolArray
+    share: FloatArray
+    origin: FloatArray
+    cell: FloatArray
+    dims: IntArray
+    cell_start: IntArray
+    cell_items: IntArray
+
+    @classmethod
+    def gather(cls, world: WorldState, robot_share: float) -> _Candidates:
+        """Stack pedestrians and (unless ignored) present robots of every environment and grid them."""
+        p, r = world.pedestrians, world.robots
+        position = _f64(np.concatenate([p.position, r.position], axis=1))
+        velocity = _f64(np.concatenate([p.velocity, r.velocity], axis=1))
+        radius = _f64(np.concatenate([p.radius, r.radius], axis=1))
+        valid = np.concatenate([p.valid, r.present & (robot_share > 0.0)], axis=1)
+        # Pedestrians are all assumed to reciprocate (RVO2's 1/2); robots take ``robot_share``.
+        share = np.concatenate([np.full(p.valid.shape, 0.5), np.full(r.valid.shape, robot_share)], axis=1)
+        origin, cell, dims = _grid_layout(position, valid)
+        cell_start = np.zeros((valid.shape[0], int(np.max(dims[:, 0] * dims[:, 1])) + 1), np.int64)
+        cell_items = np.zeros(valid.shape, np.int64)
+        kernel.build_grids(position, valid, origin, cell, dims, cell_start, cell_items)
+        return cls(position, velocity, radius, valid, share, origin, cell, dims, cell_start, cell_items)
+
+
+def _grid_layout(pos: FloatArray, valid: BoolArray) -> tuple[FloatArray, FloatArray, IntArray]:
+    """A uniform grid per environment over its valid candidates, about two per cell.
+
+    Args:
+        pos: (E, K, 2) m, world frame. valid: (E, K).
+
+    Returns:
+        origin (E, 2) m, cell size (E,) m, dims (E, 2) int64 (nx, ny), at most 4 K + 4 cells.
+    """
+    count = np.maximum(valid.sum(axis=1), 1)
+    lo = np.where(valid[..., None], pos, np.inf).min(axis=1)
+    hi = np.where(valid[..., None], pos, -np.inf).max(axis=1)
+    empty = ~valid.any(axis=1)
+    lo[empty], hi[empty] = 0.0, 0.0
+    extent = np.maximum(hi - lo, 1e-6)
+    cell = np.sqrt(extent[:, 0] * extent[:, 1] * 2.0 / count)
+    cell = np.maximum.reduce([cell, extent.max(axis=1) / 256.0, np.full_like(cell, 1e-3)])
+    limit = 4 * count + 4
+    for _ in range(3):
+        dims = np.floor(extent / cell[:, None]).astype(np.int64) + 1
+        over = dims[:, 0] * dims[:, 1] > limit
+        if not over.any():
+            break
+        cell = np.where(over, cell * np.sqrt(dims[:, 0] * dims[:, 1] / limit), cell)
+    dims = np.floor(extent / cell[:, None]).astype(np.int64) + 1
+    return lo, cell, dims
+
+
+@hookimpl
+def pedsimkit_behaviors() -> Sequence[type[Behavior]]:
+    return [Orca]
