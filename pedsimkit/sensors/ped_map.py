@@ -1,0 +1,159 @@
+"""The ``ped-map`` sensor: the paper's three-channel pedestrian map (occupancy, velocity x, velocity y).
+
+By default it reads ground truth: every valid pedestrian's position and velocity, expressed in each
+robot's frame. Velocities are the pedestrians' absolute (world-frame) velocities rotated into the
+robot frame; ``velocity: relative`` subtracts the robot's own velocity first. Other robots are
+not pedestrians and never appear here (the laser shows them in the sensor map).
+
+An optional tracker model (:class:`~pedsimkit.sensors._params.TrackerParams`, all off by default)
+stands between ground truth and the map: gaussian noise on positions and velocities, tracks
+dropped at random, and a limited field of view and range.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any, Literal
+
+import numpy as np
+from numpy.typing import NDArray
+from pydantic import BaseModel, ConfigDict, Field
+
+from pedsimkit.core.behavior import StepContext
+from pedsimkit.core.sensor import Sensor, SensorSpec
+from pedsimkit.core.state import WorldState
+from pedsimkit.sensors._params import MapParams, TrackerParams, validate_params
+from pedsimkit.sensors.maps import (
+    DEFAULT_VELOCITY_SCALE,
+    rasterize_pedestrian_map,
+    rotate_to_robot_frame,
+    to_robot_frame,
+)
+
+__all__ = ["DEFAULT_RELATIVE_VELOCITY_SCALE", "PedestrianMap", "PedestrianMapParams"]
+
+DEFAULT_RELATIVE_VELOCITY_SCALE = DEFAULT_VELOCITY_SCALE + 0.6
+"""m/s: relative velocities are divided by max pedestrian speed + max robot speed (0.5 + 0.6, paper)."""
+
+
+class PedestrianMapParams(BaseModel):
+    """Parameters of ``ped-map``."""
+
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
+
+    map: MapParams = Field(default_factory=MapParams, description="grid geometry")
+    disc_radius: float | None = Field(
+        None, gt=0.0, description="disc radius, m; None: each pedestrian's body radius"
+    )
+    velocity: Literal["absolute", "relative"] = Field(
+        "absolute",
+        description="pedestrian velocity, or pedestrian minus robot velocity, both in the robot frame",
+    )
+    velocity_scale: float | None = Field(
+        None, gt=0.0, description="m/s mapped to 1; None: 0.5 (absolute) or 1.1 (relative)"
+    )
+    tracker: TrackerParams = Field(
+        default_factory=TrackerParams, description="imperfect tracking (off by default)"
+    )
+
+
+class PedestrianMap(Sensor):
+    """Pedestrian map (3, H, W): occupancy discs, then robot-frame velocity x and y scaled to [-1, 1]."""
+
+    name = "ped-map"
+    description = (
+        "egocentric 3x48x48 pedestrian map: occupancy and robot-frame velocity (paper: pedestrian map)"
+    )
+    Params = PedestrianMapParams
+
+    def __init__(self, params: Mapping[str, Any] | BaseModel | None = None) -> None:
+        self.params: PedestrianMapParams = validate_params(PedestrianMapParams, params, self.name)
+        self.geometry = self.params.map.geometry()
+        scale = self.params.velocity_scale
+        if scale is None:
+            scale = (
+                DEFAULT_VELOCITY_SCALE
+                if self.params.velocity == "absolute"
+                else DEFAULT_RELATIVE_VELOCITY_SCALE
+            )
+        self.velocity_scale = float(scale)
+        self._last_tracks: NDArray[np.float64] = np.zeros((0, 0, 0, 2))
+        self._last_seen: NDArray[np.bool_] = np.zeros((0, 0, 0), bool)
+
+    def spec(self) -> SensorSpec:
+        size = self.geometry.size
+        return SensorSpec("ped_map", (3, size, size), -1.0, 1.0)
+
+    def observe(self, world: WorldState, ctx: StepContext) -> NDArray[np.float32]:
+        """(E, R, 3, H, W) float32; zeros for padding and parked robots."""
+        p, r = world.pedestrians, world.robots
+        e, n_robots = r.valid.shape
+        n = p.valid.shape[1]
+        positions = to_robot_frame(p.position[:, None], r.position, r.heading)  # (E, R, N, 2)
+        world_velocity = np.broadcast_to(p.velocity[:, None], (e, n_robots, n, 2))
+        if self.params.velocity == "relative":
+            world_velocity = world_velocity - r.velocity[:, :, None, :]
+        velocities = rotate_to_robot_frame(world_velocity, r.heading)
+        seen = p.valid[:, None, :] & r.present[:, :, None]
+        if self.params.tracker.enabled:
+            seen = self._track(positions, velocities, seen, world, ctx)
+        self._last_tracks, self._last_seen = positions, seen
+        radius: float | NDArray[np.float64] = (
+            self.params.disc_radius
+            if self.params.disc_radius is not None
+            else np.broadcast_to(p.radius[:, None], (e, n_robots, n)).reshape(e * n_robots, n)
+        )
+        maps = rasterize_pedestrian_map(
+            positions.reshape(e * n_robots, n, 2),
+            velocities.reshape(e * n_robots, n, 2),
+            seen.reshape(e * n_robots, n),
+            self.geometry,
+            radius,
+            self.velocity_scale,
+        )
+        return maps.reshape(e, n_robots, *maps.shape[1:])
+
+    def _track(
+        self,
+        positions: NDArray[np.float64],
+        velocities: NDArray[np.float64],
+        seen: NDArray[np.bool_],
+        world: WorldState,
+        ctx: StepContext,
+    ) -> NDArray[np.bool_]:
+        """Apply the tracker model in place to (E, R, N, 2) tracks; return which tracks remain (E, R, N).
+
+        Field of view and range are judged on the true position; noise is drawn for every (valid
+        robot, valid pedestrian) pair of environment ``e`` from ``ctx.rngs[e]`` in a fixed order
+        (position noise, velocity noise, drop draws), whether or not the pair is in view.
+        """
+        t = self.params.tracker
+        dist = np.linalg.norm(positions, axis=-1)
+        if t.max_range is not None:
+            seen = seen & (dist <= t.max_range)
+        if t.fov_deg < 360.0:
+            bearing = np.abs(np.arctan2(positions[..., 1], positions[..., 0]))
+            seen = seen & (bearing <= 0.5 * np.deg2rad(t.fov_deg))
+        p, r = world.pedestrians, world.robots
+        for e in range(seen.shape[0]):  # one generator per environment: a batch equals one env at a time
+            robots = np.flatnonzero(r.valid[e])
+            peds = np.flatnonzero(p.valid[e])
+            if robots.size == 0 or peds.size == 0:
+                continue
+            rng = ctx.rngs[e]
+            pairs = np.ix_(robots, peds)
+            if t.position_noise_std > 0.0:
+                positions[e][pairs] += rng.standard_normal((robots.size, peds.size, 2)) * t.position_noise_std
+            if t.velocity_noise_std > 0.0:
+                velocities[e][pairs] += (
+                    rng.standard_normal((robots.size, peds.size, 2)) * t.velocity_noise_std
+                )
+            if t.drop_probability > 0.0:
+                dropped = rng.random((robots.size, peds.size)) < t.drop_probability
+                seen[e][pairs] &= ~dropped
+        return seen
+
+    def debug_info(self) -> dict[str, NDArray[np.float64]]:
+        """``"ped_map/tracks"`` (E, R, N, 2) m, robot frame, of the last call (NaN where not in the map)."""
+        tracks = np.where(self._last_seen[..., None], self._last_tracks, np.nan)
+        return {"ped_map/tracks": np.asarray(tracks, dtype=np.float64)}
