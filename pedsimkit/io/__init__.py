@@ -1,0 +1,30 @@
+"""Real recordings: ROS bag import, the replay dataset, and ETH/UCY trajectories as SPENCER bags.
+
+- :func:`import_bag` reads ROS1 ``.bag`` files or one ROS2 (sqlite3 / mcap) bag with SPENCER,
+  pedsim or people_msgs tracks, tf / odometry, laser scans and velocity commands, and makes the
+  per-frame egocentric maps with the simulator's own rasterisers (:mod:`pedsimkit.sensors.maps`).
+- :class:`Dataset` / :func:`load_dataset`: the ``.npz`` format (docs/datasets.md).
+- :func:`read_trajectories` / :func:`write_trajectory_bag`: ETH/UCY text files -> SPENCER bags.
+- :class:`SpencerBagWriter`: write SPENCER-format bags (exact definitions) in all three storages.
+"""
+
+from pedsimkit.io._bagreader import Bag, TopicInfo
+from pedsimkit.io._bagwriter import SPENCER_TRACKS_TOPIC, SpencerBagWriter
+from pedsimkit.io._dataset import DATASET_KEYS, DATASET_VERSION, Dataset, KeySpec, load_dataset
+from pedsimkit.io._importer import ImportOptions, ImportResult, import_bag, list_topics
+
+__all__ = [
+    "DATASET_KEYS",
+    "DATASET_VERSION",
+    "SPENCER_TRACKS_TOPIC",
+    "Bag",
+    "Dataset",
+    "ImportOptions",
+    "ImportResult",
+    "KeySpec",
+    "SpencerBagWriter",
+    "TopicInfo",
+    "import_bag",
+    "list_topics",
+    "load_dataset",
+]

@@ -1,0 +1,262 @@
+"""``import_bag``: a people-tracking recording -> the replay dataset of :mod:`pedsimkit.io._dataset`.
+
+Pipeline: pick the topics (:mod:`._select`), read every message once (:mod:`._bagreader`,
+:mod:`._extract`), build the transform tree (:mod:`._tf`), place frames on a regular clock
+(:mod:`._frames`), and draw the maps with the simulator's own rasterisers
+(:mod:`pedsimkit.sensors.maps`) so real and simulated maps are made by the same code.
+"""
+
+from __future__ import annotations
+
+import importlib.metadata
+import math
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+from pedsimkit.errors import ConfigError, DataError
+from pedsimkit.io._bagreader import Bag, TopicInfo
+from pedsimkit.io._dataset import DATASET_FORMAT, DATASET_VERSION, Dataset
+from pedsimkit.io._extract import CommandLog, OdometryLog, ScanLog, TrackLog, add_tf_message
+from pedsimkit.io._frames import FrameBuilder
+from pedsimkit.io._select import TopicSelection, select_topics
+from pedsimkit.io._tf import TransformBuffer
+from pedsimkit.sensors.maps import DEFAULT_FOOTPRINT_RADIUS, DEFAULT_VELOCITY_SCALE, MapGeometry
+
+__all__ = ["ImportOptions", "ImportResult", "import_bag", "list_topics"]
+
+
+@dataclass(frozen=True)
+class ImportOptions:
+    """How a recording becomes a dataset (the ``pedsimkit import-bag`` flags).
+
+    Attributes:
+        tracks_topic: track topic; found by type when None.
+        laser_topics: LaserScan topics; every one (but SPENCER's echo1/echo2) when empty.
+        use_laser: read laser scans at all.
+        odom_topic: nav_msgs/Odometry topic; found by type when None.
+        cmd_vel_topic: geometry_msgs/Twist(Stamped) topic of recorded commands; ``/cmd_vel`` or
+            the one topic named like it when None.
+        world_frame: odometry frame the robot moves in (tf parent), ``odom`` in SPENCER bags.
+        base_frame: robot frame (tf child), ``base_footprint`` in SPENCER bags.
+        rate_hz: frames per second; 0 puts one frame at every message of the clock topic (the
+            tracks, else the first laser).
+        goal_horizon_s: the local target is the recorded robot pose this far ahead, s (clamped
+            to the last frame).
+        max_age_s: a track message, scan or command older than this at a frame is not used, s.
+        tf_tolerance_s: how far outside the recorded range a transform may be clamped, s.
+        keep_occluded: draw tracks the tracker flags occluded in the pedestrian map.
+        relative_velocity: pedestrian-map velocities relative to the robot's (absolute otherwise).
+        pedestrian_radius: disc radius of a pedestrian in the map, m.
+        velocity_scale: pedestrian-map velocities are divided by this, m/s.
+        footprint_radius: robot footprint drawn in the sensor map, m (None: none).
+        map_size: cells per side.
+        map_resolution: cell side, m.
+        laser_mount: (x m, y m, yaw deg) of every laser frame in the robot frame, used where the
+            recording has no transform for it (e.g. the mount lives only in the URDF).
+    """
+
+    tracks_topic: str | None = None
+    laser_topics: tuple[str, ...] = ()
+    use_laser: bool = True
+    odom_topic: str | None = None
+    cmd_vel_topic: str | None = None
+    world_frame: str = "odom"
+    base_frame: str = "base_footprint"
+    rate_hz: float = 10.0
+    goal_horizon_s: float = 2.0
+    max_age_s: float = 0.5
+    tf_tolerance_s: float = 0.1
+    keep_occluded: bool = False
+    relative_velocity: bool = False
+    pedestrian_radius: float = 0.3
+    velocity_scale: float = DEFAULT_VELOCITY_SCALE
+    footprint_radius: float | None = DEFAULT_FOOTPRINT_RADIUS
+    map_size: int = 48
+    map_resolution: float = 0.125
+    laser_mount: tuple[float, float, float] | None = None
+
+    def __post_init__(self) -> None:
+        checks = {
+            "rate": (self.rate_hz, self.rate_hz >= 0.0),
+            "goal-horizon": (self.goal_horizon_s, self.goal_horizon_s >= 0.0),
+            "max-age": (self.max_age_s, self.max_age_s > 0.0),
+            "tf-tolerance": (self.tf_tolerance_s, self.tf_tolerance_s >= 0.0),
+            "pedestrian-radius": (self.pedestrian_radius, self.pedestrian_radius >= 0.0),
+            "velocity-scale": (self.velocity_scale, self.velocity_scale > 0.0),
+        }
+        for name, (value, ok) in checks.items():
+            if not (math.isfinite(value) and ok):
+                raise ConfigError(f"--{name}: {value!r} is out of range")
+        if self.footprint_radius is not None and not (self.footprint_radius >= 0.0):
+            raise ConfigError(f"--footprint-radius: {self.footprint_radius!r} must be >= 0")
+        if not self.world_frame or not self.base_frame:
+            raise ConfigError("--odom-frame and --base-frame must not be empty")
+        self.geometry()  # validates size and resolution
+
+    def geometry(self) -> MapGeometry:
+        """The map geometry of both maps."""
+        return MapGeometry(self.map_size, self.map_resolution)
+
+
+@dataclass
+class ImportResult:
+    """What :func:`import_bag` made.
+
+    Attributes:
+        dataset: the dataset (not yet saved).
+        warnings: one line per problem that did not stop the import.
+        messages: messages read and decoded.
+        selection: the topics used.
+    """
+
+    dataset: Dataset
+    warnings: list[str]
+    messages: int
+    selection: TopicSelection
+    counts: dict[str, int] = field(default_factory=dict)
+
+
+def list_topics(paths: Sequence[str | Path]) -> tuple[list[TopicInfo], list[str]]:
+    """Every topic of a recording (name, type, count, decodable) and the definition warnings."""
+    with Bag(paths) as bag:
+        topics = list(bag.topics.values())
+        bag.collect_warnings([t.name for t in topics])
+        return topics, list(bag.warnings)
+
+
+@dataclass
+class _Logs:
+    tracks: TrackLog | None
+    scans: dict[str, ScanLog]
+    odom: OdometryLog | None
+    cmd: CommandLog | None
+    tf: TransformBuffer
+    counts: dict[str, int]
+
+
+def _read(bag: Bag, sel: TopicSelection, options: ImportOptions) -> _Logs:
+    """One pass over the selected topics into columnar logs."""
+    logs = _Logs(
+        TrackLog(sel.tracks[1]) if sel.tracks else None,
+        {t: ScanLog(t) for t in sel.lasers},
+        OdometryLog() if sel.odom else None,
+        CommandLog() if sel.cmd_vel else None,
+        TransformBuffer(options.tf_tolerance_s),
+        {},
+    )
+    static = dict(sel.tf)
+    sinks: dict[str, Any] = {t: logs.scans[t] for t in sel.lasers}
+    if sel.tracks and logs.tracks:
+        sinks[sel.tracks[0]] = logs.tracks
+    if sel.odom and logs.odom:
+        sinks[sel.odom] = logs.odom
+    if sel.cmd_vel and logs.cmd:
+        sinks[sel.cmd_vel[0]] = logs.cmd
+    for topic, record_ns, msg in bag.messages(sel.topics):
+        logs.counts[topic] = logs.counts.get(topic, 0) + 1
+        if topic in static:
+            add_tf_message(logs.tf, msg, static[topic])
+        else:
+            sinks[topic].add(msg, record_ns)
+    for sink in sinks.values():
+        sink.finish()
+    logs.tf.finalize()
+    return logs
+
+
+def _report_skips(bag: Bag, logs: _Logs, warnings: list[str]) -> None:
+    """Warnings for undecodable messages and stamps going backwards; errors when nothing is left."""
+    for topic, count in sorted(bag.skipped.items()):
+        if logs.counts.get(topic, 0) == 0:
+            raise DataError(f"{bag.label}: {topic}: none of its {count} messages could be decoded")
+        warnings.append(f"{bag.label}: {topic}: skipped {count} messages that could not be decoded")
+    named: list[tuple[str, Any]] = [(t, s) for t, s in logs.scans.items()]
+    if logs.tracks is not None:
+        named.append(("tracks", logs.tracks))
+    named += [("odometry", logs.odom), ("cmd_vel", logs.cmd)]
+    for what, log in named:
+        if log is not None and log.backwards:
+            warnings.append(
+                f"{bag.label}: {what}: skipped {log.backwards} messages whose header stamps went backwards"
+            )
+    for (parent, child), count in sorted(logs.tf.skipped_backwards.items()):
+        warnings.append(
+            f"{bag.label}: tf {parent}->{child}: skipped {count} transforms whose stamps went backwards"
+        )
+
+
+def _meta(
+    paths: Sequence[Path], sel: TopicSelection, options: ImportOptions, frames: FrameBuilder
+) -> dict[str, Any]:
+    geometry = options.geometry()
+    return {
+        "format": DATASET_FORMAT,
+        "version": DATASET_VERSION,
+        "pedsimkit_version": _version("pedsimkit"),
+        "rosbags_version": _version("rosbags"),
+        "sources": [str(p) for p in paths],
+        "start_stamp_ns": int(frames.start_ns),
+        "rate_hz": options.rate_hz,
+        "clock": frames.clock,
+        "frames": frames.frame_info(),
+        "topics": {
+            "tracks": sel.tracks[0] if sel.tracks else None,
+            "track_type": sel.tracks[1] if sel.tracks else None,
+            "lasers": list(sel.lasers),
+            "odom": sel.odom,
+            "cmd_vel": sel.cmd_vel[0] if sel.cmd_vel else None,
+            "tf": [t for t, _ in sel.tf],
+        },
+        "map": {
+            "size": geometry.size,
+            "resolution": geometry.resolution,
+            "center": list(geometry.center),
+            "orientation": geometry.orientation,
+        },
+        "options": {k: (list(v) if isinstance(v, tuple) else v) for k, v in asdict(options).items()},
+        "robot_pose_source": frames.pose_source,
+        "robot_velocity_source": frames.velocity_source,
+    }
+
+
+def _version(dist: str) -> str:
+    try:
+        return importlib.metadata.version(dist)
+    except importlib.metadata.PackageNotFoundError:  # pragma: no cover - running from a bare checkout
+        return "unknown"
+
+
+def import_bag(paths: Sequence[str | Path], options: ImportOptions | None = None) -> ImportResult:
+    """Read a recording (ROS1 .bag files, or one ROS2 sqlite3/mcap bag) into a dataset.
+
+    Raises:
+        DataError: unreadable or corrupted bag, missing topics, undecodable types, transform
+            chains that do not connect, or no frame left to write (messages name the bag and topic).
+    """
+    options = options or ImportOptions()
+    warnings: list[str] = []
+    paths = [Path(p) for p in paths]
+    with Bag(paths) as bag:
+        sel = select_topics(
+            bag,
+            warnings,
+            options.tracks_topic,
+            options.laser_topics,
+            options.odom_topic,
+            options.cmd_vel_topic,
+            options.use_laser,
+        )
+        logs = _read(bag, sel, options)
+        warnings[:0] = bag.warnings
+        _report_skips(bag, logs, warnings)
+        frames = FrameBuilder(
+            bag.label, options, logs.tracks, logs.scans, logs.odom, logs.cmd, logs.tf, warnings
+        )
+        arrays = frames.build()
+    dataset = Dataset(**arrays, meta=_meta(paths, sel, options, frames))
+    dataset.meta["warnings"] = list(warnings)
+    dataset.meta["message_counts"] = dict(sorted(logs.counts.items()))
+    dataset.validate(bag.label)
+    return ImportResult(dataset, warnings, sum(logs.counts.values()), sel, dict(logs.counts))
