@@ -132,13 +132,22 @@ def _cast_one(
         # Into the beam-0 frame: translate to the sensor, rotate by -angle0.
         ax, ay = seg[env, j, 0] - ox, seg[env, j, 1] - oy
         bx, by = seg[env, j, 2] - ox, seg[env, j, 3] - oy
-        # Cull by distance: the nearest point of the segment is beyond the maximum range.
+        # Keep only the part of the segment within the maximum range (a hit beyond reads max range
+        # anyway): |a + s e| = max_range at s0, s1. Nothing left: the segment is out of reach.
         ex, ey = bx - ax, by - ay
         len_sq = ex * ex + ey * ey
-        t = 0.0 if len_sq <= 0.0 else min(1.0, max(0.0, -(ax * ex + ay * ey) / len_sq))
-        nx, ny = ax + t * ex, ay + t * ey
-        if nx * nx + ny * ny > max_range * max_range:
+        if len_sq <= 0.0:
             continue
+        half_b = ax * ex + ay * ey
+        disc = half_b * half_b - len_sq * (ax * ax + ay * ay - max_range * max_range)
+        if disc <= 0.0:
+            continue
+        root = math.sqrt(disc)
+        s_lo = max(0.0, (-half_b - root) / len_sq)
+        s_hi = min(1.0, (-half_b + root) / len_sq)
+        if s_lo >= s_hi:
+            continue
+        ax, ay, bx, by = ax + s_lo * ex, ay + s_lo * ey, ax + s_hi * ex, ay + s_hi * ey
         _segment_into(
             c0 * ax + s0 * ay, -s0 * ax + c0 * ay, c0 * bx + s0 * by, -s0 * bx + c0 * by, dirs, increment, out
         )
@@ -167,8 +176,9 @@ def cast_rays(
     dirs: NDArray[np.float64],
     increment: float,
     max_range: float,
-) -> NDArray[np.float64]:
-    """Distance to the first hit of every beam of every sensor.
+    ranges: NDArray[np.float64],
+) -> None:
+    """Distance to the first hit of every beam of every sensor, written into ``ranges``.
 
     Args:
         origins: (K, 2) float64, m, world frame; sensor positions.
@@ -183,14 +193,12 @@ def cast_rays(
         dirs: (B, 2) float64; unit direction of beam i in the beam-0 frame, (cos, sin)(i * increment).
         increment: rad between neighbouring beams (> 0).
         max_range: m; beams with no hit nearer than this read it.
-
-    Returns:
-        (K, B) float64, m: range of the first hit, ``max_range`` for no return; 0 when the sensor
-        sits inside a disc.
+        ranges: (K, B) float64, m, output (a buffer the caller reuses, so that no fresh pages are
+            faulted in every step): range of the first hit, ``max_range`` for no return, 0 when the
+            sensor sits inside a disc.
     """
-    n_sensors = origins.shape[0]
-    ranges = np.full((n_sensors, dirs.shape[0]), max_range)
-    for k in range(n_sensors):
+    for k in range(origins.shape[0]):
+        ranges[k, :] = max_range
         if active[k]:
             _cast_one(
                 k,
@@ -213,21 +221,20 @@ def cast_rays(
 
 @numba.njit(cache=True)
 def beam_points(
-    ranges: NDArray[np.float64], directions: NDArray[np.float64], offset: NDArray[np.float64]
-) -> NDArray[np.float64]:
+    ranges: NDArray[np.float64],
+    directions: NDArray[np.float64],
+    offset: NDArray[np.float64],
+    out: NDArray[np.float64],
+) -> None:
     """End points ``offset + range * direction`` of every beam (numpy is slow on trailing axes of 2).
 
     Args:
         ranges: (K, B) float64, m.
         directions: (B, 2) float64; unit beam directions in the target frame.
         offset: (2,) float64, m; the sensor origin in the target frame.
-
-    Returns:
-        (K, B, 2) float64, m.
+        out: (K, B, 2) float64, m, written in place.
     """
-    out = np.empty((ranges.shape[0], ranges.shape[1], 2))
     for k in range(ranges.shape[0]):
         for i in range(ranges.shape[1]):
             out[k, i, 0] = offset[0] + ranges[k, i] * directions[i, 0]
             out[k, i, 1] = offset[1] + ranges[k, i] * directions[i, 1]
-    return out

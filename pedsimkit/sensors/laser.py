@@ -148,7 +148,8 @@ class LaserScanner:
 
         Returns:
             (E, R, B) float64, m, ranges clipped to [min_range, max_range]; ``max_range`` for beams
-            with no return and for padding or parked robots. With ``noise_std`` > 0, gaussian noise
+            with no return and for padding or parked robots. A buffer of the scanner, overwritten
+            by the next scan (copy it to keep it). With ``noise_std`` > 0, gaussian noise
             from ``ctx.rngs[e]`` is added to the returns of environment ``e`` (one draw of
             (valid robots, B) per environment and call, whatever the batch).
         """
@@ -164,7 +165,8 @@ class LaserScanner:
         segments = np.ascontiguousarray(np.concatenate([start, end], axis=-1), dtype=np.float64)
         circles, circ_valid, circ_owner = self._circles(world)
         present = r.present
-        ranges = cast_rays(
+        ranges = self._buffer("_ranges_buf", (e * n_robots, params.beams))
+        cast_rays(
             np.ascontiguousarray(origins.reshape(-1, 2)),
             np.ascontiguousarray(angle0.reshape(-1), dtype=np.float64),
             np.repeat(np.arange(e, dtype=np.int64), n_robots),
@@ -177,7 +179,9 @@ class LaserScanner:
             self._dirs_beam0,
             float(self._increment),
             cast_range,
-        ).reshape(e, n_robots, -1)
+            ranges,
+        )
+        ranges = ranges.reshape(e, n_robots, -1)
         if params.noise_std > 0.0:
             self._add_noise(ranges, world, ctx, cast_range)
         np.clip(ranges, params.min_range, cast_range, out=ranges)
@@ -209,10 +213,24 @@ class LaserScanner:
         )
 
     def points_robot_frame(self, ranges: FloatArray) -> FloatArray:
-        """(E, R, B, 2) float64, m, robot frame: beam end points for ranges (E, R, B)."""
+        """(E, R, B, 2) float64, m, robot frame: beam end points for ranges (E, R, B).
+
+        The result is a buffer of the scanner, overwritten by the next call.
+        """
         e, n_robots, b = ranges.shape
         flat = np.ascontiguousarray(ranges.reshape(e * n_robots, b))
-        return beam_points(flat, self.beam_directions_robot, self._mount_xy).reshape(e, n_robots, b, 2)
+        out = self._buffer("_points_buf", (e * n_robots, b, 2))
+        beam_points(flat, self.beam_directions_robot, self._mount_xy, out)
+        return out.reshape(e, n_robots, b, 2)
+
+    def _buffer(self, name: str, shape: tuple[int, ...]) -> FloatArray:
+        """A float64 work array kept between calls: big arrays allocated afresh every step cost
+        more in page faults than the kernels that fill them."""
+        buf: FloatArray | None = getattr(self, name, None)
+        if buf is None or buf.shape != shape:
+            buf = np.empty(shape)
+            setattr(self, name, buf)
+        return buf
 
 
 class Laser(Sensor):

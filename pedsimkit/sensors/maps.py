@@ -250,7 +250,8 @@ def rasterize_sensor_map(
         points: (K, P, 2) float64, m, robot frame; e.g. laser end points. Non-finite points are skipped.
         valid: (K, P) bool; which points are obstacle returns.
         geometry: the map geometry.
-        footprint_radius: m, scalar or (K,) per map; None: no footprint.
+        footprint_radius: m, scalar or (K,) per map (a negative entry: no footprint on that map);
+            None: no footprint.
         inflation_radius: m, >= 0.
 
     Returns:
