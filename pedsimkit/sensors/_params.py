@@ -73,7 +73,7 @@ class LaserParams(BaseModel):
     pedestrians: Literal["legs", "disc", "none"] = Field(
         "legs", description="pedestrians as two swinging legs, as their body disc, or invisible"
     )
-    legs: LegParams = Field(default_factory=LegParams)
+    legs: LegParams = Field(default_factory=LegParams, description="leg model (with pedestrians = legs)")
     see_robots: bool = Field(
         True, description="other robots in the scene block beams (as discs of their radius)"
     )

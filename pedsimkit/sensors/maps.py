@@ -19,6 +19,7 @@ stated; maps are float32.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 from typing import Literal
 
@@ -223,13 +224,19 @@ def _per_map(value: float | ArrayLike | None, count: int, name: str) -> FloatArr
     return np.ascontiguousarray(arr)
 
 
+@functools.lru_cache(maxsize=32)
 def _dilation_offsets(radius: float, resolution: float) -> NDArray[np.int64]:
-    """(M, 2) int64 (d_row, d_col) of the cells whose centres lie within ``radius`` of a cell centre."""
+    """(M, 2) int64 (d_row, d_col) of the cells whose centres lie within ``radius`` of a cell centre.
+
+    Cached per (radius, resolution): the same few settings come back every step.
+    """
     reach = int(np.floor(radius / resolution + 1e-9))
     d = np.arange(-reach, reach + 1)
     dr, dc = np.meshgrid(d, d, indexing="ij")
     keep = (dr * dr + dc * dc) * resolution * resolution <= radius * radius + 1e-12
-    return np.stack([dr[keep], dc[keep]], axis=-1).astype(np.int64)
+    offsets = np.stack([dr[keep], dc[keep]], axis=-1).astype(np.int64)
+    offsets.flags.writeable = False  # shared by every caller through the cache
+    return offsets
 
 
 def rasterize_sensor_map(
@@ -266,7 +273,8 @@ def rasterize_sensor_map(
     k = pts.shape[0]
     out = np.zeros((k, 1, geometry.size, geometry.size), dtype=np.float32)
     affine = geometry.affine
-    _raster.mark_points(pts, mask, affine, _dilation_offsets(inflation_radius, geometry.resolution), out)
+    offsets = _dilation_offsets(float(inflation_radius), float(geometry.resolution))
+    _raster.mark_points(pts, mask, affine, offsets, out)
     radius = _per_map(footprint_radius, k, "footprint_radius")
     _raster.mark_footprints(np.where(radius >= 0.0, radius / geometry.resolution, -1.0), affine, out)
     return out
