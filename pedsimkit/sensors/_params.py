@@ -9,7 +9,15 @@ from __future__ import annotations
 from collections.abc import Mapping
 from typing import Any, Literal, TypeVar
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    ValidationError,
+    ValidationInfo,
+    field_validator,
+    model_validator,
+)
 
 from pedsimkit.core.plugins import format_validation_error
 from pedsimkit.errors import ConfigError
@@ -78,11 +86,13 @@ class LaserParams(BaseModel):
         True, description="other robots in the scene block beams (as discs of their radius)"
     )
 
-    @model_validator(mode="after")
-    def _ranges_ordered(self) -> LaserParams:
-        if self.min_range >= self.max_range:
-            raise ValueError(f"min_range ({self.min_range}) must be below max_range ({self.max_range})")
-        return self
+    @field_validator("min_range")
+    @classmethod
+    def _below_max_range(cls, value: float, info: ValidationInfo) -> float:
+        max_range = info.data.get("max_range")  # absent when max_range itself was invalid
+        if max_range is not None and value >= max_range:
+            raise ValueError(f"must be below max_range ({max_range}), got {value}")
+        return value
 
 
 class MapParams(BaseModel):

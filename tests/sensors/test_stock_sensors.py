@@ -188,7 +188,7 @@ def test_same_seed_same_observations_and_batch_equals_single_envs():
         ("laser", {"beams": 0}, "beams"),
         ("laser", {"max_range": -1.0}, "max_range"),
         ("laser", {"fov_deg": float("nan")}, "fov_deg"),
-        ("laser", {"min_range": 12.0}, "min_range (12.0) must be below max_range (10.0)"),
+        ("laser", {"min_range": 12.0}, "min_range: Value error, must be below max_range (10.0), got 12.0"),
         ("laser", {"legs": {"radius": 0.0}}, "legs.radius"),
         ("laser", {"beam": 10}, "beam"),
         ("sensor-map", {"map": {"size": 0}}, "map.size"),
