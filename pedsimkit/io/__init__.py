@@ -12,6 +12,14 @@ from pedsimkit.io._bagreader import Bag, TopicInfo
 from pedsimkit.io._bagwriter import SPENCER_TRACKS_TOPIC, SpencerBagWriter
 from pedsimkit.io._dataset import DATASET_KEYS, DATASET_VERSION, Dataset, KeySpec, load_dataset
 from pedsimkit.io._importer import ImportOptions, ImportResult, import_bag, list_topics
+from pedsimkit.io._trajectories import (
+    EgoPedestrian,
+    PathFollower,
+    Trajectories,
+    VirtualRobot,
+    read_trajectories,
+    write_trajectory_bag,
+)
 
 __all__ = [
     "DATASET_KEYS",
@@ -19,12 +27,18 @@ __all__ = [
     "SPENCER_TRACKS_TOPIC",
     "Bag",
     "Dataset",
+    "EgoPedestrian",
     "ImportOptions",
     "ImportResult",
     "KeySpec",
+    "PathFollower",
     "SpencerBagWriter",
     "TopicInfo",
+    "Trajectories",
+    "VirtualRobot",
     "import_bag",
     "list_topics",
     "load_dataset",
+    "read_trajectories",
+    "write_trajectory_bag",
 ]
