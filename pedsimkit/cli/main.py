@@ -28,6 +28,7 @@ app = typer.Typer(
 COMMAND_MODULES = [
     "pedsimkit.cli.plugins_cmd",
     "pedsimkit.cli.simulate",
+    "pedsimkit.cli.bags",
 ]
 """Modules whose ``register(app)`` adds sub-commands, in help order."""
 
