@@ -29,6 +29,7 @@ COMMAND_MODULES = [
     "pedsimkit.cli.plugins_cmd",
     "pedsimkit.cli.simulate",
     "pedsimkit.cli.bags",
+    "pedsimkit.cli.train",
 ]
 """Modules whose ``register(app)`` adds sub-commands, in help order."""
 
@@ -57,13 +58,10 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         typer.echo("error: interrupted", err=True)
         return 130
-    except Exception as exc:  # click usage errors arrive here in non-standalone mode
-        import click
-
-        if isinstance(exc, click.ClickException):
-            typer.echo(f"error: {exc.format_message()}", err=True)
-            return 2
-        raise
+    except typer.exceptions.TyperException as exc:  # usage errors (bad option, missing argument)
+        message = exc.format_message() if hasattr(exc, "format_message") else str(exc)
+        typer.echo(f"error: {message}", err=True)
+        return 2
     return 0
 
 

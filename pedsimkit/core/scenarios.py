@@ -65,6 +65,7 @@ class ScenarioParams(BaseModel):
     clearance: float = Field(0.1, ge=0.0, description="extra gap between generated starts, m")
     corridor_width: float = Field(2.4, gt=0.5, description="corridor scenario width, m")
     corridor_length: float = Field(11.0, gt=2.0, description="corridor scenario length, m")
+    goal_distance: tuple[float, float] = Field((1.5, 3.0), description="empty scenario: start-goal distance range, m")
 
     @field_validator("on_goal", mode="before")
     @classmethod
@@ -256,15 +257,15 @@ def corridor_scenario(rng: np.random.Generator, behavior: BehaviorChoice, params
 
 
 def empty_scenario(rng: np.random.Generator, behavior: BehaviorChoice, params: ScenarioParams) -> Scene:
-    """An empty room with one robot and its goal 1.5-3 m away: the easy scene of smoke tests."""
+    """An empty room with one robot and its goal 1.5-3 m away (``goal_distance``): the easy scene of smoke tests."""
     mixture = StrategyMixture.of(behavior)
-    scene = Scene(name="empty", bounds=_room(params), min_goal_distance=1.5)
+    scene = Scene(name="empty", bounds=_room(params), min_goal_distance=params.goal_distance[0])
     lo, hi = params.start_margin, params.room_size - params.start_margin
     scene.goal_region = (lo, lo, hi, hi)
     for _ in range(1 if params.robots is None else params.robots):
         start = rng.uniform(lo + 1.0, hi - 1.0, size=2)
         angle = rng.uniform(-np.pi, np.pi)
-        goal = start + rng.uniform(1.5, 3.0) * np.array([np.cos(angle), np.sin(angle)])
+        goal = start + rng.uniform(*params.goal_distance) * np.array([np.cos(angle), np.sin(angle)])
         goal = np.clip(goal, lo, hi)
         scene.robots.append(RobotSpec(tuple(start), tuple(goal), heading=float(rng.uniform(-np.pi, np.pi)),
                                       radius=params.robot_radius))

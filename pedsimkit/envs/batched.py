@@ -289,9 +289,9 @@ class CrowdNavVecEnv:
             collision_robot=hit_robot & active,
             collision_obstacle=hit_obstacle & active,
             collided_pedestrian=np.where(active, ped_hit, -1),
-            collided_strategy=np.where(ped_hit >= 0, strategy[a_env, np.maximum(ped_hit, 0)], -1),
+            collided_strategy=_strategy_of(strategy, a_env, ped_hit),
             nearest_pedestrian_distance=nearest,
-            nearest_pedestrian_strategy=np.where(nearest_index >= 0, strategy[a_env, np.maximum(nearest_index, 0)], -1),
+            nearest_pedestrian_strategy=_strategy_of(strategy, a_env, nearest_index),
             episode_return=np.where(done, self.episode_return, 0.0),
             episode_length=np.where(done, self.episode_length, 0),
             reward_terms=terms,
@@ -371,6 +371,13 @@ class CrowdNavVecEnv:
             for key, value in sensor.debug_info().items():
                 merged[f"{sensor.name}/{key}"] = value
         return merged
+
+
+def _strategy_of(strategy: NDArray[np.int64], agent_env: NDArray[np.int64], index: NDArray[np.int64]) -> NDArray[np.int64]:
+    """Strategy index of pedestrian ``index[a]`` of each agent's environment; -1 where index is -1."""
+    if strategy.shape[1] == 0:
+        return np.full(index.shape, -1, np.int64)
+    return np.where(index >= 0, strategy[agent_env, np.maximum(index, 0)], -1)
 
 
 def _is_scenario_file(name: str) -> bool:

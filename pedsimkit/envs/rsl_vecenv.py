@@ -5,7 +5,10 @@ The contract (notes/rsl_rl.md): TensorDict observations with ``batch_size=[num_e
 truncations only (PPO bootstraps them), ``extras["log"]`` holds per-episode values of the episodes
 that ended in this step (rsl-rl concatenates them over the iteration and logs the mean, so these
 are true rates over finished episodes). Discrete actions arrive as one float index per agent
-(``num_actions = 1``). Buffers are allocated once, outside inference mode, and updated in place.
+(``num_actions = 1``).
+
+Every step returns *new* tensors: PPO keeps a reference to the observation it acted on until the
+step is recorded, so updating one buffer in place would store the next observation instead.
 """
 
 from __future__ import annotations
@@ -42,23 +45,15 @@ class RslRlNavEnv(VecEnv):
         self.num_actions = 1 if config.action == "discrete" else 2
         self.max_episode_length = config.max_episode_steps
         self.episode_length_buf = torch.zeros(self.num_envs, dtype=torch.long, device=self.device)
-        self._obs = TensorDict(
-            {
-                key: torch.zeros((self.num_envs, *spec.shape), dtype=torch.float32, device=self.device)
-                for key, spec in self.env.observation_specs.items()
-            },
+        self._synced_lengths = np.zeros(self.num_envs, np.int64)
+        self._obs = self._to_tensordict(self.env.observe())
+
+    def _to_tensordict(self, observation: dict[str, np.ndarray]) -> TensorDict:
+        return TensorDict(
+            {key: torch.from_numpy(np.ascontiguousarray(value)).to(self.device) for key, value in observation.items()},
             batch_size=[self.num_envs],
             device=self.device,
         )
-        self._rewards = torch.zeros(self.num_envs, dtype=torch.float32, device=self.device)
-        self._dones = torch.zeros(self.num_envs, dtype=torch.bool, device=self.device)
-        self._time_outs = torch.zeros(self.num_envs, dtype=torch.bool, device=self.device)
-        self._synced_lengths = np.zeros(self.num_envs, np.int64)
-        self._write_observation(self.env.observe())
-
-    def _write_observation(self, observation: dict[str, np.ndarray]) -> None:
-        for key, value in observation.items():
-            self._obs[key].copy_(torch.from_numpy(value))
 
     def get_observations(self) -> TensorDict:
         """The current observation: {sensor_map (A,1,48,48), ped_map (A,3,48,48), goal (A,3), ...}."""
@@ -71,14 +66,14 @@ class RslRlNavEnv(VecEnv):
             # The runner rewrote the buffer (random initial episode lengths): adopt it.
             self.env.episode_length = lengths.astype(np.int64).copy()
         observation, reward, terminated, truncated, info = self.env.step(actions.detach().cpu().numpy())
-        self._write_observation(observation)
-        self._rewards.copy_(torch.from_numpy(reward.astype(np.float32)))
-        self._dones.copy_(torch.from_numpy(terminated | truncated))
-        self._time_outs.copy_(torch.from_numpy(truncated))
+        self._obs = self._to_tensordict(observation)
+        rewards = torch.from_numpy(reward.astype(np.float32)).to(self.device)
+        dones = torch.from_numpy(terminated | truncated).to(self.device)
+        time_outs = torch.from_numpy(truncated.copy()).to(self.device)
         self._synced_lengths = self.env.episode_length.copy()
         self.episode_length_buf.copy_(torch.from_numpy(self._synced_lengths))
-        extras = {"time_outs": self._time_outs, "log": self.episode_log(info)}
-        return self._obs, self._rewards, self._dones, extras
+        extras = {"time_outs": time_outs, "log": self.episode_log(info)}
+        return self._obs, rewards, dones, extras
 
     def episode_log(self, info: StepInfo) -> dict[str, torch.Tensor]:
         """Per-episode values of the episodes that ended now, by metric and by group."""

@@ -6,9 +6,10 @@ from collections.abc import Sequence
 
 from pedsimkit.core.hookspecs import hookimpl
 from pedsimkit.core.policy import Policy
+from pedsimkit.policies.ppo_plugin import PPOPolicy
 from pedsimkit.policies.straight import StraightToGoal
 
 
 @hookimpl
 def pedsimkit_policies() -> Sequence[type[Policy]]:
-    return [StraightToGoal]
+    return [StraightToGoal, PPOPolicy]

@@ -1,0 +1,28 @@
+# PPO-PSC (continuous actions, sensor map + pedestrian map) on the paper's training mixture:
+name: ppo_psc_mixed
+seed: 0
+device: cpu
+env:
+  groups:
+    - {scenario: random, behavior: orca, count: 4}
+    - {scenario: random, behavior: sfm, count: 4}
+    - {scenario: circular, behavior: orca, count: 4}
+    - {scenario: circular, behavior: sfm, count: 4}
+  action: continuous
+  max_episode_steps: 200          # paper, Table I
+  reward: {arrival: 500, collision: -500, eps1: 50, eps2: 200, step: -5}   # paper, Sec. IV-A
+policy:
+  variant: psc
+  network: {channels: [16, 32, 32], kernel_sizes: [3, 3, 3], feature_dim: 512, hidden_dims: [512, 512]}
+algorithm:
+  learning_rate: 5.0e-5           # paper, Table I (policy)
+  critic_learning_rate: 1.0e-3    # paper, Table I (value)
+  gamma: 0.99                     # paper, Table I
+  lam: 0.95
+  num_learning_epochs: 3
+  num_mini_batches: 4
+  entropy_coef: 0.01
+runner:
+  iterations: 600
+  transitions_per_update: 2048    # paper, Table I: buffer size
+  save_interval: 10

@@ -1,0 +1,153 @@
+"""Training configuration: one YAML file describes a run (docs/training.md).
+
+Validated on load; an error names the file and the field path, e.g.
+``configs/x.yaml: algorithm.learning_rate: Input should be greater than 0 (got -1)``.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Any, Literal
+
+import yaml
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+
+from pedsimkit.core.plugins import format_validation_error
+from pedsimkit.envs.config import EnvConfig
+from pedsimkit.errors import ConfigError
+from pedsimkit.policies.network import NetworkConfig
+
+__all__ = ["VARIANTS", "AlgorithmConfig", "PolicyConfig", "RunnerConfig", "TrainConfig", "load_train_config"]
+
+VARIANTS: dict[str, dict[str, Any]] = {
+    "psd": {"action": "discrete", "groups": ["sensor_map", "ped_map", "goal"]},
+    "psc": {"action": "continuous", "groups": ["sensor_map", "ped_map", "goal"]},
+    "sd": {"action": "discrete", "groups": ["sensor_map", "goal"]},
+}
+"""The paper's variants: PPO-PSD (discrete, both maps), PPO-PSC (continuous, both maps), PPO-SD
+(discrete, sensor map only)."""
+
+
+class PolicyConfig(BaseModel):
+    """Which variant and the open details of its network."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    variant: Literal["psd", "psc", "sd"] = "psd"
+    network: NetworkConfig = Field(default_factory=NetworkConfig)
+    init_std: float = Field(0.3, gt=0, description="continuous head: initial action std (v m/s, w rad/s)")
+    goal_normalization: bool = Field(True, description="running mean/std normalisation of the target pose")
+
+
+class AlgorithmConfig(BaseModel):
+    """PPO hyper-parameters (rsl-rl's names); defaults from the paper's Table I where it gives them."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    learning_rate: float = Field(5e-5, gt=0, description="policy learning rate (paper: 5e-5)")
+    critic_learning_rate: float | None = Field(1e-3, gt=0, description="value learning rate (paper: 1e-3); None: one rate")
+    gamma: float = Field(0.99, gt=0, le=1, description="discount (paper: 0.99)")
+    lam: float = Field(0.95, ge=0, le=1, description="GAE lambda")
+    clip_param: float = Field(0.2, gt=0)
+    num_learning_epochs: int = Field(5, ge=1)
+    num_mini_batches: int = Field(4, ge=1)
+    entropy_coef: float = Field(0.01, ge=0)
+    value_loss_coef: float = Field(1.0, ge=0)
+    max_grad_norm: float = Field(1.0, gt=0)
+    use_clipped_value_loss: bool = Field(
+        False, description="rsl-rl clips value updates to +-clip_param, far too tight for the paper's +-500 rewards"
+    )
+    schedule: Literal["fixed", "adaptive"] = "fixed"
+    desired_kl: float = Field(0.01, gt=0)
+
+    @model_validator(mode="after")
+    def _split_needs_fixed(self) -> AlgorithmConfig:
+        if self.critic_learning_rate is not None and self.schedule != "fixed":
+            raise ValueError("schedule 'adaptive' uses one learning rate: set critic_learning_rate to null")
+        return self
+
+
+class RunnerConfig(BaseModel):
+    """Iterations, rollout size, checkpoints."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    iterations: int = Field(500, ge=1, description="PPO updates in the whole run")
+    transitions_per_update: int = Field(2048, ge=1, description="paper's buffer size: rollout = this many robot steps")
+    save_interval: int = Field(25, ge=1, description="checkpoint every this many iterations (and at the end)")
+    keep_checkpoints: int = Field(5, ge=1, description="older checkpoints are deleted beyond this many")
+
+
+class LoggingConfig(BaseModel):
+    """Where logs go."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    tensorboard: bool = True
+    progress_bar: bool = True
+
+
+class TrainConfig(BaseModel):
+    """A training run: environments, policy, algorithm, runner, seed, device, logging."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    name: str = "run"
+    seed: int = 0
+    device: str = Field("cpu", description="cpu or cuda[:k]; under torchrun each rank uses cuda:LOCAL_RANK")
+    env: EnvConfig = Field(default_factory=EnvConfig)
+    policy: PolicyConfig = Field(default_factory=PolicyConfig)
+    algorithm: AlgorithmConfig = Field(default_factory=AlgorithmConfig)
+    runner: RunnerConfig = Field(default_factory=RunnerConfig)
+    logging: LoggingConfig = Field(default_factory=LoggingConfig)
+
+    @model_validator(mode="after")
+    def _variant_consistent(self) -> TrainConfig:
+        variant = VARIANTS[self.policy.variant]
+        if self.env.action != variant["action"]:
+            raise ValueError(
+                f"policy.variant {self.policy.variant!r} needs env.action {variant['action']!r}, got {self.env.action!r}"
+            )
+        return self
+
+    def num_steps_per_env(self, num_agents: int) -> int:
+        """Rollout length per agent so that one update sees >= ``transitions_per_update`` robot steps."""
+        return max(1, math.ceil(self.runner.transitions_per_update / num_agents))
+
+    @property
+    def observation_groups(self) -> list[str]:
+        """Observation keys the variant's network reads."""
+        groups: list[str] = VARIANTS[self.policy.variant]["groups"]
+        return groups
+
+
+def load_train_config(path: str | Path, overrides: dict[str, Any] | None = None) -> TrainConfig:
+    """Read a YAML training config with ``yaml.safe_load`` and validate it.
+
+    Raises:
+        ConfigError: unreadable file, YAML error, or invalid field (named with its path).
+    """
+    path = Path(path)
+    try:
+        data = yaml.safe_load(path.read_text(encoding="utf-8"))
+    except OSError as exc:
+        raise ConfigError(f"{path}: cannot read config: {exc.strerror or exc}") from None
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f" at line {mark.line + 1}" if mark is not None else ""
+        raise ConfigError(f"{path}: invalid YAML{where}: {getattr(exc, 'problem', exc)}") from None
+    if data is None:
+        data = {}
+    if not isinstance(data, dict):
+        raise ConfigError(f"{path}: a training config is a mapping, got {type(data).__name__}")
+    for key, value in (overrides or {}).items():
+        node = data
+        *parents, leaf = key.split(".")
+        for part in parents:
+            node = node.setdefault(part, {})
+        node[leaf] = value
+    try:
+        return TrainConfig.model_validate(data)
+    except ValidationError as exc:
+        raise ConfigError(f"{path}: {format_validation_error(exc)}") from None

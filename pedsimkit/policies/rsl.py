@@ -1,0 +1,335 @@
+"""All rsl-rl glue in one place (rsl-rl-lib >= 5.5): model, categorical head, split-LR PPO, runner.
+
+Behaviour and sensor plug-ins never import rsl_rl; only this module, the VecEnv adapter
+(:mod:`pedsimkit.envs.rsl_vecenv`) and the trainer do.
+
+- :class:`MapNavModel`: the paper's network (:mod:`pedsimkit.policies.network`) as an rsl-rl model:
+  4-D observation groups (the maps) go through the conv trunk, 2-D groups (the target pose) through
+  the optional empirical normaliser and a linear projection; rsl-rl's MLP is the FC 512 x 2 + head.
+- :class:`CategoricalDistribution`: rsl-rl ships Gaussian and Beta only; a discrete head plugs in
+  through ``distribution_cfg`` with ``num_actions = 1`` (the index travels as a float).
+- :class:`SplitLRPPO`: PPO with the paper's separate policy (5e-5) and value (1e-3) learning rates.
+- :class:`NavRunner`: ``OnPolicyRunner`` with atomic checkpoints, safe (``weights_only``) loading,
+  a tqdm progress bar and per-iteration callbacks.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import os
+import statistics
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import torch
+from rsl_rl.algorithms import PPO
+from rsl_rl.models import MLPModel
+from rsl_rl.modules.distribution import Distribution
+from rsl_rl.runners import OnPolicyRunner
+from rsl_rl.utils import check_nan
+from tensordict import TensorDict
+from torch import nn
+from torch.distributions import Categorical
+
+from pedsimkit.errors import DataError
+from pedsimkit.policies.network import MapEncoder, NetworkConfig
+
+__all__ = ["CategoricalDistribution", "MapNavModel", "NavRunner", "SplitLRPPO", "load_checkpoint_dict"]
+
+
+class CategoricalDistribution(Distribution):
+    """A categorical action head over ``num_categories`` choices (rsl-rl ``Distribution`` API).
+
+    The actor's MLP outputs ``num_categories`` logits; an action is the chosen index as a float
+    tensor of shape (B, 1) (rsl-rl stores actions as floats of ``env.num_actions = 1``).
+    """
+
+    def __init__(self, output_dim: int, num_categories: int = 28) -> None:
+        super().__init__(output_dim)
+        if output_dim != 1:
+            raise ValueError(f"a categorical head needs env.num_actions == 1, got {output_dim}")
+        self.num_categories = num_categories
+        self._distribution: Categorical | None = None
+
+    def update(self, mlp_output: torch.Tensor) -> None:
+        self._distribution = Categorical(logits=mlp_output, validate_args=False)
+
+    def sample(self) -> torch.Tensor:
+        assert self._distribution is not None
+        return self._distribution.sample().unsqueeze(-1).float()
+
+    def deterministic_output(self, mlp_output: torch.Tensor) -> torch.Tensor:
+        return mlp_output.argmax(dim=-1, keepdim=True).float()
+
+    def as_deterministic_output_module(self) -> nn.Module:
+        return _ArgmaxIndex()
+
+    @property
+    def input_dim(self) -> int:
+        return self.num_categories
+
+    @property
+    def probabilities(self) -> torch.Tensor:
+        """(B, num_categories) action probabilities of the last update."""
+        assert self._distribution is not None
+        return self._distribution.probs
+
+    @property
+    def mean(self) -> torch.Tensor:
+        # The expected index; only used for logging.
+        index = torch.arange(self.num_categories, device=self.probabilities.device, dtype=torch.float32)
+        return (self.probabilities * index).sum(-1, keepdim=True)
+
+    @property
+    def std(self) -> torch.Tensor:
+        # rsl-rl logs "mean action std"; the entropy is the meaningful spread of a categorical.
+        return self.entropy.unsqueeze(-1)
+
+    @property
+    def entropy(self) -> torch.Tensor:
+        assert self._distribution is not None
+        return self._distribution.entropy()
+
+    @property
+    def params(self) -> tuple[torch.Tensor, ...]:
+        assert self._distribution is not None
+        return (self._distribution.logits,)
+
+    def log_prob(self, outputs: torch.Tensor) -> torch.Tensor:
+        assert self._distribution is not None
+        return self._distribution.log_prob(outputs.squeeze(-1).long())
+
+    def kl_divergence(self, old_params: tuple[torch.Tensor, ...], new_params: tuple[torch.Tensor, ...]) -> torch.Tensor:
+        return torch.distributions.kl_divergence(
+            Categorical(logits=old_params[0], validate_args=False), Categorical(logits=new_params[0], validate_args=False)
+        )
+
+    def init_mlp_weights(self, mlp: nn.Module) -> None:
+        # Small last layer: a near-uniform first policy over the 28 actions.
+        last = [m for m in mlp.modules() if isinstance(m, nn.Linear)][-1]
+        nn.init.orthogonal_(last.weight, gain=0.01)
+        nn.init.zeros_(last.bias)
+
+
+class _ArgmaxIndex(nn.Module):
+    def forward(self, logits: torch.Tensor) -> torch.Tensor:
+        return logits.argmax(dim=-1, keepdim=True).float()
+
+
+class MapNavModel(MLPModel):
+    """rsl-rl model for map observations (actor or critic).
+
+    Observation groups of the model's set with 4 dims (B, C, H, W) are maps; groups with 2 dims
+    (B, D) are vectors (the target pose). Extra keyword ``network`` takes a :class:`NetworkConfig`
+    dict; ``hidden_dims`` default to the network's (512, 512).
+    """
+
+    def __init__(
+        self,
+        obs: TensorDict,
+        obs_groups: dict[str, list[str]],
+        obs_set: str,
+        output_dim: int,
+        network: dict[str, Any] | None = None,
+        hidden_dims: tuple[int, ...] | list[int] | None = None,
+        activation: str = "relu",
+        obs_normalization: bool = True,
+        distribution_cfg: dict[str, Any] | None = None,
+    ) -> None:
+        net = NetworkConfig.model_validate(network or {})
+        object.__setattr__(self, "_net_config", net)
+        super().__init__(
+            obs, obs_groups, obs_set, output_dim,
+            hidden_dims=tuple(hidden_dims) if hidden_dims is not None else net.hidden_dims,
+            activation=activation, obs_normalization=obs_normalization, distribution_cfg=distribution_cfg,
+        )
+
+    def _get_obs_dim(self, obs: TensorDict, obs_groups: dict[str, list[str]], obs_set: str) -> tuple[list[str], int]:
+        groups = list(obs_groups[obs_set])
+        self.map_groups = [g for g in groups if obs[g].dim() == 4]
+        self.vector_groups = [g for g in groups if obs[g].dim() == 2]
+        other = [g for g in groups if g not in self.map_groups and g not in self.vector_groups]
+        if other or not self.map_groups:
+            raise ValueError(f"MapNavModel needs >= 1 map group (B, C, H, W) and vector groups (B, D); got {groups}")
+        net: NetworkConfig = self._net_config  # type: ignore[attr-defined]
+        size = int(obs[self.map_groups[0]].shape[-1])
+        self.map_encoder = MapEncoder([int(obs[g].shape[1]) for g in self.map_groups], size, net)
+        vector_dim = sum(int(obs[g].shape[-1]) for g in self.vector_groups)
+        self.goal_projection = nn.Linear(vector_dim, net.goal_dim) if vector_dim else None
+        return self.vector_groups, vector_dim
+
+    def _get_latent_dim(self) -> int:
+        net: NetworkConfig = self._net_config  # type: ignore[attr-defined]
+        return net.feature_dim + (net.goal_dim if self.goal_projection is not None else 0)
+
+    def get_latent(self, obs: TensorDict, masks: torch.Tensor | None = None, hidden_state: Any = None) -> torch.Tensor:
+        features = self.map_encoder([obs[g] for g in self.map_groups])
+        if self.goal_projection is None:
+            return features
+        vectors = self.obs_normalizer(torch.cat([obs[g] for g in self.vector_groups], dim=-1))
+        return torch.cat([features, self.goal_projection(vectors)], dim=-1)
+
+    def update_normalization(self, obs: TensorDict) -> None:
+        if self.obs_normalization and self.vector_groups:
+            self.obs_normalizer.update(torch.cat([obs[g] for g in self.vector_groups], dim=-1))  # type: ignore[operator]
+
+    def deterministic_forward(self, maps: list[torch.Tensor], vectors: torch.Tensor | None) -> torch.Tensor:
+        """Export path: raw head output from explicit tensors (logits, means or value)."""
+        features = self.map_encoder(maps)
+        if self.goal_projection is not None and vectors is not None:
+            features = torch.cat([features, self.goal_projection(self.obs_normalizer(vectors))], dim=-1)
+        out: torch.Tensor = self.mlp(features)
+        return out
+
+
+class SplitLRPPO(PPO):
+    """PPO with separate learning rates for the policy and the value network (paper, Table I).
+
+    ``learning_rate`` is the actor's; ``critic_learning_rate`` the critic's. Parameters shared by
+    both (a shared encoder) stay in the actor's group only. Needs ``schedule="fixed"``: rsl-rl's
+    adaptive schedule writes one rate into every group.
+    """
+
+    def __init__(self, *args: Any, critic_learning_rate: float = 1e-3, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        if self.schedule != "fixed":
+            raise ValueError("SplitLRPPO needs schedule='fixed' (the adaptive schedule uses one learning rate)")
+        actor_params = list(self.actor.parameters())
+        seen = {id(p) for p in actor_params}
+        critic_params = [p for p in self.critic.parameters() if id(p) not in seen]
+        optimizer_class = type(self.optimizer)
+        self.optimizer = optimizer_class(
+            [
+                {"params": actor_params, "lr": self.learning_rate},
+                {"params": critic_params, "lr": critic_learning_rate},
+            ]
+        )
+        self.critic_learning_rate = critic_learning_rate
+
+
+def load_checkpoint_dict(path: str | Path, map_location: str | torch.device = "cpu") -> dict[str, Any]:
+    """Load a checkpoint with ``weights_only=True`` (no arbitrary unpickling).
+
+    Raises:
+        DataError: missing, truncated, corrupt or not a pedsimkit checkpoint (names the file).
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise DataError(f"{path}: checkpoint not found")
+    try:
+        data = torch.load(path, map_location=map_location, weights_only=True)
+    except Exception as exc:
+        first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        raise DataError(f"{path}: not a readable checkpoint ({type(exc).__name__}: {first[:200]})") from None
+    if not isinstance(data, dict) or "actor_state_dict" not in data:
+        raise DataError(f"{path}: not a pedsimkit checkpoint (no actor_state_dict)")
+    return data
+
+
+class NavRunner(OnPolicyRunner):
+    """``OnPolicyRunner`` with atomic, safely loaded checkpoints and a progress bar.
+
+    Args:
+        env, train_cfg, log_dir, device: as rsl-rl's runner.
+        checkpoint_extra: JSON-able data stored in every checkpoint (the resolved config).
+    """
+
+    def __init__(self, env: Any, train_cfg: dict[str, Any], log_dir: str | None, device: str = "cpu",
+                 checkpoint_extra: dict[str, Any] | None = None) -> None:
+        self.checkpoint_extra = checkpoint_extra or {}
+        self.next_iteration = 0
+        # rsl-rl prints the model summaries; keep them out of the user's terminal.
+        with contextlib.redirect_stdout(io.StringIO()):
+            super().__init__(env, train_cfg, log_dir=log_dir, device=device)
+
+    def save(self, path: str, infos: dict[str, Any] | None = None) -> None:
+        """Write the checkpoint to a temporary sibling, fsync, then rename: never a half-written file."""
+        saved = self.alg.save()
+        saved["iter"] = self.current_learning_iteration
+        saved["infos"] = {**self.checkpoint_extra, **(infos or {})}
+        target = Path(path)
+        tmp = target.with_name(f".{target.name}.tmp")
+        with open(tmp, "wb") as handle:
+            torch.save(saved, handle)
+            handle.flush()
+            os.fsync(handle.fileno())
+        os.replace(tmp, target)
+
+    def load(self, path: str, load_cfg: dict[str, Any] | None = None, strict: bool = True,
+             map_location: str | None = None) -> dict[str, Any]:
+        """Restore models, optimiser and iteration from ``path``, loaded with ``weights_only=True``."""
+        loaded = load_checkpoint_dict(path, map_location or self.device)
+        if self.alg.load(loaded, load_cfg, strict):
+            self.current_learning_iteration = int(loaded["iter"])
+            self.next_iteration = self.current_learning_iteration + 1
+        infos: dict[str, Any] = loaded.get("infos") or {}
+        return infos
+
+    def learn_with_progress(
+        self,
+        total_iterations: int,
+        checkpoint_dir: Path,
+        save_interval: int,
+        on_iteration: Callable[[int, dict[str, float]], None] | None = None,
+        show_progress: bool = True,
+    ) -> None:
+        """rsl-rl's learn loop up to ``total_iterations``, with checkpoints ``model_<it>.pt`` every
+        ``save_interval`` iterations and after the last.
+
+        A resumed runner (:meth:`load`) continues at the iteration after its checkpoint, so a run
+        killed and resumed ends at the same total as one that never stopped.
+        """
+        from tqdm import tqdm
+
+        obs = self.env.get_observations().to(self.device)
+        self.alg.train_mode()
+        if self.is_distributed:
+            self.alg.broadcast_parameters()
+        with contextlib.redirect_stdout(io.StringIO()):
+            self.logger.init_logging_writer()
+        start_it, total_it = self.next_iteration, total_iterations
+        is_main = not self.is_distributed or self.gpu_global_rank == 0
+        bar = tqdm(range(start_it, total_it), desc="train", unit="it", disable=not (show_progress and is_main))
+        successes: list[float] = []
+        for it in bar:
+            start = time.time()
+            successes.clear()
+            with torch.inference_mode():
+                for _ in range(self.cfg["num_steps_per_env"]):
+                    actions = self.alg.act(obs)
+                    obs, rewards, dones, extras = self.env.step(actions.to(self.env.device))
+                    if self.cfg.get("check_for_nan", True):
+                        check_nan(obs, rewards, dones)
+                    obs, rewards, dones = obs.to(self.device), rewards.to(self.device), dones.to(self.device)
+                    self.alg.process_env_step(obs, rewards, dones, extras)
+                    self.logger.process_env_step(rewards, dones, extras, None)
+                    log = extras.get("log", {})
+                    if "/nav/success_rate" in log:
+                        successes.extend(log["/nav/success_rate"].tolist())
+                collect_time = time.time() - start
+                start = time.time()
+                self.alg.compute_returns(obs)
+            loss_dict = self.alg.update()
+            learn_time = time.time() - start
+            self.current_learning_iteration = it
+            self.next_iteration = it + 1
+            mean_reward = statistics.mean(self.logger.rewbuffer) if self.logger.rewbuffer else float("nan")
+            success = sum(successes) / len(successes) if successes else float("nan")
+            with contextlib.redirect_stdout(io.StringIO()):
+                self.logger.log(
+                    it=it, start_it=start_it, total_it=total_it, collect_time=collect_time, learn_time=learn_time,
+                    loss_dict=loss_dict, learning_rate=self.alg.learning_rate,
+                    action_std=self.alg.get_policy().output_std, rnd_weight=None,
+                )
+            stats = {"reward": mean_reward, "success": success, "collect_s": collect_time, "learn_s": learn_time,
+                     "episodes": float(len(successes))}
+            bar.set_postfix(reward=f"{mean_reward:.1f}", success=f"{success:.2f}")
+            if on_iteration is not None and is_main:
+                on_iteration(it, stats)
+            if is_main and (it % save_interval == 0 or it == total_it - 1):
+                self.save(str(checkpoint_dir / f"model_{it}.pt"))
+        if self.logger.writer is not None:
+            self.logger.stop_logging_writer()

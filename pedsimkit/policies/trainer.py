@@ -1,0 +1,199 @@
+"""``pedsimkit train``: map-based PPO on a configurable mixture of strategies (rsl-rl OnPolicyRunner).
+
+A run directory holds::
+
+    config.yaml          the resolved configuration (every default filled in)
+    checkpoints/         model_<it>.pt, written atomically every save_interval iterations and at the end
+    policy.pt            the final actor only (small; what `evaluate` and `export` need)
+    metrics.csv          one row per iteration: reward, success rate, timings
+    tensorboard/         rsl-rl's TensorBoard events
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+import os
+import re
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+import yaml
+
+from pedsimkit.cli.common import atomic_write_text
+from pedsimkit.envs.config import DEFAULT_SENSORS
+from pedsimkit.errors import ConfigError, DataError
+from pedsimkit.policies.config import TrainConfig
+
+__all__ = ["TrainResult", "build_rsl_config", "latest_checkpoint", "train"]
+
+CHECKPOINT_PATTERN = re.compile(r"^model_(\d+)\.pt$")
+
+
+def env_config_for(config: TrainConfig) -> Any:
+    """The env config of a run: the variant's sensors only (PPO-SD computes no pedestrian map)."""
+    env = config.env.model_copy(deep=True)
+    if env.sensors == DEFAULT_SENSORS and "ped_map" not in config.observation_groups:
+        env.sensors = {k: v for k, v in env.sensors.items() if k != "ped-map"}
+    env.seed = config.seed
+    return env
+
+
+def build_rsl_config(config: TrainConfig, num_agents: int) -> dict[str, Any]:
+    """The rsl-rl runner dict, built here and nowhere else (STYLE: config at the boundary)."""
+    algo = config.algorithm
+    policy = config.policy
+    groups = config.observation_groups
+    if policy.variant in ("psd", "sd"):
+        distribution: dict[str, Any] = {"class_name": "pedsimkit.policies.rsl:CategoricalDistribution", "num_categories": 28}
+    else:
+        distribution = {"class_name": "GaussianDistribution", "init_std": policy.init_std, "std_type": "log"}
+    model = {
+        "class_name": "pedsimkit.policies.rsl:MapNavModel",
+        "network": policy.network.model_dump(mode="json"),
+        "activation": policy.network.activation,
+        "obs_normalization": policy.goal_normalization,
+    }
+    algorithm: dict[str, Any] = {
+        "class_name": "pedsimkit.policies.rsl:SplitLRPPO" if algo.critic_learning_rate is not None else "PPO",
+        "learning_rate": algo.learning_rate,
+        "gamma": algo.gamma,
+        "lam": algo.lam,
+        "clip_param": algo.clip_param,
+        "num_learning_epochs": algo.num_learning_epochs,
+        "num_mini_batches": algo.num_mini_batches,
+        "entropy_coef": algo.entropy_coef,
+        "value_loss_coef": algo.value_loss_coef,
+        "max_grad_norm": algo.max_grad_norm,
+        "use_clipped_value_loss": algo.use_clipped_value_loss,
+        "schedule": algo.schedule,
+        "desired_kl": algo.desired_kl,
+    }
+    if algo.critic_learning_rate is not None:
+        algorithm["critic_learning_rate"] = algo.critic_learning_rate
+    return {
+        "num_steps_per_env": config.num_steps_per_env(num_agents),
+        "save_interval": config.runner.save_interval,
+        "obs_groups": {"actor": groups, "critic": groups},
+        "algorithm": algorithm,
+        "actor": {**model, "distribution_cfg": distribution},
+        "critic": dict(model),
+        "logger": "tensorboard",
+        "check_for_nan": True,
+    }
+
+
+def latest_checkpoint(checkpoint_dir: Path) -> Path | None:
+    """The complete checkpoint with the highest iteration (temporary ``.tmp`` files are ignored)."""
+    if not checkpoint_dir.is_dir():
+        return None
+    found = [(int(m.group(1)), p) for p in checkpoint_dir.iterdir() if (m := CHECKPOINT_PATTERN.match(p.name))]
+    return max(found)[1] if found else None
+
+
+def _prune(checkpoint_dir: Path, keep: int) -> None:
+    found = sorted((int(m.group(1)), p) for p in checkpoint_dir.iterdir() if (m := CHECKPOINT_PATTERN.match(p.name)))
+    for _, path in found[:-keep]:
+        path.unlink(missing_ok=True)
+
+
+@dataclass
+class TrainResult:
+    """What a finished run produced."""
+
+    run_dir: Path
+    policy_path: Path
+    last_checkpoint: Path
+    iterations: int
+    final_success: float
+    final_reward: float
+
+
+def _rank() -> tuple[int, int, int]:
+    return int(os.getenv("WORLD_SIZE", "1")), int(os.getenv("RANK", "0")), int(os.getenv("LOCAL_RANK", "0"))
+
+
+def train(
+    config: TrainConfig,
+    run_dir: str | Path,
+    resume: bool = False,
+    show_progress: bool = True,
+) -> TrainResult:
+    """Train (or resume) a run; see the module docstring for what the run directory holds.
+
+    Under ``torchrun`` every rank builds its own environment copy (seeded ``seed + rank``) on
+    ``cuda:LOCAL_RANK``; rsl-rl all-reduces the gradients and only rank 0 writes files.
+
+    Raises:
+        ConfigError: the run directory already has checkpoints and ``resume`` is False, or a
+            resumed run's config differs from the saved one.
+        DataError: the latest checkpoint cannot be read.
+    """
+    from pedsimkit.envs.rsl_vecenv import RslRlNavEnv
+    from pedsimkit.policies.rsl import NavRunner
+
+    world_size, rank, local_rank = _rank()
+    device = config.device
+    if world_size > 1:
+        device = f"cuda:{local_rank}"
+    run_dir = Path(run_dir)
+    checkpoint_dir = run_dir / "checkpoints"
+    saved_config = run_dir / "config.yaml"
+    existing = latest_checkpoint(checkpoint_dir)
+    if existing is not None and not resume:
+        raise ConfigError(f"{run_dir}: the run directory already holds checkpoints; pass --resume or another --run-dir")
+    if resume and existing is None:
+        raise ConfigError(f"{run_dir}: --resume given but there is no checkpoint in {checkpoint_dir}")
+    resolved = config.model_dump(mode="json")
+    if rank == 0:
+        checkpoint_dir.mkdir(parents=True, exist_ok=True)
+        if resume and saved_config.is_file():
+            previous = yaml.safe_load(saved_config.read_text())
+            previous.get("runner", {}).pop("iterations", None)
+            current = {**resolved, "runner": {k: v for k, v in resolved["runner"].items() if k != "iterations"}}
+            if previous != current:
+                raise ConfigError(f"{saved_config}: the config differs from the one this run started with")
+        atomic_write_text(saved_config, yaml.safe_dump(resolved, sort_keys=False))
+    seed = config.seed + rank
+    torch.manual_seed(seed)
+    np.random.seed(seed)  # only for third-party code that still reads the global stream
+    env_config = env_config_for(config)
+    env_config.seed = seed
+    env = RslRlNavEnv(env_config, device=device)
+    rsl_cfg = build_rsl_config(config, env.num_envs)
+    runner = NavRunner(env, rsl_cfg, log_dir=str(run_dir / "tensorboard") if config.logging.tensorboard else None,
+                       device=device, checkpoint_extra={
+                           "pedsimkit_config": resolved,
+                           "observation_shapes": {k: list(v.shape[1:]) for k, v in env.get_observations().items()},
+                       })
+    if resume and existing is not None:
+        runner.load(str(existing))
+    metrics_path = run_dir / "metrics.csv"
+    fresh_metrics = not metrics_path.exists() or not resume
+    if rank == 0 and fresh_metrics:
+        metrics_path.write_text("iteration,mean_reward,success_rate,episodes,collect_s,learn_s\n")
+    last = {"success": math.nan, "reward": math.nan}
+
+    def on_iteration(it: int, stats: dict[str, float]) -> None:
+        last.update(stats)
+        with open(metrics_path, "a", newline="") as handle:
+            csv.writer(handle).writerow([it, f"{stats['reward']:.4f}", f"{stats['success']:.4f}",
+                                        int(stats["episodes"]), f"{stats['collect_s']:.3f}", f"{stats['learn_s']:.3f}"])
+        if it % config.runner.save_interval == 0:
+            _prune(checkpoint_dir, config.runner.keep_checkpoints)
+
+    runner.learn_with_progress(config.runner.iterations, checkpoint_dir, config.runner.save_interval,
+                               on_iteration=on_iteration, show_progress=show_progress and config.logging.progress_bar)
+    final = latest_checkpoint(checkpoint_dir)
+    if final is None:
+        raise DataError(f"{checkpoint_dir}: training wrote no checkpoint")
+    policy_path = run_dir / "policy.pt"
+    if rank == 0:
+        _prune(checkpoint_dir, config.runner.keep_checkpoints)
+        from pedsimkit.policies.ppo_policy import write_policy_file
+
+        write_policy_file(final, policy_path)
+    return TrainResult(run_dir, policy_path, final, config.runner.iterations, float(last["success"]), float(last["reward"]))
