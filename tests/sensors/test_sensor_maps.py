@@ -137,15 +137,16 @@ def test_pedestrian_map_cells_and_values():
 
 
 def test_pedestrian_map_nearest_wins_clipping_and_small_discs():
-    pos = np.array([[[1.3, 0.7], [1.3, 0.2], [-2.03, -1.96], [9.0, 9.0]]])
+    pos = np.array([[[1.3, 0.7], [1.3, 0.4], [-2.03, -1.96], [9.0, 9.0]]])
     vel = np.array([[[0.25, 0.0], [-0.1, 0.0], [2.0, -3.0], [0.1, 0.1]]])
     valid = np.array([[True, True, True, True]])
     m = rasterize_pedestrian_map(pos, vel, valid, disc_radius=np.array([[0.3, 0.3, 0.01, 0.3]]))
     centres = G.cell_centers()
     d0 = np.linalg.norm(centres - [1.3, 0.7], axis=-1)
-    d1 = np.linalg.norm(centres - [1.3, 0.2], axis=-1)
+    d1 = np.linalg.norm(centres - [1.3, 0.4], axis=-1)
     both = (d0 <= 0.3) & (d1 <= 0.3)
-    assert both.sum() > 0
+    # The overlap holds cells nearer to either pedestrian, so first-wins or last-wins would fail.
+    assert (d0[both] < d1[both]).any() and (d1[both] < d0[both]).any()
     assert np.allclose(m[0, 1][both], np.where(d0[both] < d1[both], 0.5, -0.2))
     # A disc smaller than a cell still marks the cell it stands in; velocity clipped to [-1, 1].
     row, col = G.cell_of(np.array([-2.03, -1.96]))
