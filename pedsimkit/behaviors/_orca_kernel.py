@@ -457,22 +457,47 @@ def _agent_neighbors(self_k, px, py, range_sq, k_max, pos, grid_origin, cell, nx
 
 
 @numba.njit(cache=True)
-def build_grids(pos, valid, origin, cell, dims, cell_start, cell_items):
-    """Counting-sort the valid candidates of every environment into its uniform grid.
+def _grid_layout(pos, valid):
+    """Origin, cell size and (nx, ny) of a uniform grid over the valid rows of pos (K, 2), about two
+    candidates per cell and at most 4 K + 4 cells."""
+    count = 0
+    x0, y0, x1, y1 = np.inf, np.inf, -np.inf, -np.inf
+    for j in range(pos.shape[0]):
+        if valid[j]:
+            count += 1
+            x0, x1 = min(x0, pos[j, 0]), max(x1, pos[j, 0])
+            y0, y1 = min(y0, pos[j, 1]), max(y1, pos[j, 1])
+    if count == 0:
+        return 0.0, 0.0, 1.0, 1, 1
+    w, h = max(x1 - x0, 1e-6), max(y1 - y0, 1e-6)
+    cell = max(math.sqrt(w * h * 2.0 / count), max(w, h) / 256.0, 1e-3)
+    limit = 4 * count + 4
+    nx, ny = int(w / cell) + 1, int(h / cell) + 1
+    while nx * ny > limit:
+        cell *= 1.1
+        nx, ny = int(w / cell) + 1, int(h / cell) + 1
+    return x0, y0, cell, nx, ny
 
-    Args: pos (E, K, 2) m; valid (E, K); origin (E, 2) m; cell (E,) m; dims (E, 2) cells (nx, ny).
-    Fills cell_start (E, Cmax + 1) and cell_items (E, K) (candidate indices, ascending per cell).
+
+@numba.njit(cache=True)
+def build_grids(pos, valid, origin, cell, dims, cell_start, cell_items):
+    """Lay out a uniform grid per environment and counting-sort its valid candidates into it.
+
+    Args: pos (E, K, 2) m; valid (E, K). Written: origin (E, 2) m, cell (E,) m, dims (E, 2) cells
+    (nx, ny), cell_start (E, 4 K + 5) (start of each cell's run in cell_items, then the end),
+    cell_items (E, K) (candidate indices, ascending within a cell).
     """
+    cells = np.empty(pos.shape[1], np.int64)
     for e in range(pos.shape[0]):
-        nx, ny = dims[e, 0], dims[e, 1]
-        cells = np.empty(pos.shape[1], np.int64)
+        x0, y0, size, nx, ny = _grid_layout(pos[e], valid[e])
+        origin[e, 0], origin[e, 1], cell[e], dims[e, 0], dims[e, 1] = x0, y0, size, nx, ny
         cell_start[e, :] = 0
         for j in range(pos.shape[1]):
             if not valid[e, j]:
                 cells[j] = -1
                 continue
-            gx = min(max(int((pos[e, j, 0] - origin[e, 0]) / cell[e]), 0), nx - 1)
-            gy = min(max(int((pos[e, j, 1] - origin[e, 1]) / cell[e]), 0), ny - 1)
+            gx = min(max(int((pos[e, j, 0] - x0) / size), 0), nx - 1)
+            gy = min(max(int((pos[e, j, 1] - y0) / size), 0), ny - 1)
             cells[j] = gy * nx + gx
             cell_start[e, cells[j] + 1] += 1
         for c in range(nx * ny):
@@ -526,6 +551,33 @@ def _solve_one(e, i, ped_speed, pref, cand_pos, cand_vel, cand_radius, cand_shar
     return rx, ry, n, n_obstacle
 
 
+@numba.njit(cache=True)
+def _solve_block(lo, hi, env_idx, ped_idx, ped_speed, pref, cand_pos, cand_vel, cand_radius, cand_share,
+                 grid_origin, grid_cell, grid_dims, cell_start, cell_items, opt, nxt, prv, udir, convex,
+                 node_obst, node_left, node_right, params, out_vel, out_lines):
+    """Agents lo..hi-1 of :func:`solve_agents`, with one scratch buffer."""
+    max_vertices = opt.shape[1]
+    max_neighbors = int(params[1])
+    max_lines = max_vertices + max_neighbors + 1
+    stack = np.empty((2 * max_vertices + 2, 2), np.int64)
+    on_idx = np.empty(max_vertices + 1, np.int64)
+    on_dist = np.empty(max_vertices + 1)
+    an_idx = np.empty(max_neighbors + 1, np.int64)
+    an_dist = np.empty(max_neighbors + 1)
+    dirs = np.empty((max_lines, 2))
+    pts = np.empty((max_lines, 2))
+    proj_dirs = np.empty((max_lines, 2))
+    proj_pts = np.empty((max_lines, 2))
+    for a in range(lo, hi):
+        vx, vy, n, n_obstacle = _solve_one(
+            env_idx[a], ped_idx[a], ped_speed, pref, cand_pos, cand_vel, cand_radius, cand_share,
+            grid_origin, grid_cell, grid_dims, cell_start, cell_items, opt, nxt, prv, udir, convex,
+            node_obst, node_left, node_right, params, stack, on_idx, on_dist, an_idx, an_dist, dirs, pts,
+            proj_dirs, proj_pts)
+        out_vel[a, 0], out_vel[a, 1] = vx, vy
+        out_lines[a, 0], out_lines[a, 1] = n, n_obstacle
+
+
 @numba.njit(cache=True, parallel=True)
 def solve_agents(env_idx, ped_idx, ped_speed, pref, cand_pos, cand_vel, cand_radius, cand_share, grid_origin,
                  grid_cell, grid_dims, cell_start, cell_items, opt, nxt, prv, udir, convex, node_obst,
@@ -542,33 +594,24 @@ def solve_agents(env_idx, ped_idx, ped_speed, pref, cand_pos, cand_vel, cand_rad
         opt, nxt, prv, udir, convex, node_obst, node_left, node_right: (E, M, ...) obstacle vertices
             and tree per environment (build_obstacle_tree).
         params: (neighbor_dist m, max_neighbors, time_horizon s, time_horizon_obst s, dt s).
-        chunks: agents are split into this many contiguous blocks, one scratch buffer each.
+        chunks: agents are split into this many contiguous blocks, run in parallel (1: serially,
+            without touching the thread pool).
         out_vel: (A, 2) m/s, written. out_lines: (A, 2) int64, written: lines, of which obstacle lines.
 
     Every agent is solved independently, so the result depends neither on threads nor on chunks.
     """
     count = env_idx.shape[0]
     chunks = max(1, min(count, chunks))
-    max_vertices = opt.shape[1]
-    max_lines = max_vertices + int(params[1]) + 1
+    if chunks == 1:
+        _solve_block(0, count, env_idx, ped_idx, ped_speed, pref, cand_pos, cand_vel, cand_radius, cand_share,
+                     grid_origin, grid_cell, grid_dims, cell_start, cell_items, opt, nxt, prv, udir, convex,
+                     node_obst, node_left, node_right, params, out_vel, out_lines)
+        return
     for c in numba.prange(chunks):
-        stack = np.empty((2 * max_vertices + 2, 2), np.int64)
-        on_idx = np.empty(max_vertices + 1, np.int64)
-        on_dist = np.empty(max_vertices + 1)
-        an_idx = np.empty(int(params[1]) + 1, np.int64)
-        an_dist = np.empty(int(params[1]) + 1)
-        dirs = np.empty((max_lines, 2))
-        pts = np.empty((max_lines, 2))
-        proj_dirs = np.empty((max_lines, 2))
-        proj_pts = np.empty((max_lines, 2))
-        for a in range(c * count // chunks, (c + 1) * count // chunks):
-            vx, vy, n, n_obstacle = _solve_one(
-                env_idx[a], ped_idx[a], ped_speed, pref, cand_pos, cand_vel, cand_radius, cand_share,
-                grid_origin, grid_cell, grid_dims, cell_start, cell_items, opt, nxt, prv, udir, convex,
-                node_obst, node_left, node_right, params, stack, on_idx, on_dist, an_idx, an_dist, dirs, pts,
-                proj_dirs, proj_pts)
-            out_vel[a, 0], out_vel[a, 1] = vx, vy
-            out_lines[a, 0], out_lines[a, 1] = n, n_obstacle
+        _solve_block(c * count // chunks, (c + 1) * count // chunks, env_idx, ped_idx, ped_speed, pref,
+                     cand_pos, cand_vel, cand_radius, cand_share, grid_origin, grid_cell, grid_dims,
+                     cell_start, cell_items, opt, nxt, prv, udir, convex, node_obst, node_left, node_right,
+                     params, out_vel, out_lines)
 
 
 # --- the obstacle tree ---------------------------------------------------------------------------

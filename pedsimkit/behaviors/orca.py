@@ -42,6 +42,17 @@ IntArray = NDArray[np.int64]
 _ROBOT_SHARE = {"ignore": 0.0, "reciprocal": 0.5, "avoid": 1.0}
 """Share of the avoidance a pedestrian takes toward a robot, per ``robot_mode``."""
 
+_PARALLEL_MIN_AGENTS = 1024
+"""Below this many agents (about 1 ms of work) the kernel runs on one thread: waking the thread pool
+costs tens of µs, and a parallel step waits for its slowest thread when other processes keep a core
+busy (a training run on the same machine). ``numba.set_num_threads(1)`` makes it serial always."""
+
+
+def _chunks(agents: int) -> int:
+    """Blocks for the kernel: 1 (serial) for small batches, else 4 per thread for load balance."""
+    threads = numba.get_num_threads()
+    return 1 if agents < _PARALLEL_MIN_AGENTS or threads == 1 else 4 * threads
+
 
 class OrcaParams(BaseModel):
     """Parameters of ``orca`` (RVO2's agent parameters; defaults from RVO2's examples)."""
@@ -194,15 +205,20 @@ class Orca(Behavior):
     def _update_obstacles(self, obstacles: ObstacleState, force: BoolArray | None = None) -> _ObstacleCache:
         """The cache, rebuilt for environments whose obstacles changed since it was built (or ``force``)."""
         source = (obstacles.vertices, obstacles.vertex_valid, obstacles.polygon_id, obstacles.circles,
-                  obstacles.circle_valid, np.nan_to_num(obstacles.bounds, nan=np.inf))
+                  obstacles.circle_valid, obstacles.bounds)
         num_envs = obstacles.bounds.shape[0]
         cache = self._obstacles
         if cache is None or any(a.shape != b.shape for a, b in zip(source, cache.source, strict=True)):
             stale = np.ones(num_envs, bool)
+        elif all(np.array_equal(a, b, equal_nan=True) for a, b in zip(source, cache.source, strict=True)):
+            stale = np.zeros(num_envs, bool)  # the usual case, checked cheaply
         else:
             stale = np.zeros(num_envs, bool)
             for now, then in zip(source, cache.source, strict=True):
-                stale |= np.any((now != then).reshape(num_envs, -1), axis=1)
+                differs = now != then
+                if now.dtype.kind == "f":
+                    differs &= ~(np.isnan(now) & np.isnan(then))  # NaN bounds mean "no walls
+                stale |= np.any(differs.reshape(num_envs, -1), axis=1)
         if force is not None:
             stale |= force
         if not stale.any() and cache is not None:
@@ -282,7 +298,7 @@ class Orca(Behavior):
                 cand.share, cand.origin, cand.cell, cand.dims, cand.cell_start, cand.cell_items,
                 obstacles.points, obstacles.next_index, obstacles.prev_index, obstacles.direction,
                 obstacles.convex, obstacles.node_obstacle, obstacles.node_left, obstacles.node_right, params,
-                4 * numba.get_num_threads(), out_vel, out_lines)
+                _chunks(len(env_idx)), out_vel, out_lines)
         velocity = np.zeros((num_envs, n_ped, 2))
         velocity[env_idx, ped_idx] = out_vel
         lines = np.zeros((num_envs, n_ped))
@@ -321,7 +337,7 @@ class _Candidates:
         radius: (E, N + R) m.
         valid: (E, N + R) bool; valid pedestrians of any strategy, robots per ``robot_mode``.
         share: (E, N + R) the share of the avoidance taken toward each (RVO2: 1/2).
-        origin, cell, dims, cell_start, cell_items: the uniform grid (see :func:`_grid_layout`).
+        origin, cell, dims, cell_start, cell_items: the uniform grid (``_orca_kernel.build_grids``).
     """
 
     position: FloatArray
@@ -345,39 +361,12 @@ class _Candidates:
         valid = np.concatenate([p.valid, r.present & (robot_share > 0.0)], axis=1)
         # Pedestrians are all assumed to reciprocate (RVO2's 1/2); robots take ``robot_share``.
         share = np.concatenate([np.full(p.valid.shape, 0.5), np.full(r.valid.shape, robot_share)], axis=1)
-        origin, cell, dims = _grid_layout(position, valid)
-        cell_start = np.zeros((valid.shape[0], int(np.max(dims[:, 0] * dims[:, 1])) + 1), np.int64)
-        cell_items = np.zeros(valid.shape, np.int64)
+        num_envs, k = valid.shape
+        origin, cell, dims = np.zeros((num_envs, 2)), np.ones(num_envs), np.ones((num_envs, 2), np.int64)
+        cell_start = np.zeros((num_envs, 4 * k + 5), np.int64)
+        cell_items = np.zeros((num_envs, k), np.int64)
         kernel.build_grids(position, valid, origin, cell, dims, cell_start, cell_items)
         return cls(position, velocity, radius, valid, share, origin, cell, dims, cell_start, cell_items)
-
-
-def _grid_layout(pos: FloatArray, valid: BoolArray) -> tuple[FloatArray, FloatArray, IntArray]:
-    """A uniform grid per environment over its valid candidates, about two per cell.
-
-    Args:
-        pos: (E, K, 2) m, world frame. valid: (E, K).
-
-    Returns:
-        origin (E, 2) m, cell size (E,) m, dims (E, 2) int64 (nx, ny), at most 4 K + 4 cells.
-    """
-    count = np.maximum(valid.sum(axis=1), 1)
-    lo = np.where(valid[..., None], pos, np.inf).min(axis=1)
-    hi = np.where(valid[..., None], pos, -np.inf).max(axis=1)
-    empty = ~valid.any(axis=1)
-    lo[empty], hi[empty] = 0.0, 0.0
-    extent = np.maximum(hi - lo, 1e-6)
-    cell = np.sqrt(extent[:, 0] * extent[:, 1] * 2.0 / count)
-    cell = np.maximum.reduce([cell, extent.max(axis=1) / 256.0, np.full_like(cell, 1e-3)])
-    limit = 4 * count + 4
-    for _ in range(3):
-        dims = np.floor(extent / cell[:, None]).astype(np.int64) + 1
-        over = dims[:, 0] * dims[:, 1] > limit
-        if not over.any():
-            break
-        cell = np.where(over, cell * np.sqrt(dims[:, 0] * dims[:, 1] / limit), cell)
-    dims = np.floor(extent / cell[:, None]).astype(np.int64) + 1
-    return lo, cell, dims
 
 
 @hookimpl

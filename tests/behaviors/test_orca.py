@@ -17,6 +17,7 @@ import numba
 import numpy as np
 import pytest
 
+from pedsimkit.behaviors import orca as orca_module
 from pedsimkit.behaviors.orca import Orca, OrcaParams, _build_tree, obstacle_polygons
 from pedsimkit.core.geometry import circle_polygon
 from pedsimkit.core.hookspecs import hookimpl
@@ -510,18 +511,21 @@ def test_batch_equals_environments_one_at_a_time() -> None:
         np.testing.assert_array_equal(together[e, n:], 0.0)
 
 
-def test_result_does_not_depend_on_thread_count() -> None:
+def test_result_does_not_depend_on_thread_count(monkeypatch: pytest.MonkeyPatch) -> None:
     world = _world([_random_scene(np.random.default_rng(4), 40)])
     _scramble(world, np.random.default_rng(5), squeeze=0.5)
+    serial, _ = _solve(world)  # 40 agents: below the parallel threshold
+    monkeypatch.setattr(orca_module, "_PARALLEL_MIN_AGENTS", 1)
     before = numba.get_num_threads()
     try:
-        numba.set_num_threads(1)
-        one, _ = _solve(world)
         numba.set_num_threads(numba.config.NUMBA_NUM_THREADS)
-        many, _ = _solve(world)
+        parallel, _ = _solve(world)
+        numba.set_num_threads(1)
+        one_thread, _ = _solve(world)
     finally:
         numba.set_num_threads(before)
-    np.testing.assert_array_equal(one, many)
+    np.testing.assert_array_equal(serial, parallel)
+    np.testing.assert_array_equal(serial, one_thread)
 
 
 def test_obstacles_follow_a_reset_to_a_new_scene() -> None:
