@@ -228,14 +228,15 @@ def test_batch_equals_one_environment_at_a_time():
     batch = world(*scenes, rngs=[np.random.default_rng(s) for s in seeds])
     # Walk the pedestrians so the legs swing.
     batch.state.pedestrians.velocity[:, :, 0] = 0.3
-    out = laser.observe(batch.state, batch.context)
+    out = [laser.observe(batch.state, batch.context) for _ in range(2)]  # two calls: the streams move on
     for e, sc in enumerate(scenes):
         single = world(sc, rngs=[np.random.default_rng(seeds[e])])
         n = len(sc.pedestrians)
         single.state.pedestrians.velocity[:, :n, 0] = 0.3
-        one = laser.observe(single.state, single.context)
         r = len(sc.robots)
-        assert np.array_equal(out[e, :r], one[0, :r])
+        for step in range(2):
+            one = laser.observe(single.state, single.context)
+            assert np.array_equal(out[step][e, :r], one[0, :r])
 
 
 def test_debug_info_shapes():
