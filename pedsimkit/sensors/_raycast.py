@@ -216,7 +216,6 @@ def cast_rays(
                 max_range,
                 ranges[k],
             )
-    return ranges
 
 
 @numba.njit(cache=True)

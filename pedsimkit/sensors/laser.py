@@ -83,8 +83,8 @@ class LaserScanner:
             self._increment = fov / b if self._full_circle else fov / (b - 1)
             start = -0.5 * fov
         self._start = start
-        steps = np.arange(b) * self._increment if b > 1 else np.zeros(1)
-        self.beam_angles: FloatArray = start + steps
+        steps: FloatArray = np.arange(b, dtype=np.float64) * self._increment if b > 1 else np.zeros(1)
+        self.beam_angles: FloatArray = np.asarray(start + steps, dtype=np.float64)
         self._dirs_beam0 = np.stack([np.cos(steps), np.sin(steps)], axis=-1)
         mount_yaw = np.deg2rad(params.mount[2])
         robot_angles = self.beam_angles + mount_yaw
@@ -109,7 +109,7 @@ class LaserScanner:
         e, n = p.valid.shape
         parts = [o.circles]
         valid = [o.circle_valid]
-        owner = [np.full(o.circle_valid.shape, -1, np.int64)]
+        owner: list[NDArray[np.int64]] = [np.full(o.circle_valid.shape, -1, np.int64)]
         mode = self.params.pedestrians
         if mode == "legs":
             legs = leg_centers(p, self.params.legs)
