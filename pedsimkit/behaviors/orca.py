@@ -6,7 +6,8 @@ velocity (toward its goal at max speed, slowed so as not to overshoot) that is c
 ``time_horizon_obst`` s against static obstacles (van den Berg et al., "Reciprocal n-body collision
 avoidance", ISRR 2009; the RVO2 library, snape/RVO2). The geometry, the linear programs, the
 neighbour rules and the obstacle tree follow RVO2 exactly, in float64 (RVO2 is float32); the
-kernels live in :mod:`pedsimkit.behaviors._orca_kernel`. See docs/behaviors/orca.md.
+kernels live in :mod:`pedsimkit.behaviors._orca_kernel` (ORCA lines, programs) and
+:mod:`pedsimkit.behaviors._orca_spatial` (grid, obstacle tree). See docs/behaviors/orca.md.
 
 Neighbours are all valid pedestrians of the same environment, whatever their strategy (each is
 assumed to reciprocate, as in RVO2), and, depending on ``robot_mode``, the robots that are present.
@@ -26,6 +27,7 @@ from numpy.typing import NDArray
 from pydantic import BaseModel, ConfigDict, Field
 
 from pedsimkit.behaviors import _orca_kernel as kernel
+from pedsimkit.behaviors import _orca_spatial as spatial
 from pedsimkit.behaviors._common import preferred_velocity
 from pedsimkit.core.behavior import Behavior, StepContext
 from pedsimkit.core.geometry import circle_polygon
@@ -175,7 +177,7 @@ def _build_tree(polygons: Sequence[FloatArray]) -> _Tree:
         ud[:count] = direction
         cv = np.zeros(capacity, bool)
         cv[:count] = convex
-        total, node_obst, node_left, node_right = kernel.build_obstacle_tree(opt, nx_, pv_, ud, cv, count)
+        total, node_obst, node_left, node_right = spatial.build_obstacle_tree(opt, nx_, pv_, ud, cv, count)
         if total >= 0:
             return (opt[:total], nx_[:total], pv_[:total], ud[:total], cv[:total],
                     node_obst[:total], node_left[:total], node_right[:total])
@@ -217,7 +219,7 @@ class Orca(Behavior):
             for now, then in zip(source, cache.source, strict=True):
                 differs = now != then
                 if now.dtype.kind == "f":
-                    differs &= ~(np.isnan(now) & np.isnan(then))  # NaN bounds mean "no walls
+                    differs &= ~(np.isnan(now) & np.isnan(then))  # NaN bounds mean "no walls"
                 stale |= np.any(differs.reshape(num_envs, -1), axis=1)
         if force is not None:
             stale |= force
@@ -287,7 +289,8 @@ class Orca(Behavior):
                               f"{(num_envs, n_ped, 2)} (E, N, 2)")
         obstacles = self._update_obstacles(world.obstacles)
         cand = _Candidates.gather(world, _ROBOT_SHARE[self.params.robot_mode])
-        env_idx, ped_idx = np.nonzero(np.asarray(controlled, dtype=bool) & p.valid)
+        mask = np.asarray(controlled, dtype=bool) & p.valid
+        env_idx, ped_idx = np.nonzero(mask)
         out_vel = np.zeros((len(env_idx), 2))
         out_lines = np.zeros((len(env_idx), 2), np.int64)
         prm = self.params
@@ -306,7 +309,7 @@ class Orca(Behavior):
         lines[env_idx, ped_idx] = out_lines[:, 0]
         obstacle_lines[env_idx, ped_idx] = out_lines[:, 1]
         self._debug = {
-            "orca/preferred_velocity": np.where(controlled[..., None], preferred, 0.0),
+            "orca/preferred_velocity": np.where(mask[..., None], preferred, 0.0),
             "orca/new_velocity": velocity,
             "orca/num_lines": lines,
             "orca/num_obstacle_lines": obstacle_lines,
@@ -337,7 +340,7 @@ class _Candidates:
         radius: (E, N + R) m.
         valid: (E, N + R) bool; valid pedestrians of any strategy, robots per ``robot_mode``.
         share: (E, N + R) the share of the avoidance taken toward each (RVO2: 1/2).
-        origin, cell, dims, cell_start, cell_items: the uniform grid (``_orca_kernel.build_grids``).
+        origin, cell, dims, cell_start, cell_items: the uniform grid (``_orca_spatial.build_grids``).
     """
 
     position: FloatArray
@@ -365,7 +368,7 @@ class _Candidates:
         origin, cell, dims = np.zeros((num_envs, 2)), np.ones(num_envs), np.ones((num_envs, 2), np.int64)
         cell_start = np.zeros((num_envs, 4 * k + 5), np.int64)
         cell_items = np.zeros((num_envs, k), np.int64)
-        kernel.build_grids(position, valid, origin, cell, dims, cell_start, cell_items)
+        spatial.build_grids(position, valid, origin, cell, dims, cell_start, cell_items)
         return cls(position, velocity, radius, valid, share, origin, cell, dims, cell_start, cell_items)
 
 

@@ -1,0 +1,326 @@
+"""Spatial structures of the ``orca`` behaviour, as numba kernels: who is near whom.
+
+- :func:`build_grids` -- a uniform grid per environment over all candidates (pedestrians, robots);
+  :func:`agent_neighbors` then returns the ``max_neighbors`` nearest within ``neighbor_dist``,
+  sorted by distance: the same set as RVO2's agent kd-tree.
+- :func:`build_obstacle_tree` -- RVO2 2.0.3's obstacle BSP tree, including the edges it splits, and
+  :func:`obstacle_neighbors`, its query: the edges in range with the agent strictly on their right,
+  in RVO2's order (the order decides which edges an earlier ORCA line already "covers").
+
+Rewritten from RVO2's published structure (snape/RVO2, Apache-2.0) in pedsimkit's own code. Units: m.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+
+RVO_EPSILON = 1e-5
+"""RVO2's one tolerance: (almost) parallel lines in the programs, side tests in the obstacle tree."""
+
+
+@numba.njit(cache=True)
+def _det(ax: float, ay: float, bx: float, by: float) -> float:
+    """2-D cross product a × b."""
+    return ax * by - ay * bx
+
+
+# --- neighbour queries ---------------------------------------------------------------------------
+
+
+@numba.njit(cache=True)
+def obstacle_neighbors(px, py, range_sq, opt, nxt, node_obst, node_left, node_right, stack, out_idx,
+                       out_dist):
+    """RVO2's obstacle query: edges within sqrt(range_sq) with the agent strictly on their right, in
+    the order RVO2's BSP traversal and stable insertion sort give. Returns their count."""
+    count = 0
+    if node_obst[0] < 0:
+        return 0
+    top = 0
+    stack[0, 0], stack[0, 1] = 0, 0
+    top = 1
+    while top > 0:
+        top -= 1
+        node, phase = stack[top, 0], stack[top, 1]
+        o1 = node_obst[node]
+        o2 = nxt[o1]
+        ax, ay = opt[o1, 0], opt[o1, 1]
+        bx, by = opt[o2, 0], opt[o2, 1]
+        left_of = _det(ax - px, ay - py, bx - ax, by - ay)
+        near = node_left[node] if left_of >= 0.0 else node_right[node]
+        far = node_right[node] if left_of >= 0.0 else node_left[node]
+        if phase == 0:
+            # Visit the near side first, then come back to this node.
+            stack[top, 0], stack[top, 1] = node, 1
+            top += 1
+            if near >= 0:
+                stack[top, 0], stack[top, 1] = near, 0
+                top += 1
+            continue
+        if left_of * left_of / ((bx - ax) ** 2 + (by - ay) ** 2) >= range_sq:
+            continue
+        if left_of < 0.0:
+            d = _dist_sq_point_segment(ax, ay, bx, by, px, py)
+            if d < range_sq:
+                k = count
+                while k > 0 and d < out_dist[k - 1]:
+                    out_dist[k] = out_dist[k - 1]
+                    out_idx[k] = out_idx[k - 1]
+                    k -= 1
+                out_dist[k] = d
+                out_idx[k] = o1
+                count += 1
+        if far >= 0:
+            stack[top, 0], stack[top, 1] = far, 0
+            top += 1
+    return count
+
+
+@numba.njit(cache=True)
+def _dist_sq_point_segment(ax, ay, bx, by, cx, cy):
+    """Squared distance from point c to segment a-b."""
+    ex, ey = bx - ax, by - ay
+    r = ((cx - ax) * ex + (cy - ay) * ey) / (ex * ex + ey * ey)
+    if r < 0.0:
+        return (cx - ax) ** 2 + (cy - ay) ** 2
+    if r > 1.0:
+        return (cx - bx) ** 2 + (cy - by) ** 2
+    return (cx - ax - r * ex) ** 2 + (cy - ay - r * ey) ** 2
+
+
+@numba.njit(cache=True)
+def agent_neighbors(self_k, px, py, range_sq, k_max, pos, grid_origin, cell, nx, ny, cell_start, cell_items,
+                    out_idx, out_dist):
+    """The k_max nearest candidates closer than sqrt(range_sq), sorted by distance (RVO2's set).
+
+    Searches grid rings outwards; the range shrinks to the k-th distance once the list is full,
+    and a ring stops the search once it lies wholly beyond the range.
+    """
+    count = 0
+    if k_max <= 0:
+        return 0
+    x0, y0 = grid_origin[0], grid_origin[1]
+    cx = min(max(int((px - x0) / cell), 0), nx - 1)
+    cy = min(max(int((py - y0) / cell), 0), ny - 1)
+    for ring in range(max(nx, ny)):
+        if ring >= 1 and ((ring - 1) * cell) ** 2 >= range_sq:
+            break
+        for gy in range(cy - ring, cy + ring + 1):
+            if gy < 0 or gy >= ny:
+                continue
+            edge_row = gy == cy - ring or gy == cy + ring
+            step = 1 if edge_row else 2 * ring
+            for gx in range(cx - ring, cx + ring + 1, max(step, 1)):
+                if gx < 0 or gx >= nx:
+                    continue
+                bx0, by0 = x0 + gx * cell, y0 + gy * cell
+                ddx = max(0.0, bx0 - px, px - bx0 - cell)
+                ddy = max(0.0, by0 - py, py - by0 - cell)
+                if ddx * ddx + ddy * ddy >= range_sq:
+                    continue
+                c = gy * nx + gx
+                for slot in range(cell_start[c], cell_start[c + 1]):
+                    j = cell_items[slot]
+                    if j == self_k:
+                        continue
+                    d = (pos[j, 0] - px) ** 2 + (pos[j, 1] - py) ** 2
+                    if d >= range_sq:
+                        continue
+                    if count < k_max:
+                        count += 1
+                    k = count - 1
+                    while k > 0 and d < out_dist[k - 1]:
+                        out_dist[k] = out_dist[k - 1]
+                        out_idx[k] = out_idx[k - 1]
+                        k -= 1
+                    out_dist[k] = d
+                    out_idx[k] = j
+                    if count == k_max:
+                        range_sq = out_dist[k_max - 1]
+    return count
+
+
+@numba.njit(cache=True)
+def _grid_layout(pos, valid):
+    """Origin, cell size and (nx, ny) of a uniform grid over the valid rows of pos (K, 2), about two
+    candidates per cell and at most 4 K + 4 cells."""
+    count = 0
+    x0, y0, x1, y1 = np.inf, np.inf, -np.inf, -np.inf
+    for j in range(pos.shape[0]):
+        if valid[j]:
+            count += 1
+            x0, x1 = min(x0, pos[j, 0]), max(x1, pos[j, 0])
+            y0, y1 = min(y0, pos[j, 1]), max(y1, pos[j, 1])
+    if count == 0:
+        return 0.0, 0.0, 1.0, 1, 1
+    w, h = max(x1 - x0, 1e-6), max(y1 - y0, 1e-6)
+    cell = max(math.sqrt(w * h * 2.0 / count), max(w, h) / 256.0, 1e-3)
+    limit = 4 * count + 4
+    nx, ny = int(w / cell) + 1, int(h / cell) + 1
+    while nx * ny > limit:
+        cell *= 1.1
+        nx, ny = int(w / cell) + 1, int(h / cell) + 1
+    return x0, y0, cell, nx, ny
+
+
+@numba.njit(cache=True)
+def build_grids(pos, valid, origin, cell, dims, cell_start, cell_items):
+    """Lay out a uniform grid per environment and counting-sort its valid candidates into it.
+
+    Args: pos (E, K, 2) m; valid (E, K). Written: origin (E, 2) m, cell (E,) m, dims (E, 2) cells
+    (nx, ny), cell_start (E, 4 K + 5) (start of each cell's run in cell_items, then the end),
+    cell_items (E, K) (candidate indices, ascending within a cell).
+    """
+    cells = np.empty(pos.shape[1], np.int64)
+    for e in range(pos.shape[0]):
+        x0, y0, size, nx, ny = _grid_layout(pos[e], valid[e])
+        origin[e, 0], origin[e, 1], cell[e], dims[e, 0], dims[e, 1] = x0, y0, size, nx, ny
+        cell_start[e, :] = 0
+        for j in range(pos.shape[1]):
+            if not valid[e, j]:
+                cells[j] = -1
+                continue
+            gx = min(max(int((pos[e, j, 0] - x0) / size), 0), nx - 1)
+            gy = min(max(int((pos[e, j, 1] - y0) / size), 0), ny - 1)
+            cells[j] = gy * nx + gx
+            cell_start[e, cells[j] + 1] += 1
+        for c in range(nx * ny):
+            cell_start[e, c + 1] += cell_start[e, c]
+        fill = cell_start[e, : nx * ny].copy()
+        for j in range(pos.shape[1]):
+            if cells[j] >= 0:
+                cell_items[e, fill[cells[j]]] = j
+                fill[cells[j]] += 1
+
+
+# --- the obstacle tree ---------------------------------------------------------------------------
+
+
+@numba.njit(cache=True)
+def _split_less(l1, r1, l2, r2):
+    """RVO2's split quality: (max, min) of the two side sizes, compared lexicographically."""
+    a, b = max(l1, r1), max(l2, r2)
+    if a != b:
+        return a < b
+    return min(l1, r1) < min(l2, r2)
+
+
+@numba.njit(cache=True)
+def _side(opt, i1, i2, j):
+    """RVO2's leftOf: > 0 when vertex j lies left of the line i1 -> i2."""
+    return _det(opt[i1, 0] - opt[j, 0], opt[i1, 1] - opt[j, 1],
+                opt[i2, 0] - opt[i1, 0], opt[i2, 1] - opt[i1, 1])
+
+
+@numba.njit(cache=True)
+def _best_split(ids, opt, nxt):
+    """The edge of ``ids`` whose line splits the others most evenly; returns (position, left, right)."""
+    n = ids.shape[0]
+    best, min_l, min_r = 0, n, n
+    for a in range(n):
+        i1 = ids[a]
+        i2 = nxt[i1]
+        left = right = 0
+        for b in range(n):
+            if a == b:
+                continue
+            s1 = _side(opt, i1, i2, ids[b])
+            s2 = _side(opt, i1, i2, nxt[ids[b]])
+            if s1 >= -RVO_EPSILON and s2 >= -RVO_EPSILON:
+                left += 1
+            elif s1 <= RVO_EPSILON and s2 <= RVO_EPSILON:
+                right += 1
+            else:
+                left += 1
+                right += 1
+            if not _split_less(left, right, min_l, min_r):
+                break  # already no better than the best split
+        if _split_less(left, right, min_l, min_r):
+            best, min_l, min_r = a, left, right
+    return best, min_l, min_r
+
+
+@numba.njit(cache=True)
+def build_obstacle_tree(opt, nxt, prv, udir, convex, count):
+    """Build RVO2's obstacle BSP tree over edges 0..count-1, splitting edges that straddle a node's
+    line exactly as RVO2 does (new vertices appended at ``count``..., convex, same direction).
+
+    Args: vertex arrays with spare capacity (C, ...): opt (C, 2) m, nxt, prv (C,), udir (C, 2),
+    convex (C,); modified in place.
+
+    Returns:
+        (count, node_obst, node_left, node_right): the vertex count after splitting and the tree
+        (node 0 is the root; -1 marks no child), or count -1 when the capacity was too small.
+    """
+    cap = opt.shape[0]
+    node_obst = np.full(cap, -1, np.int64)
+    node_left = np.full(cap, -1, np.int64)
+    node_right = np.full(cap, -1, np.int64)
+    if count == 0:
+        return 0, node_obst, node_left, node_right
+    stack_ids = [np.arange(count)]
+    stack_parent = [-1]
+    n_nodes = 0
+    while len(stack_ids) > 0:
+        ids = stack_ids.pop()
+        parent = stack_parent.pop()
+        node = n_nodes
+        n_nodes += 1
+        if parent >= 0:
+            if parent % 2 == 0:
+                node_left[parent // 2] = node
+            else:
+                node_right[parent // 2] = node
+        best, n_left, n_right = _best_split(ids, opt, nxt)
+        i1 = ids[best]
+        i2 = nxt[i1]
+        left_ids = np.empty(n_left, np.int64)
+        right_ids = np.empty(n_right, np.int64)
+        lc = rc = 0
+        for b in range(ids.shape[0]):
+            if b == best:
+                continue
+            j1 = ids[b]
+            j2 = nxt[j1]
+            s1 = _side(opt, i1, i2, j1)
+            s2 = _side(opt, i1, i2, j2)
+            if s1 >= -RVO_EPSILON and s2 >= -RVO_EPSILON:
+                left_ids[lc] = j1
+                lc += 1
+            elif s1 <= RVO_EPSILON and s2 <= RVO_EPSILON:
+                right_ids[rc] = j1
+                rc += 1
+            else:
+                if count >= cap:
+                    return -1, node_obst, node_left, node_right
+                # Split edge j at the node's line; the new vertex starts the far part.
+                ix, iy = opt[i2, 0] - opt[i1, 0], opt[i2, 1] - opt[i1, 1]
+                t = _det(ix, iy, opt[j1, 0] - opt[i1, 0], opt[j1, 1] - opt[i1, 1]) / _det(
+                    ix, iy, opt[j1, 0] - opt[j2, 0], opt[j1, 1] - opt[j2, 1])
+                new = count
+                count += 1
+                opt[new, 0] = opt[j1, 0] + t * (opt[j2, 0] - opt[j1, 0])
+                opt[new, 1] = opt[j1, 1] + t * (opt[j2, 1] - opt[j1, 1])
+                prv[new], nxt[new] = j1, j2
+                convex[new] = True
+                udir[new, 0], udir[new, 1] = udir[j1, 0], udir[j1, 1]
+                nxt[j1] = new
+                prv[j2] = new
+                if s1 > 0.0:
+                    left_ids[lc], right_ids[rc] = j1, new
+                else:
+                    right_ids[rc], left_ids[lc] = j1, new
+                lc += 1
+                rc += 1
+        node_obst[node] = i1
+        # Depth first, left subtree before right (RVO2's recursion order, hence its split order).
+        if rc > 0:
+            stack_ids.append(right_ids)
+            stack_parent.append(2 * node + 1)
+        if lc > 0:
+            stack_ids.append(left_ids)
+            stack_parent.append(2 * node)
+    return count, node_obst, node_left, node_right
+
