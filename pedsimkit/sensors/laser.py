@@ -256,5 +256,5 @@ class Laser(Sensor):
         return self.scanner.scan(world, ctx).astype(np.float32)
 
     def debug_info(self) -> dict[str, NDArray[np.float64]]:
-        """``"laser/end_points"`` (E, R, B, 2) and ``"laser/legs"`` (E, N, 2, 2), m, world frame."""
-        return {"laser/end_points": self.scanner.end_points(), "laser/legs": self.scanner.last_legs}
+        """``"end_points"`` (E, R, B, 2) and ``"legs"`` (E, N, 2, 2), m, world frame."""
+        return {"end_points": self.scanner.end_points(), "legs": self.scanner.last_legs}

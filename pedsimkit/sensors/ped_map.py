@@ -154,6 +154,6 @@ class PedestrianMap(Sensor):
         return seen
 
     def debug_info(self) -> dict[str, NDArray[np.float64]]:
-        """``"ped_map/tracks"`` (E, R, N, 2) m, robot frame, of the last call (NaN where not in the map)."""
+        """``"tracks"`` (E, R, N, 2) m, robot frame, of the last call (NaN where not in the map)."""
         tracks = np.where(self._last_seen[..., None], self._last_tracks, np.nan)
-        return {"ped_map/tracks": np.asarray(tracks, dtype=np.float64)}
+        return {"tracks": np.asarray(tracks, dtype=np.float64)}

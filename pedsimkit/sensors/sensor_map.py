@@ -84,8 +84,8 @@ class SensorMap(Sensor):
         return maps.reshape(e, n_robots, *maps.shape[1:])
 
     def debug_info(self) -> dict[str, NDArray[np.float64]]:
-        """``"sensor_map/end_points"`` (E, R, B, 2) and ``"sensor_map/legs"`` (E, N, 2, 2), m, world frame.
+        """``"end_points"`` (E, R, B, 2) and ``"legs"`` (E, N, 2, 2), m, world frame.
 
         Without noise the scan stops at the map's farthest cell, so beams end there at most.
         """
-        return {"sensor_map/end_points": self.scanner.end_points(), "sensor_map/legs": self.scanner.last_legs}
+        return {"end_points": self.scanner.end_points(), "legs": self.scanner.last_legs}

@@ -55,7 +55,7 @@ def test_robot_heading_and_mount_offset():
     expected = 2.8 / np.sin(world_angles)
     expected = np.where((expected > 0) & (expected <= 10.0), expected, 10.0)
     assert np.allclose(ranges, expected, atol=1e-5)
-    ends = laser.debug_info()["laser/end_points"][0, 0]
+    ends = laser.debug_info()["end_points"][0, 0]
     on_wall = ranges < 10.0
     assert np.allclose(ends[on_wall, 1], 3.0, atol=1e-5)
 
@@ -104,7 +104,7 @@ def test_standing_pedestrian_shows_two_legs_side_by_side():
     w = world(scene(pedestrians=[((4.0, 0.0), (8.0, 0.0))]))
     laser = Laser()
     ranges = laser.observe(w.state, w.context)[0, 0]
-    legs = laser.debug_info()["laser/legs"]
+    legs = laser.debug_info()["legs"]
     assert legs.shape == (1, 1, 2, 2)
     assert np.allclose(legs[0, 0], [[4.0, 0.19], [4.0, -0.19]])  # left leg, right leg
     a = beam_angles(laser)
@@ -121,7 +121,7 @@ def test_standing_pedestrian_shows_two_legs_side_by_side():
     # Seen side-on (walking across the beams), the two legs line up along the beam: one group.
     w = world(scene(pedestrians=[((4.0, 0.0), (4.0, 6.0))]))
     ranges = laser.observe(w.state, w.context)[0, 0]
-    assert np.allclose(laser.debug_info()["laser/legs"][0, 0], [[3.81, 0.0], [4.19, 0.0]])
+    assert np.allclose(laser.debug_info()["legs"][0, 0], [[3.81, 0.0], [4.19, 0.0]])
     assert ranges.min() == pytest.approx(3.71, abs=1e-3)  # no beam points exactly at 0 deg
 
 
@@ -244,5 +244,5 @@ def test_debug_info_shapes():
     laser = Laser({"beams": 30})
     laser.observe(w.state, w.context)
     info = laser.debug_info()
-    assert info["laser/end_points"].shape == (1, 1, 30, 2)
-    assert info["laser/legs"].shape == (1, 2, 2, 2)
+    assert info["end_points"].shape == (1, 1, 30, 2)
+    assert info["legs"].shape == (1, 2, 2, 2)

@@ -40,7 +40,7 @@ def test_sensor_map_of_a_known_wall():
     expected[11, :] = 1.0
     expected[FOOTPRINT] = 1.0
     assert np.array_equal(m[0, 0, 0], expected)
-    ends = sm.debug_info()["sensor_map/end_points"]
+    ends = sm.debug_info()["end_points"]
     assert ends.shape == (1, 1, 960, 2)
 
 
@@ -118,7 +118,7 @@ def test_tracker_field_of_view_range_and_drops():
     assert not PedestrianMap({"tracker": {"drop_probability": 1.0}}).observe(w.state, w.context).any()
     debug = PedestrianMap({"tracker": {"fov_deg": 180}})
     debug.observe(w.state, w.context)
-    tracks = debug.debug_info()["ped_map/tracks"]
+    tracks = debug.debug_info()["tracks"]
     assert tracks.shape == (1, 1, 3, 2) and np.isnan(tracks[0, 0, 1]).all()
 
 
