@@ -7,9 +7,11 @@ from __future__ import annotations
 
 import importlib.metadata
 import os
+import re
 import subprocess
 import sys
 import textwrap
+import tomllib
 from pathlib import Path
 
 import numpy as np
@@ -98,3 +100,57 @@ def test_the_plugins_own_tests_pass() -> None:
     )
     assert result.returncode == 0, result.stdout[-3000:] + result.stderr[-2000:]
     assert " passed" in result.stdout and "failed" not in result.stdout
+
+
+# --- docs/plugins.md is executed: its Python blocks in order, its TOML, YAML and console blocks compared --
+
+
+def _blocks(language: str) -> list[str]:
+    text = (REPO / "docs" / "plugins.md").read_text(encoding="utf-8")
+    return re.findall(rf"^```{language}\n(.*?)^```", text, flags=re.S | re.M)
+
+
+def test_tutorial_python_blocks_run(capsys: pytest.CaptureFixture[str]) -> None:
+    namespace: dict[str, object] = {"__name__": "plugins_tutorial"}
+    blocks = _blocks("python")
+    assert len(blocks) >= 6
+    for block in blocks:
+        exec(compile(block, "docs/plugins.md", "exec"), namespace)
+    printed = capsys.readouterr().out.splitlines()
+    assert printed[0] == "True"
+    assert printed[1].startswith("behavior 'jittery' failed 3 of 10 conformance checks")
+    assert printed[2] == "pedsimkit-distracted 0.1.0 distracted = pedsimkit_distracted.plugin"
+    assert printed[3] == "(4, 6)"
+
+
+def test_tutorial_toml_matches_the_example_package() -> None:
+    (block,) = _blocks("toml")
+    shown = tomllib.loads(block)
+    real = tomllib.loads((PLUGIN / "pyproject.toml").read_text(encoding="utf-8"))
+    for key in ("name", "version", "dependencies"):
+        assert shown["project"][key] == real["project"][key]
+    assert shown["project"]["entry-points"] == real["project"]["entry-points"]
+
+
+def test_tutorial_scenario_file_runs(tmp_path: Path) -> None:
+    (block,) = _blocks("yaml")
+    path = tmp_path / "tutorial.yaml"
+    path.write_text(block)
+    scene, dt = load_scenario_file(path)
+    world = World([scene], config=WorldConfig(dt=dt), seed=0)
+    assert world.behaviors["distracted"].params.mean_distracted_time == 5.0
+    for _ in range(10):
+        world.step()
+
+
+def test_tutorial_console_output_is_current() -> None:
+    (block,) = _blocks("console")
+    command, *shown = block.strip().splitlines()
+    assert command == "$ pedsimkit plugins --kind behavior"
+    result = subprocess.run(
+        [sys.executable, "-m", "pedsimkit.cli.main", "plugins", "--kind", "behavior"],
+        capture_output=True, text=True, timeout=120, env={**os.environ, "PYTHONWARNINGS": "ignore"},
+    )
+    actual = {line.split()[0]: line.split() for line in result.stdout.splitlines()}
+    for line in shown:
+        assert line.split() == actual[line.split()[0]], line
