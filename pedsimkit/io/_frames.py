@@ -296,7 +296,9 @@ class FrameBuilder:
             pts, valid, has = self._scan_points(times[sl], pose[sl])
             has_laser[sl] = has
             if has.any():
-                maps = rasterize_sensor_map(pts[has], valid[has], geometry, o.footprint_radius)
+                maps = rasterize_sensor_map(
+                    pts[has], valid[has], geometry, o.footprint_radius, o.inflation_radius
+                )
                 sensor[np.flatnonzero(has) + lo] = maps
             if track_pos.shape[1]:
                 rel = (
@@ -310,7 +312,7 @@ class FrameBuilder:
                     drawn[sl],
                     geometry,
                     o.pedestrian_radius,
-                    o.velocity_scale,
+                    o.scale,
                 )
         return {"sensor_map": sensor, "ped_map": ped, "has_laser": has_laser}
 

@@ -23,6 +23,7 @@ from pedsimkit.io._frames import FrameBuilder
 from pedsimkit.io._select import TopicSelection, select_topics
 from pedsimkit.io._tf import TransformBuffer
 from pedsimkit.sensors.maps import DEFAULT_FOOTPRINT_RADIUS, DEFAULT_VELOCITY_SCALE, MapGeometry
+from pedsimkit.sensors.ped_map import DEFAULT_RELATIVE_VELOCITY_SCALE
 
 __all__ = ["ImportOptions", "ImportResult", "import_bag", "list_topics"]
 
@@ -49,8 +50,10 @@ class ImportOptions:
         keep_occluded: draw tracks the tracker flags occluded in the pedestrian map.
         relative_velocity: pedestrian-map velocities relative to the robot's (absolute otherwise).
         pedestrian_radius: disc radius of a pedestrian in the map, m.
-        velocity_scale: pedestrian-map velocities are divided by this, m/s.
+        velocity_scale: pedestrian-map velocities are divided by this, m/s; None: the ``ped-map``
+            sensor's defaults, 0.5 (absolute) or 1.1 (relative).
         footprint_radius: robot footprint drawn in the sensor map, m (None: none).
+        inflation_radius: also mark sensor-map cells this close to a hit cell, m (as ``sensor-map``).
         map_size: cells per side.
         map_resolution: cell side, m.
         laser_mount: (x m, y m, yaw deg) of every laser frame in the robot frame, used where the
@@ -71,8 +74,9 @@ class ImportOptions:
     keep_occluded: bool = False
     relative_velocity: bool = False
     pedestrian_radius: float = 0.3
-    velocity_scale: float = DEFAULT_VELOCITY_SCALE
+    velocity_scale: float | None = None
     footprint_radius: float | None = DEFAULT_FOOTPRINT_RADIUS
+    inflation_radius: float = 0.0
     map_size: int = 48
     map_resolution: float = 0.125
     laser_mount: tuple[float, float, float] | None = None
@@ -84,7 +88,8 @@ class ImportOptions:
             "max-age": (self.max_age_s, self.max_age_s > 0.0),
             "tf-tolerance": (self.tf_tolerance_s, self.tf_tolerance_s >= 0.0),
             "pedestrian-radius": (self.pedestrian_radius, self.pedestrian_radius >= 0.0),
-            "velocity-scale": (self.velocity_scale, self.velocity_scale > 0.0),
+            "velocity-scale": (self.scale, self.scale > 0.0),
+            "inflation-radius": (self.inflation_radius, self.inflation_radius >= 0.0),
         }
         for name, (value, ok) in checks.items():
             if not (math.isfinite(value) and ok):
@@ -94,6 +99,13 @@ class ImportOptions:
         if not self.world_frame or not self.base_frame:
             raise ConfigError("--odom-frame and --base-frame must not be empty")
         self.geometry()  # validates size and resolution
+
+    @property
+    def scale(self) -> float:
+        """The velocity scale in use, m/s (the ``ped-map`` sensor's default when unset)."""
+        if self.velocity_scale is not None:
+            return float(self.velocity_scale)
+        return DEFAULT_RELATIVE_VELOCITY_SCALE if self.relative_velocity else DEFAULT_VELOCITY_SCALE
 
     def geometry(self) -> MapGeometry:
         """The map geometry of both maps."""
@@ -171,7 +183,10 @@ def _report_skips(bag: Bag, logs: _Logs, warnings: list[str]) -> None:
     for topic, count in sorted(bag.skipped.items()):
         if logs.counts.get(topic, 0) == 0:
             raise DataError(f"{bag.label}: {topic}: none of its {count} messages could be decoded")
-        warnings.append(f"{bag.label}: {topic}: skipped {count} messages that could not be decoded")
+        total = count + logs.counts.get(topic, 0)
+        warnings.append(
+            f"{bag.label}: {topic}: skipped {count} of {total} messages that could not be decoded"
+        )
     named: list[tuple[str, Any]] = [(t, s) for t, s in logs.scans.items()]
     if logs.tracks is not None:
         named.append(("tracks", logs.tracks))
@@ -218,6 +233,7 @@ def _meta(
         "options": {k: (list(v) if isinstance(v, tuple) else v) for k, v in asdict(options).items()},
         "robot_pose_source": frames.pose_source,
         "robot_velocity_source": frames.velocity_source,
+        "velocity_scale": options.scale,
     }
 
 

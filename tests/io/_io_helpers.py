@@ -159,8 +159,19 @@ def write_scenario(
     sc: Scenario = Scenario(),
     slash_frames: bool = False,
     base: str = "base_footprint",
+    static: bool = True,
+    track_shift_ns: dict[int, int] | None = None,
+    tf_until: float | None = None,
 ) -> None:
-    """Write the scenario bag (``fmt``: ros1, sqlite3 or mcap) with rosbags' own writers."""
+    """Write the scenario bag (``fmt``: ros1, sqlite3 or mcap) with rosbags' own writers.
+
+    Args:
+        slash_frames: write frame ids with a leading '/' (ROS1 tf style).
+        base: the robot frame id on /tf.
+        static: write the laser mount on /tf_static.
+        track_shift_ns: track message index -> offset added to its header stamp (time going backwards).
+        tf_until: write /tf only up to this time, s.
+    """
     ros2 = fmt != "ros1"
     store = typestore(ros2, texts)
     ser = store.serialize_cdr if ros2 else store.serialize_ros1
@@ -179,23 +190,13 @@ def write_scenario(
         c_scan = writer.add_connection(FRONT, SCAN, typestore=store)
         c_cmd = writer.add_connection("/cmd_vel", TWIST, typestore=store)
         mx, my, myaw = sc.mount
-        writer.write(
-            c_static,
-            T0_NS,
-            ser(
-                _tf_msg(
-                    store,
-                    ros2,
-                    T0_NS,
-                    base_id,
-                    "/laser_front_link" if slash_frames else "laser_front_link",
-                    (mx, my, 0.3),
-                    myaw,
-                ),
-                TF,
-            ),
-        )
+        laser_id = "/laser_front_link" if slash_frames else "laser_front_link"
+        if static:
+            mount = _tf_msg(store, ros2, T0_NS, base_id, laser_id, (mx, my, 0.3), myaw)
+            writer.write(c_static, T0_NS, ser(mount, TF))
         for k in range(int(sc.duration * 30) + 1):
+            if tf_until is not None and k / 30 > tf_until:
+                break
             t_ns = T0_NS + round(k * 1e9 / 30)
             x, y, yaw = sc.robot(np.array([k / 30]))[0]
             writer.write(
@@ -225,8 +226,9 @@ def write_scenario(
             writer.write(c_scan, t_scan + 5_000_000, ser(scan, SCAN))
             t_tr = t_scan + 33_000_000  # tracks 33 ms after each scan, between tf samples
             ids, pos, vel, occ = sc.peds((t_tr - T0_NS) * 1e-9)
+            stamp = t_tr + (track_shift_ns or {}).get(k, 0)  # the record time keeps its order
             writer.write(
-                c_tr, t_tr + 8_000_000, ser(_tracks_msg(store, ros2, t_tr, k, ids, pos, vel, occ), TP)
+                c_tr, t_tr + 8_000_000, ser(_tracks_msg(store, ros2, stamp, k, ids, pos, vel, occ), TP)
             )
 
 
