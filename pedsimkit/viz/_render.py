@@ -1,0 +1,321 @@
+"""One environment's frame into buffered rows: world layer, robot panels, events."""
+
+from __future__ import annotations
+
+import functools
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+import rerun as rr
+from numpy.typing import NDArray
+
+from pedsimkit.core.state import WorldState
+from pedsimkit.viz._columns import ColumnStore
+from pedsimkit.viz._frame import EnvFrame, Event, RobotRows
+from pedsimkit.viz._layers import Trails, Z, debug_arrows, xyz
+from pedsimkit.viz._panels import map_channels, render_channel
+from pedsimkit.viz.colors import EVENT_COLORS, pack_rgba, strategy_color
+from pedsimkit.viz.config import RecorderConfig
+
+__all__ = ["EnvTrack", "render_env"]
+
+Direct = list[tuple[str, Any, bool]]  # (entity path, archetype, static): logged at once, not buffered
+
+_SCAN_COLOR = pack_rgba((255, 60, 60))
+_HEADING_COLOR = pack_rgba((10, 40, 120))
+
+
+class EnvTrack:
+    """What the recorder remembers about one recorded environment between frames."""
+
+    def __init__(self, env: int, state: WorldState, config: RecorderConfig) -> None:
+        self.env = env
+        self.root = f"env{env}"
+        n, r = state.pedestrians.count, state.robots.count
+        self.shape = (n, r)
+        self.ped_trails = Trails(n, config.trail_max_points, config.trail_stride, Z["trail"])
+        self.robot_trails = Trails(r, config.trail_max_points, config.trail_stride, Z["trail"] + 0.002)
+        self.last_step = -1
+        self.markers: list[Event] = []
+        self.prev_robot_xy = state.robots.position[env].copy()
+        self.prev_present = np.zeros(r, bool)
+        self.prev_contact = np.zeros((r, 3), bool)
+        self.prev_arrived = np.zeros(r, bool)
+        self.panels: set[int] = set()
+        self.map_entities: tuple[str, ...] = ()
+        self.has_policy = False
+        self.styled: set[str] = set()  # entities whose static styling (series names, image format) is logged
+        self.debug_keys: set[str] = set()
+        self.new_scene = False
+
+    def fits(self, state: WorldState) -> bool:
+        """Whether the batch still has the slot counts this track was built for."""
+        return self.shape == (state.pedestrians.count, state.robots.count)
+
+    def restart(self) -> None:
+        """A new scene: trails, markers and contact memory start over."""
+        self.ped_trails.restart(np.ones(self.shape[0], bool))
+        self.robot_trails.restart(np.ones(self.shape[1], bool))
+        self.markers = []
+        self.prev_present[:] = False
+        self.prev_contact[:] = False
+        self.prev_arrived[:] = False
+        self.new_scene = True
+
+
+def render_env(store: ColumnStore, frame: int, track: EnvTrack, f: EnvFrame, cfg: RecorderConfig) -> Direct:
+    """Buffer this frame's rows of environment ``f.env``; return the logs that must go out directly."""
+    direct: Direct = []
+    new_scene = track.new_scene
+    track.new_scene = False
+    _world_layer(store, frame, track, f, cfg, direct)
+    if f.robots is not None:
+        _robot_panels(store, frame, track, f.robots, f.state, f.env, direct)
+    for event in f.events:
+        direct.append((f"{track.root}/events", rr.TextLog(event.text, level=event.level), False))
+    # Markers belong to the scene they happened in; an event that ended the previous scene is only text.
+    if new_scene or f.events:
+        if not new_scene:
+            track.markers.extend(f.events)
+        _markers(store, frame, track)
+    r = f.state.robots
+    track.prev_robot_xy = r.position[f.env].copy()
+    track.prev_present = r.present[f.env].copy()
+    track.last_step = int(f.state.step_count[f.env])
+    return direct
+
+
+def _once(track: EnvTrack, direct: Direct, path: str, make: Callable[[], Any]) -> None:
+    """Log ``make()`` statically at ``path`` the first time: components that never change.
+
+    rerun joins components by entity, and a component with one value applies to every instance
+    (clamp-to-edge), so constant radii, lengths and colours are sent once instead of every frame.
+    """
+    if path not in track.styled:
+        track.styled.add(path)
+        direct.append((path, make(), True))
+
+
+def _world_layer(
+    store: ColumnStore, frame: int, track: EnvTrack, f: EnvFrame, cfg: RecorderConfig, direct: Direct
+) -> None:
+    st, e, base = f.state, f.env, f"{track.root}/world"
+    p, r = st.pedestrians, st.robots
+    ped = np.nonzero(p.valid[e])[0]
+    cls = f.class_ids[p.strategy[e, ped]] if len(ped) else np.zeros(0, np.uint16)
+    rgba = f.class_rgba[cls]
+    # Pedestrian discs, translucent so their legs show; class ids carry the strategy's label.
+    path = f"{base}/pedestrians"
+    _once(track, direct, path, lambda: rr.Cylinders3D.from_fields(lengths=[Z["pedestrian"]]))
+    store.instances(
+        path,
+        rr.Cylinders3D,
+        frame,
+        centers=xyz(p.position[e, ped], Z["pedestrian"] / 2),
+        radii=p.radius[e, ped].astype(np.float32),
+        colors=(rgba & 0xFFFFFF00) | 110,
+        class_ids=cls,
+    )
+    if cfg.legs:
+        path = f"{base}/pedestrians/legs"
+        legs_params = _leg_params()
+        _once(
+            track,
+            direct,
+            path,
+            lambda: rr.Cylinders3D.from_fields(lengths=[Z["leg"]], radii=[legs_params.radius]),
+        )
+        store.instances(
+            path,
+            rr.Cylinders3D,
+            frame,
+            centers=xyz(_legs(st, e, ped), Z["leg"] / 2),
+            colors=np.repeat(rgba, 2),
+        )
+    rob = np.nonzero(r.present[e])[0]
+    position = r.position[e, rob]
+    path = f"{base}/robots"
+    _once(track, direct, path, lambda: rr.Cylinders3D.from_fields(lengths=[Z["robot"]], class_ids=[0]))
+    store.instances(
+        path,
+        rr.Cylinders3D,
+        frame,
+        centers=xyz(position, Z["robot"] / 2),
+        radii=r.radius[e, rob].astype(np.float32),
+    )
+    heading = r.heading[e, rob]
+    arrow = 2.0 * r.radius[e, rob][:, None] * np.stack([np.cos(heading), np.sin(heading)], axis=-1)
+    path = f"{base}/robots/heading"
+    _once(track, direct, path, lambda: rr.Arrows3D.from_fields(radii=[0.025], colors=[_HEADING_COLOR]))
+    store.instances(
+        path, rr.Arrows3D, frame, origins=xyz(position, Z["robot"] + 0.01), vectors=xyz(arrow, 0.0)
+    )
+    goal_heading = r.goal_heading[e, rob]
+    path = f"{base}/goals"
+    _once(track, direct, path, lambda: rr.Arrows3D.from_fields(radii=[0.03], class_ids=[0]))
+    store.instances(
+        path,
+        rr.Arrows3D,
+        frame,
+        origins=xyz(r.goal[e, rob], Z["goal"]),
+        vectors=xyz(0.4 * np.stack([np.cos(goal_heading), np.sin(goal_heading)], axis=-1), 0.0),
+        labels=np.array([f"goal {s}" for s in rob], dtype=object),
+    )
+    if cfg.trails:
+        _trails(store, frame, track, f, base, f.class_ids[np.maximum(p.strategy[e], 0)], direct)
+    if cfg.scans:
+        for name, (points, returned) in f.scans.items():
+            path = f"{base}/scans/{name}"
+            _once(track, direct, path, lambda: rr.Points3D.from_fields(radii=[0.03], colors=[_SCAN_COLOR]))
+            store.instances(path, rr.Points3D, frame, positions=xyz(points[returned], Z["scan"]))
+    if cfg.debug:
+        arrows = debug_arrows(f.behaviors, st, e, cfg.force_scale)
+        for key in track.debug_keys - arrows.keys():  # a strategy gone quiet: clear its arrows
+            arrows[key] = (np.zeros((0, 3), np.float32), np.zeros((0, 3), np.float32))
+        for key, (origins, vectors) in arrows.items():
+            track.debug_keys.add(key)
+            path = f"{base}/debug/{key}"
+            _once(
+                track,
+                direct,
+                path,
+                lambda k=key: rr.Arrows3D.from_fields(radii=[0.02], colors=[pack_rgba(strategy_color(k))]),
+            )
+            store.instances(path, rr.Arrows3D, frame, origins=origins, vectors=vectors)
+
+
+def _legs(st: WorldState, e: int, ped: NDArray[np.int64]) -> NDArray[np.float64]:
+    """(2 n, 2) leg centres of environment ``e``'s pedestrians ``ped`` (left, right, left, ...)."""
+    from pedsimkit.core.state import PedestrianState
+    from pedsimkit.sensors import leg_centers  # lazily: the sensors pull in numba kernels
+
+    p = st.pedestrians
+    # leg_centers reads position, velocity, goal and gait_phase (its docstring): slice only those.
+    one = PedestrianState(
+        position=p.position[e : e + 1, ped],
+        velocity=p.velocity[e : e + 1, ped],
+        goal=p.goal[e : e + 1, ped],
+        start=p.start,
+        radius=p.radius,
+        max_speed=p.max_speed,
+        valid=p.valid,
+        strategy=p.strategy,
+        goal_mode=p.goal_mode,
+        gait_phase=p.gait_phase[e : e + 1, ped],
+    )
+    return leg_centers(one, _leg_params())[0].reshape(-1, 2)
+
+
+@functools.cache
+def _leg_params() -> Any:
+    """The laser's default leg model (legs are drawn as the stock laser sees them)."""
+    from pedsimkit.sensors import LegParams
+
+    return LegParams()
+
+
+def _trails(
+    store: ColumnStore,
+    frame: int,
+    track: EnvTrack,
+    f: EnvFrame,
+    base: str,
+    cls_of_slot: NDArray[np.uint16],
+    direct: Direct,
+) -> None:
+    st, e = f.state, f.env
+    p, r = st.pedestrians, st.robots
+    present = r.present[e]
+    # A robot that re-enters the scene (respawned) starts a new trail.
+    track.robot_trails.restart(present & ~track.prev_present)
+    pts, lengths, agents = track.ped_trails.update(p.position[e], p.valid[e])
+    path = f"{base}/trails/pedestrians"
+    _once(track, direct, path, lambda: rr.LineStrips3D.from_fields(radii=[0.02]))
+    store.strips(path, rr.LineStrips3D, frame, pts, lengths, class_ids=cls_of_slot[agents])
+    pts, lengths, _ = track.robot_trails.update(r.position[e], present & r.valid[e])
+    path = f"{base}/trails/robots"
+    _once(track, direct, path, lambda: rr.LineStrips3D.from_fields(radii=[0.03], class_ids=[0]))
+    store.strips(path, rr.LineStrips3D, frame, pts, lengths)
+
+
+def _markers(store: ColumnStore, frame: int, track: EnvTrack) -> None:
+    m = track.markers
+    store.instances(
+        f"{track.root}/world/events",
+        rr.Points3D,
+        frame,
+        positions=xyz(np.array([ev.xy for ev in m], dtype=np.float64).reshape(-1, 2), Z["event"]),
+        radii=np.full(len(m), 0.25, np.float32),
+        colors=np.array(
+            [pack_rgba(EVENT_COLORS.get(ev.kind, (200, 200, 200)), 170) for ev in m], dtype=np.uint32
+        ),
+        labels=np.array([ev.kind for ev in m], dtype=object),
+    )
+
+
+def _series(track: EnvTrack, direct: Direct, path: str, names: list[str]) -> None:
+    if path not in track.styled:
+        track.styled.add(path)
+        direct.append((path, rr.SeriesLines(names=names), True))
+
+
+def _robot_panels(
+    store: ColumnStore, frame: int, track: EnvTrack, rows: RobotRows, st: WorldState, e: int, direct: Direct
+) -> None:
+    r = st.robots
+    for i, slot in enumerate(rows.slots):  # one entity per robot: a loop over the few recorded robots
+        slot = int(slot)
+        base = f"{track.root}/robot{slot}"
+        track.panels.add(slot)
+        _series(track, direct, f"{base}/action", ["v (m/s)", "w (rad/s)"])
+        store.row(
+            f"{base}/action", rr.Scalars, frame, scalars=np.array([r.linear[e, slot], r.angular[e, slot]])
+        )
+        if rows.actions is not None and rows.actions.ndim == 1:
+            _series(track, direct, f"{base}/action_index", ["action index"])
+            store.row(f"{base}/action_index", rr.Scalars, frame, scalars=np.array([float(rows.actions[i])]))
+        if rows.rewards is not None:
+            store.row(f"{base}/reward", rr.Scalars, frame, scalars=np.array([rows.rewards[i]]))
+        if rows.reward_terms:
+            _series(track, direct, f"{base}/reward_terms", list(rows.reward_terms))
+            store.row(
+                f"{base}/reward_terms",
+                rr.Scalars,
+                frame,
+                scalars=np.array([float(v[i]) for v in rows.reward_terms.values()]),
+            )
+        for key, value in rows.policy.items():
+            v = np.asarray(value[i], dtype=np.float64)
+            if key == "action_probs":
+                track.has_policy = True
+                store.bar(f"{base}/policy/action_probs", frame, v.astype(np.float32).reshape(-1))
+            elif v.size == 1:
+                store.row(f"{base}/policy/{key}", rr.Scalars, frame, scalars=v.reshape(1))
+        _maps(store, frame, track, rows, i, base, direct)
+
+
+def _maps(
+    store: ColumnStore, frame: int, track: EnvTrack, rows: RobotRows, i: int, base: str, direct: Direct
+) -> None:
+    entities = []
+    for key, batch in rows.observations.items():
+        low, high = rows.specs.get(key, (0.0, 1.0))
+        styles = map_channels(key, tuple(batch.shape[1:]), low, high)
+        if styles is None:
+            continue
+        maps = np.asarray(batch[i], dtype=np.float32).reshape(len(styles), *batch.shape[-2:])
+        for c, style in enumerate(styles):
+            suffix = key if len(styles) == 1 else f"{key}/{style.name}"
+            path = f"{base}/{suffix}"
+            image = render_channel(maps[c], style)
+            if path not in track.styled:
+                track.styled.add(path)
+                h, w = image.shape[:2]
+                model = "L" if image.ndim == 2 else "RGB"
+                fmt = rr.components.ImageFormat(width=w, height=h, color_model=model, channel_datatype="U8")
+                direct.append((path, rr.Image.from_fields(format=fmt), True))
+            store.row(path, rr.Image, frame, buffer=image.reshape(-1))
+            entities.append(suffix)
+    if entities and not track.map_entities:
+        track.map_entities = tuple(entities)
