@@ -1,7 +1,8 @@
 """numba kernels of the ``orca`` behaviour: RVO2 2.0.3's ORCA, in float64, for many agents at once.
 
 The algorithm is RVO2's (van den Berg, Guy, Snape, Lin, Manocha; snape/RVO2, Apache-2.0), rewritten
-in pedsimkit's own code from its published structure. :func:`solve_agents` runs, per agent:
+in pedsimkit's own code from its published structure. :func:`solve_agents` (and its parallel
+twin) runs, per agent:
 obstacle neighbours and agent neighbours (:mod:`pedsimkit.behaviors._orca_spatial`), obstacle ORCA
 lines, agent ORCA lines, the 2-D linear program and, only when it is infeasible, the fallback
 program -- RVO2's ``computeNeighbors`` + ``computeNewVelocity``.
@@ -400,10 +401,10 @@ def _solve_block(lo, hi, env_idx, ped_idx, ped_speed, pref, cand_pos, cand_vel, 
         out_lines[a, 0], out_lines[a, 1] = n, n_obstacle
 
 
-@numba.njit(cache=True, parallel=True)
+@numba.njit(cache=True)
 def solve_agents(env_idx, ped_idx, ped_speed, pref, cand_pos, cand_vel, cand_radius, cand_share, grid_origin,
                  grid_cell, grid_dims, cell_start, cell_items, opt, nxt, prv, udir, convex, node_obst,
-                 node_left, node_right, params, chunks, out_vel, out_lines):
+                 node_left, node_right, params, out_vel, out_lines):
     """ORCA's new velocity for agents a = 0..A-1, pedestrian ped_idx[a] of environment env_idx[a].
 
     Args:
@@ -412,23 +413,29 @@ def solve_agents(env_idx, ped_idx, ped_speed, pref, cand_pos, cand_vel, cand_rad
         cand_pos, cand_vel: (E, K, 2) m, m/s of all candidates (pedestrians first, so pedestrian i
             is candidate i). cand_radius: (E, K) m. cand_share: (E, K) share of the avoidance
             taken toward each (1/2 reciprocal, 1 full).
-        grid_origin (E, 2), grid_cell (E,), grid_dims (E, 2), cell_start, cell_items: see build_grids.
+        grid_origin (E, 2), grid_cell (E,), grid_dims (E, 2), cell_start, cell_items: the grids of
+            ``_orca_spatial.build_grids``.
         opt, nxt, prv, udir, convex, node_obst, node_left, node_right: (E, M, ...) obstacle vertices
-            and tree per environment (build_obstacle_tree).
+            and tree per environment (``_orca_spatial.build_obstacle_tree``).
         params: (neighbor_dist m, max_neighbors, time_horizon s, time_horizon_obst s, dt s).
-        chunks: agents are split into this many contiguous blocks, run in parallel (1: serially,
-            without touching the thread pool).
         out_vel: (A, 2) m/s, written. out_lines: (A, 2) int64, written: lines, of which obstacle lines.
+    """
+    _solve_block(0, env_idx.shape[0], env_idx, ped_idx, ped_speed, pref, cand_pos, cand_vel, cand_radius,
+                 cand_share, grid_origin, grid_cell, grid_dims, cell_start, cell_items, opt, nxt, prv, udir,
+                 convex, node_obst, node_left, node_right, params, out_vel, out_lines)
 
-    Every agent is solved independently, so the result depends neither on threads nor on chunks.
+
+@numba.njit(cache=True, parallel=True)
+def solve_agents_parallel(env_idx, ped_idx, ped_speed, pref, cand_pos, cand_vel, cand_radius, cand_share,
+                          grid_origin, grid_cell, grid_dims, cell_start, cell_items, opt, nxt, prv, udir,
+                          convex, node_obst, node_left, node_right, params, chunks, out_vel, out_lines):
+    """:func:`solve_agents` on the thread pool, the agents split into ``chunks`` contiguous blocks.
+
+    Every agent is solved independently, so the result equals the serial one bit for bit. Compiled
+    only when first used (large crowds): parallel compilation is the slow part of the warm-up.
     """
     count = env_idx.shape[0]
     chunks = max(1, min(count, chunks))
-    if chunks == 1:
-        _solve_block(0, count, env_idx, ped_idx, ped_speed, pref, cand_pos, cand_vel, cand_radius, cand_share,
-                     grid_origin, grid_cell, grid_dims, cell_start, cell_items, opt, nxt, prv, udir, convex,
-                     node_obst, node_left, node_right, params, out_vel, out_lines)
-        return
     for c in numba.prange(chunks):
         _solve_block(c * count // chunks, (c + 1) * count // chunks, env_idx, ped_idx, ped_speed, pref,
                      cand_pos, cand_vel, cand_radius, cand_share, grid_origin, grid_cell, grid_dims,

@@ -50,12 +50,6 @@ costs tens of µs, and a parallel step waits for its slowest thread when other p
 busy (a training run on the same machine). ``numba.set_num_threads(1)`` makes it serial always."""
 
 
-def _chunks(agents: int) -> int:
-    """Blocks for the kernel: 1 (serial) for small batches, else 4 per thread for load balance."""
-    threads = numba.get_num_threads()
-    return 1 if agents < _PARALLEL_MIN_AGENTS or threads == 1 else 4 * threads
-
-
 class OrcaParams(BaseModel):
     """Parameters of ``orca`` (RVO2's agent parameters; defaults from RVO2's examples)."""
 
@@ -290,18 +284,23 @@ class Orca(Behavior):
         obstacles = self._update_obstacles(world.obstacles)
         cand = _Candidates.gather(world, _ROBOT_SHARE[self.params.robot_mode])
         mask = np.asarray(controlled, dtype=bool) & p.valid
-        env_idx, ped_idx = np.nonzero(mask)
+        # Contiguous copies: nonzero's views are strided, and a second array layout is a second compile.
+        env_idx, ped_idx = (np.ascontiguousarray(i, dtype=np.int64) for i in np.nonzero(mask))
         out_vel = np.zeros((len(env_idx), 2))
         out_lines = np.zeros((len(env_idx), 2), np.int64)
         prm = self.params
         params = np.array([prm.neighbor_dist, prm.max_neighbors, prm.time_horizon, prm.time_horizon_obst, dt])
         if len(env_idx):
-            kernel.solve_agents(
-                env_idx, ped_idx, _f64(p.max_speed), preferred, cand.position, cand.velocity, cand.radius,
-                cand.share, cand.origin, cand.cell, cand.dims, cand.cell_start, cand.cell_items,
-                obstacles.points, obstacles.next_index, obstacles.prev_index, obstacles.direction,
-                obstacles.convex, obstacles.node_obstacle, obstacles.node_left, obstacles.node_right, params,
-                _chunks(len(env_idx)), out_vel, out_lines)
+            args = (env_idx, ped_idx, _f64(p.max_speed), preferred, cand.position, cand.velocity, cand.radius,
+                    cand.share, cand.origin, cand.cell, cand.dims, cand.cell_start, cand.cell_items,
+                    obstacles.points, obstacles.next_index, obstacles.prev_index, obstacles.direction,
+                    obstacles.convex, obstacles.node_obstacle, obstacles.node_left, obstacles.node_right,
+                    params)
+            threads = numba.get_num_threads()
+            if len(env_idx) >= _PARALLEL_MIN_AGENTS and threads > 1:
+                kernel.solve_agents_parallel(*args, 4 * threads, out_vel, out_lines)  # 4 blocks per thread
+            else:
+                kernel.solve_agents(*args, out_vel, out_lines)
         velocity = np.zeros((num_envs, n_ped, 2))
         velocity[env_idx, ped_idx] = out_vel
         lines = np.zeros((num_envs, n_ped))

@@ -25,6 +25,7 @@ from pedsimkit.core.plugins import get_registry, load_registry
 from pedsimkit.core.scene import PedestrianSpec, RobotSpec, Scene
 from pedsimkit.core.world import World, WorldConfig
 from pedsimkit.errors import ConfigError
+from pedsimkit.testing import check_behavior
 
 PARAMS = {"neighbor_dist": 10.0, "max_neighbors": 10, "time_horizon": 5.0, "time_horizon_obst": 5.0}
 DT = 0.1
@@ -196,6 +197,15 @@ def test_wrong_preferred_shape_is_a_config_error() -> None:
 
 def test_params_model_forbids_extra_keys() -> None:
     assert OrcaParams.model_config.get("extra") == "forbid"
+
+
+def test_passes_the_conformance_kit() -> None:
+    report = check_behavior(Orca)
+    assert all(result.passed is not False for result in report.results)
+
+
+def test_passes_the_conformance_kit_with_robots_avoided() -> None:
+    check_behavior(Orca, {"robot_mode": "avoid", "max_neighbors": 4, "circle_sides": 5})
 
 
 # --- obstacles: RVO2's structure ----------------------------------------------------------------
