@@ -82,6 +82,12 @@ def import_bag_cmd(
         bool, typer.Option(help="pedestrian-map velocities relative to the robot")
     ] = False,
     pedestrian_radius: Annotated[float, typer.Option(help="pedestrian disc radius in the map, m")] = 0.3,
+    velocity_scale: Annotated[
+        float | None, typer.Option(help="m/s mapped to 1 in the pedestrian map (default 0.5; relative 1.1)")
+    ] = None,
+    inflation_radius: Annotated[
+        float, typer.Option(help="also mark sensor-map cells this close to a hit, m")
+    ] = 0.0,
     map_size: Annotated[int, typer.Option(help="map cells per side")] = 48,
     map_resolution: Annotated[float, typer.Option(help="map cell side, m")] = 0.125,
     laser_mount: Annotated[
@@ -112,6 +118,8 @@ def import_bag_cmd(
         keep_occluded=keep_occluded,
         relative_velocity=relative_velocity,
         pedestrian_radius=pedestrian_radius,
+        velocity_scale=velocity_scale,
+        inflation_radius=inflation_radius,
         map_size=map_size,
         map_resolution=map_resolution,
         laser_mount=mount,  # type: ignore[arg-type]  # three floats, checked

@@ -1,0 +1,61 @@
+"""The real ``pedsimkit`` command: convert-trajectories, import-bag --list, import-bag."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+from _io_helpers import spencer_texts, write_scenario
+
+from pedsimkit.io import load_dataset
+
+
+def test_convert_then_import_through_the_cli(cli, shared_data: Path, tmp_path: Path) -> None:
+    source = shared_data / "opentraj" / "UCY" / "zara01" / "obsmat.txt"
+    bag = tmp_path / "zara.mcap"
+    converted = cli("convert-trajectories", str(source), "--out", str(bag), "--ego-id", "8")
+    assert converted.returncode == 0, converted.stderr
+    assert f"wrote {bag} (mcap)" in converted.stdout and "frames      197 (78.4 s)" in converted.stdout
+    listed = cli("import-bag", "--list", str(bag))
+    assert listed.returncode == 0, listed.stderr
+    assert (
+        "/spencer/perception/tracked_persons  spencer_tracking_msgs/msg/TrackedPersons  197" in listed.stdout
+    )
+    out = tmp_path / "zara.npz"
+    imported = cli("import-bag", str(bag), "--out", str(out), "--rate", "5", "--goal-horizon", "1.5")
+    assert imported.returncode == 0, imported.stderr
+    d = load_dataset(out)
+    assert len(d) == 393 and d.meta["rate_hz"] == 5.0 and d.meta["options"]["goal_horizon_s"] == 1.5
+    assert not d.sensor_map.any()  # no laser in ETH/UCY
+    again = cli("convert-trajectories", str(source), "--out", str(bag), "--ego-id", "8")
+    assert again.returncode == 2 and "exists already (pass --overwrite to replace it)" in again.stderr
+
+
+def test_import_with_flags_and_warnings(cli, tmp_path: Path) -> None:
+    bag = tmp_path / "s.bag"
+    write_scenario(bag, "ros1", spencer_texts(None), track_shift_ns={5: -200_000_000})
+    out = tmp_path / "s.npz"
+    result = cli(
+        "import-bag", str(bag), "--out", str(out), "--rate", "0", "--keep-occluded", "--laser-topic",
+        "/spencer/sensors/laser_front/echo0", "--cmd-vel-topic", "/cmd_vel", "--map-size", "32",
+    )  # fmt: skip
+    assert result.returncode == 0, result.stderr
+    assert (
+        "warning: " in result.stderr
+        and "skipped 1 messages whose header stamps went backwards" in result.stderr
+    )
+    d = load_dataset(out)
+    assert d.sensor_map.shape[1:] == (1, 32, 32) and d.meta["options"]["keep_occluded"] is True
+    assert np.isfinite(d.cmd_vel).all()
+
+
+def test_usage_errors(cli, tmp_path: Path) -> None:
+    bag = tmp_path / "s.bag"
+    write_scenario(bag, "ros1", spencer_texts(None))
+    no_out = cli("import-bag", str(bag))
+    assert no_out.returncode == 2 and "error: --out: give the dataset file to write" in no_out.stderr
+    mount = cli("import-bag", str(bag), "--out", str(tmp_path / "x.npz"), "--laser-mount", "1,2")
+    assert mount.returncode == 2 and "--laser-mount: expected 3 comma-separated" in mount.stderr
+    none = cli("convert-trajectories", str(tmp_path / "t.txt"), "--out", str(tmp_path / "t.bag"))
+    assert none.returncode == 2 and "give exactly one of --ego-id" in none.stderr
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["s.bag"]
