@@ -30,6 +30,9 @@ COMMAND_MODULES = [
     "pedsimkit.cli.simulate",
     "pedsimkit.cli.bags",
     "pedsimkit.cli.train",
+    "pedsimkit.cli.evaluate",
+    "pedsimkit.cli.reproduce",
+    "pedsimkit.cli.view",
 ]
 """Modules whose ``register(app)`` adds sub-commands, in help order."""
 

@@ -170,6 +170,10 @@ class CrowdNavVecEnv:
         if envs.size == 0:
             return
         self.world.reset_envs(envs, [self._sample_scene(int(e)) for e in envs])
+        self._scenes_changed(envs)
+
+    def _scenes_changed(self, envs: NDArray[np.int64]) -> None:
+        """Bookkeeping after environments ``envs`` got new scenes: fresh episodes, sensor resets."""
         self.scene_steps[envs] = 0
         agents = np.isin(self.agent_env, envs)
         self.episode_length[agents] = 0
@@ -178,6 +182,20 @@ class CrowdNavVecEnv:
         mask[envs] = True
         for sensor in self.sensors:
             sensor.reset(self.world.state, mask, self.world.context)
+
+    def load_scenes(self, envs: NDArray[np.int64], scenes: list[Scene], world_rngs: list[np.random.Generator]) -> None:
+        """Put given scenes (and their world generators) into environments ``envs``: evaluation with
+        scene seeds that do not depend on the batch size."""
+        for e, rng in zip(envs, world_rngs, strict=True):
+            assert self.world.rngs is not None
+            self.world.rngs[int(e)] = rng
+        counts = [len(s.robots) for s in scenes]
+        for e, count in zip(envs, counts, strict=True):
+            if count != int(np.sum(self.agent_env == e)):
+                raise ConfigError(f"scene for env {e} has {count} robots; the environment has {np.sum(self.agent_env == e)}")
+        self.world.reset_envs(envs, scenes)
+        self._scenes_changed(envs)
+        self.goal_distance = self._goal_distance()
 
     def _respawn(self, agent: int) -> bool:
         """Start a new episode for one robot in its running scene; False when no free spot was found."""
@@ -247,11 +265,16 @@ class CrowdNavVecEnv:
             (observation {key: (A, *shape) float32}, reward (A,), terminated (A,), truncated (A,), info).
             With ``auto_reset`` the observation of a finished agent is the first of its next episode.
         """
+        return self.step_commands(self.commands_from_actions(actions))
+
+    def step_commands(
+        self, commands: FloatArray
+    ) -> tuple[dict[str, NDArray[np.float32]], FloatArray, BoolArray, BoolArray, StepInfo]:
+        """:meth:`step` with robot commands (E, R, 2) in the world's kinematics (baselines such as ORCA)."""
         cfg = self.config
         st = self.world.state
         a_env, a_robot = self.agent_env, self.agent_robot
         active = st.robots.present[a_env, a_robot].copy()
-        commands = self.commands_from_actions(actions)
         events = self.world.step(commands)
         goal_distance = self._goal_distance()
         hit_ped = events.robot_pedestrian[a_env, a_robot]

@@ -12,4 +12,7 @@ from pedsimkit.policies.straight import StraightToGoal
 
 @hookimpl
 def pedsimkit_policies() -> Sequence[type[Policy]]:
-    return [StraightToGoal, PPOPolicy]
+    # The ORCA baseline imports the orca behaviour module (numba); loaded here, not at import.
+    from pedsimkit.policies.orca_robot import OrcaRobot
+
+    return [StraightToGoal, PPOPolicy, OrcaRobot]

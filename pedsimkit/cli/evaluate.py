@@ -1,0 +1,52 @@
+"""``pedsimkit evaluate``: a policy on one scenario, the paper's metrics and more."""
+
+from __future__ import annotations
+
+import json
+import time
+from pathlib import Path
+
+import typer
+
+from pedsimkit.cli.common import atomic_write_text, parse_behavior_choice
+from pedsimkit.errors import ConfigError
+
+__all__ = ["register"]
+
+
+def evaluate(
+    policy: str = typer.Argument(..., help="a checkpoint / policy file (.pt), or a policy plug-in name such as orca"),
+    scenario: str = typer.Option("random-orca", help="evaluation scenario (random-orca, circular-sfm, ...) or a generated one"),
+    behavior: str = typer.Option("", help="pedestrian strategy or mixture 'orca:0.5,sfm:0.5' (overrides the scenario's)"),
+    episodes: int = typer.Option(500, help="robot episodes (the paper: 500)"),
+    seed: int = typer.Option(0, help="base seed of the fixed scene list"),
+    batch: int = typer.Option(64, min=1, help="environments stepped together"),
+    json_out: Path | None = typer.Option(None, "--json", help="write the summary as a JSON object"),
+    jsonl: Path | None = typer.Option(None, help="write one JSON line per episode"),
+) -> None:
+    """Evaluate a policy: success, extra time, angular-velocity change, collisions by type, ... with 95 % CIs."""
+    from pedsimkit.eval import evaluate as run_evaluation
+    from pedsimkit.eval import resolve_policy, resolve_scenario, summarize
+    from pedsimkit.eval.report import summary_table, write_jsonl
+
+    if episodes < 1:
+        raise ConfigError(f"--episodes: must be >= 1, got {episodes}")
+    chosen = resolve_scenario(scenario, parse_behavior_choice(behavior) if behavior else None)
+    agent = resolve_policy(policy)
+    started = time.perf_counter()
+    records = run_evaluation(agent, chosen, episodes=episodes, seed=seed, batch=batch, policy_label=policy)
+    elapsed = time.perf_counter() - started
+    summary = summarize(records)
+    typer.echo(summary_table(summary, f"{policy} on {chosen.name} ({episodes} episodes, seed {seed}, {elapsed:.1f} s)"))
+    if json_out is not None:
+        data = {"policy": policy, "scenario": chosen.name, "seed": seed, "wall_time_s": round(elapsed, 3),
+                **summary.to_json()}
+        atomic_write_text(json_out, json.dumps(data, indent=2, sort_keys=True) + "\n")
+        typer.echo(f"wrote {json_out}")
+    if jsonl is not None:
+        write_jsonl(records, jsonl)
+        typer.echo(f"wrote {jsonl}")
+
+
+def register(app: typer.Typer) -> None:
+    app.command("evaluate")(evaluate)

@@ -1,0 +1,15 @@
+"""Evaluation: the paper's metrics and more, batched over environments, and its reports."""
+
+from pedsimkit.eval.metrics import EpisodeRecord, MetricSummary, summarize
+from pedsimkit.eval.runner import EVAL_SCENARIOS, EvalScenario, evaluate, resolve_policy, resolve_scenario
+
+__all__ = [
+    "EVAL_SCENARIOS",
+    "EpisodeRecord",
+    "EvalScenario",
+    "MetricSummary",
+    "evaluate",
+    "resolve_policy",
+    "resolve_scenario",
+    "summarize",
+]

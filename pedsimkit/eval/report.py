@@ -1,0 +1,168 @@
+"""Reports: the paper's Table 2 side by side with ours, a Fig. 5-style bar chart, JSON lines.
+
+The paper's numbers (Yao, Chen et al., IROS 2021, Table II) are data here, not results.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import math
+from collections.abc import Iterable, Mapping, Sequence
+from pathlib import Path
+
+from pedsimkit.cli.common import atomic_write, atomic_write_text
+from pedsimkit.eval.metrics import EpisodeRecord, MetricSummary
+
+__all__ = [
+    "FIG5_SCENARIOS",
+    "PAPER_TABLE2",
+    "TABLE2_ROWS",
+    "fig5_chart",
+    "summary_table",
+    "table2",
+    "write_jsonl",
+]
+
+TABLE2_ROWS = [
+    ("Random scenario with ORCA", "random-orca"),
+    ("Circular scenario with ORCA", "circular-orca"),
+    ("Random scenario with SFM", "random-sfm"),
+    ("Circular scenario with SFM", "circular-sfm"),
+]
+"""Table 2's environments and the evaluation scenario that reproduces each."""
+
+METHODS = ["ORCA", "PPO-SD", "PPO-PSC", "PPO-PSD"]
+
+PAPER_TABLE2: dict[tuple[str, str], tuple[float, float, float | None]] = {
+    ("random-orca", "ORCA"): (0.464, 2.97, None),
+    ("random-orca", "PPO-SD"): (0.856, 3.60, 0.63),
+    ("random-orca", "PPO-PSC"): (0.862, 5.64, 0.74),
+    ("random-orca", "PPO-PSD"): (0.936, 4.83, 0.57),
+    ("circular-orca", "ORCA"): (0.862, 7.54, None),
+    ("circular-orca", "PPO-SD"): (0.916, 4.25, 0.82),
+    ("circular-orca", "PPO-PSC"): (0.948, 5.18, 1.02),
+    ("circular-orca", "PPO-PSD"): (0.994, 4.87, 0.57),
+    ("random-sfm", "ORCA"): (0.318, 1.53, None),
+    ("random-sfm", "PPO-SD"): (0.840, 3.45, 0.63),
+    ("random-sfm", "PPO-PSC"): (0.873, 4.90, 0.74),
+    ("random-sfm", "PPO-PSD"): (0.968, 4.99, 0.56),
+    ("circular-sfm", "ORCA"): (0.216, 1.43, None),
+    ("circular-sfm", "PPO-SD"): (0.902, 4.49, 0.84),
+    ("circular-sfm", "PPO-PSC"): (0.924, 6.22, 0.97),
+    ("circular-sfm", "PPO-PSD"): (0.996, 5.90, 0.63),
+}
+"""(scenario, method) -> (success rate, extra time s, angular-velocity change rad/s) from the paper."""
+
+FIG5_SCENARIOS = [
+    ("ORCA-random", "random-orca"),
+    ("SFM-random", "random-sfm"),
+    ("ORCA-circular", "circular-orca"),
+    ("SFM-circular", "circular-sfm"),
+    ("PPO-circular", "robots-circular"),
+]
+"""Fig. 5's five scenarios."""
+
+
+def _fmt(value: float | None, digits: int = 3) -> str:
+    if value is None or not math.isfinite(value):
+        return "-"
+    return f"{value:.{digits}f}"
+
+
+def _ci(summary: MetricSummary, name: str, digits: int = 3) -> str:
+    mean, low, high = summary.values[name]
+    if not math.isfinite(mean):
+        return "-"
+    return f"{mean:.{digits}f} [{low:.{digits}f}, {high:.{digits}f}]"
+
+
+def table2(results: Mapping[tuple[str, str], MetricSummary]) -> tuple[str, str]:
+    """Table 2 as (markdown, csv): ours (with 95 % intervals) beside the paper's for each cell.
+
+    ``results[(scenario, method)]`` holds our summary; missing methods show "-" in our columns.
+    """
+    header = ["Environment", "Method", "success (ours)", "success (paper)", "extra time s (ours)",
+              "extra time s (paper)", "∇ω rad/s (ours)", "∇ω rad/s (paper)", "episodes"]
+    md = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    buffer = io.StringIO()
+    writer = csv.writer(buffer)
+    writer.writerow(["environment", "method", "success", "success_low", "success_high", "paper_success",
+                     "extra_time", "extra_time_low", "extra_time_high", "paper_extra_time",
+                     "angular_velocity_change", "paper_angular_velocity_change", "episodes"])
+    for label, scenario in TABLE2_ROWS:
+        for method in METHODS:
+            paper = PAPER_TABLE2[(scenario, method)]
+            ours = results.get((scenario, method))
+            md.append("| " + " | ".join([
+                label, method,
+                _ci(ours, "success_rate") if ours else "-", _fmt(paper[0]),
+                _ci(ours, "extra_time", 2) if ours else "-", _fmt(paper[1], 2),
+                _ci(ours, "angular_velocity_change", 2) if ours else "-", _fmt(paper[2], 2),
+                str(ours.episodes) if ours else "0",
+            ]) + " |")
+            if ours:
+                s, t, w = ours.values["success_rate"], ours.values["extra_time"], ours.values["angular_velocity_change"]
+                writer.writerow([label, method, *(f"{x:.4f}" for x in s), paper[0], *(f"{x:.4f}" for x in t), paper[1],
+                                 f"{w[0]:.4f}", "" if paper[2] is None else paper[2], ours.episodes])
+            else:
+                writer.writerow([label, method, "", "", "", paper[0], "", "", "", paper[1], "",
+                                 "" if paper[2] is None else paper[2], 0])
+    return "\n".join(md) + "\n", buffer.getvalue()
+
+
+def summary_table(summary: MetricSummary, title: str = "") -> str:
+    """A markdown table of every metric (mean [95 % CI]) with one column per involved strategy."""
+    strategies = list(summary.by_strategy)
+    header = ["metric", f"all ({summary.episodes})", *(f"{s} ({summary.by_strategy[s].episodes})" for s in strategies)]
+    lines = ([f"**{title}**", ""] if title else []) + ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    for name in summary.values:
+        digits = 3 if name.endswith("rate") or "intrusion" in name else 2
+        cells = [name, _ci(summary, name, digits)] + [_ci(summary.by_strategy[s], name, digits) for s in strategies]
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def fig5_chart(success: Mapping[str, Mapping[str, float]], path: str | Path, title: str = "") -> Path:
+    """Bar chart like the paper's Fig. 5: success rate of each policy on the five scenarios.
+
+    Args:
+        success: ``{policy label: {scenario name: success rate}}``.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    labels = [label for label, _ in FIG5_SCENARIOS]
+    policies = list(success)
+    width = 0.8 / max(1, len(policies))
+    fig, ax = plt.subplots(figsize=(8, 3.6), dpi=110)
+    for i, policy in enumerate(policies):
+        values = [success[policy].get(scenario, math.nan) for _, scenario in FIG5_SCENARIOS]
+        xs = [k + (i - (len(policies) - 1) / 2) * width for k in range(len(labels))]
+        bars = ax.bar(xs, [0 if math.isnan(v) else v for v in values], width, label=policy)
+        for bar, value in zip(bars, values, strict=True):
+            ax.text(bar.get_x() + bar.get_width() / 2, bar.get_height() + 0.01, _fmt(value, 2),
+                    ha="center", va="bottom", fontsize=7)
+    ax.set_xticks(range(len(labels)), labels)
+    ax.set_ylim(0, 1.1)
+    ax.set_ylabel("success rate")
+    ax.set_title(title or "Success rate on five scenarios (cf. paper Fig. 5)")
+    ax.legend(fontsize=8, loc="upper right")
+    fig.tight_layout()
+    out = atomic_write(path, lambda tmp: fig.savefig(tmp, format="png"))
+    plt.close(fig)
+    return out
+
+
+def write_jsonl(records: Iterable[EpisodeRecord], path: str | Path) -> Path:
+    """One JSON object per episode (atomically)."""
+    text = "".join(json.dumps(r.to_json(), sort_keys=True) + "\n" for r in records)
+    return atomic_write_text(path, text)
+
+
+def scenario_success(results: Mapping[tuple[str, str], MetricSummary], methods: Sequence[str]) -> dict[str, dict[str, float]]:
+    """``{method: {scenario: success}}`` for :func:`fig5_chart`."""
+    return {m: {s: v.mean("success_rate") for (s, mm), v in results.items() if mm == m} for m in methods}

@@ -1,0 +1,163 @@
+"""Reproduce the paper's Table 2 and Fig. 5, and the short demo report.
+
+Each PPO variant comes from ``runs/<config name>/policy.pt`` (what ``pedsimkit train
+configs/<config name>.yaml`` writes); PPO-PSD falls back to the shipped pretrained policy.
+Missing variants are trained first when asked (``--train``), otherwise reported as missing.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from pedsimkit.eval.metrics import EpisodeRecord, MetricSummary, summarize
+from pedsimkit.eval.report import (
+    FIG5_SCENARIOS,
+    TABLE2_ROWS,
+    fig5_chart,
+    scenario_success,
+    summary_table,
+    table2,
+    write_jsonl,
+)
+from pedsimkit.eval.runner import EVAL_SCENARIOS, evaluate, resolve_policy
+
+__all__ = ["SHIPPED_POLICY", "VARIANT_CONFIGS", "ReproduceResult", "demo", "find_policy", "reproduce"]
+
+SHIPPED_POLICY = Path(__file__).resolve().parents[1] / "data" / "ppo_psd_mixed.pt"
+"""The pretrained PPO-PSD policy shipped with pedsimkit (trained by configs/ppo_psd_mixed.yaml)."""
+
+VARIANT_CONFIGS = {
+    "PPO-SD": "ppo_sd_mixed",
+    "PPO-PSC": "ppo_psc_mixed",
+    "PPO-PSD": "ppo_psd_mixed",
+    "PPO-ORCA": "ppo_orca_only",
+    "PPO-SFM": "ppo_sfm_only",
+}
+"""Method label -> training config (configs/<name>.yaml, runs/<name>/)."""
+
+
+def find_policy(method: str, runs_dir: Path) -> Path | None:
+    """The policy file of a method, or None."""
+    candidate = runs_dir / VARIANT_CONFIGS[method] / "policy.pt"
+    if candidate.is_file():
+        return candidate
+    if method == "PPO-PSD" and SHIPPED_POLICY.is_file():
+        return SHIPPED_POLICY
+    return None
+
+
+@dataclass
+class ReproduceResult:
+    """Everything the report was built from."""
+
+    results: dict[tuple[str, str], MetricSummary] = field(default_factory=dict)
+    records: list[EpisodeRecord] = field(default_factory=list)
+    policies: dict[str, str] = field(default_factory=dict)
+    missing: list[str] = field(default_factory=list)
+    timings: dict[tuple[str, str], float] = field(default_factory=dict)
+
+
+def _run(result: ReproduceResult, method: str, policy_ref: str, scenario: str, episodes: int, seed: int,
+         log: Callable[[str], None]) -> None:
+    if (scenario, method) in result.results:
+        return
+    policy = resolve_policy(policy_ref)
+    started = time.perf_counter()
+    records = evaluate(policy, EVAL_SCENARIOS[scenario], episodes=episodes, seed=seed, policy_label=method)
+    elapsed = time.perf_counter() - started
+    summary = summarize(records)
+    result.results[(scenario, method)] = summary
+    result.records.extend(records)
+    result.timings[(scenario, method)] = elapsed
+    log(f"{method:>9} on {scenario:<16} success {summary.mean('success_rate'):.3f} ({episodes} episodes, {elapsed:.1f} s)")
+
+
+def reproduce(
+    out_dir: Path,
+    episodes: int = 500,
+    seed: int = 0,
+    runs_dir: Path = Path("runs"),
+    configs_dir: Path = Path("configs"),
+    train_missing: bool = False,
+    log: Callable[[str], None] = print,
+) -> ReproduceResult:
+    """Evaluate ORCA and every available PPO variant; write table2.md/.csv, fig5.png, episodes.jsonl, report.md."""
+    result = ReproduceResult()
+    result.policies["ORCA"] = "orca"
+    for method, config_name in VARIANT_CONFIGS.items():
+        path = find_policy(method, runs_dir)
+        if path is None and train_missing:
+            from pedsimkit.policies.config import load_train_config
+            from pedsimkit.policies.trainer import train
+
+            log(f"training {method} with {configs_dir / (config_name + '.yaml')}")
+            trained = train(load_train_config(configs_dir / f"{config_name}.yaml"), runs_dir / config_name)
+            path = trained.policy_path
+        if path is None:
+            result.missing.append(method)
+        else:
+            result.policies[method] = str(path)
+    for method in ["ORCA", "PPO-SD", "PPO-PSC", "PPO-PSD"]:
+        if method in result.policies:
+            for _, scenario in TABLE2_ROWS:
+                _run(result, method, result.policies[method], scenario, episodes, seed, log)
+    fig5_methods = [m for m in ["PPO-PSD", "PPO-ORCA", "PPO-SFM"] if m in result.policies]
+    for method in fig5_methods:
+        for _, scenario in FIG5_SCENARIOS:
+            _run(result, method, result.policies[method], scenario, episodes, seed, log)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    md, csv_text = table2(result.results)
+    from pedsimkit.cli.common import atomic_write_text
+
+    atomic_write_text(out_dir / "table2.md", md)
+    atomic_write_text(out_dir / "table2.csv", csv_text)
+    success = scenario_success(result.results, fig5_methods)
+    labels = {"PPO-PSD": "PPO-multi (PSD)", "PPO-ORCA": "PPO-ORCA", "PPO-SFM": "PPO-SFM"}
+    fig5_chart({labels[m]: success[m] for m in fig5_methods}, out_dir / "fig5.png")
+    write_jsonl(result.records, out_dir / "episodes.jsonl")
+    atomic_write_text(out_dir / "report.md", _report_text(result, episodes, seed, md))
+    return result
+
+
+def _report_text(result: ReproduceResult, episodes: int, seed: int, table: str) -> str:
+    lines = [
+        "# Reproduction of Table 2 and Fig. 5",
+        "",
+        f"{episodes} episodes per scenario, scene seeds {seed}/0..; means with 95 % intervals "
+        "(Wilson for rates, normal for means). The paper's numbers are in the columns beside ours.",
+        "",
+        "Policies: " + ", ".join(f"{m} = `{p}`" for m, p in result.policies.items()),
+        "",
+    ]
+    if result.missing:
+        lines += [f"Not available (no trained policy in runs/): {', '.join(result.missing)}.", ""]
+    lines += ["## Table 2", "", table, "## Fig. 5", "", "![success on five scenarios](fig5.png)", ""]
+    lines += ["## Every metric, by scenario", ""]
+    for (scenario, method), summary in result.results.items():
+        lines.append(summary_table(summary, f"{method} on {scenario} ({result.timings[(scenario, method)]:.1f} s)"))
+    return "\n".join(lines) + "\n"
+
+
+def demo(out_dir: Path, episodes: int = 100, seed: int = 0, policy: Path | None = None,
+         log: Callable[[str], None] = print) -> ReproduceResult:
+    """The README's main job: the shipped PPO-PSD policy and the ORCA baseline on the four training
+    scenarios; writes ``report.md``, ``table2.md``/``.csv`` and ``episodes.jsonl`` to ``out_dir``."""
+    result = ReproduceResult()
+    policy_path = policy or SHIPPED_POLICY
+    result.policies = {"PPO-PSD": str(policy_path), "ORCA": "orca"}
+    for _, scenario in TABLE2_ROWS:
+        for method, ref in result.policies.items():
+            _run(result, method, ref, scenario, episodes, seed, log)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    md, csv_text = table2(result.results)
+    from pedsimkit.cli.common import atomic_write_text
+
+    atomic_write_text(out_dir / "table2.md", md)
+    atomic_write_text(out_dir / "table2.csv", csv_text)
+    write_jsonl(result.records, out_dir / "episodes.jsonl")
+    atomic_write_text(out_dir / "report.md", _report_text(result, episodes, seed, md).replace(
+        "# Reproduction of Table 2 and Fig. 5", "# pedsimkit demo: pretrained PPO-PSD against the ORCA baseline"))
+    return result

@@ -1,0 +1,96 @@
+import numpy as np
+import pytest
+
+from pedsimkit.envs import CrowdNavVecEnv, EnvConfig
+from pedsimkit.errors import ConfigError
+
+MIXED = {
+    "groups": [
+        {"scenario": "random", "behavior": "orca", "count": 2},
+        {"scenario": "circular", "behavior": "sfm", "count": 2},
+        {"scenario": "robots-circular", "behavior": "orca", "count": 1},
+    ],
+    "max_episode_steps": 50,
+}
+
+
+def make(**overrides):
+    return CrowdNavVecEnv(EnvConfig.model_validate({**MIXED, **overrides}))
+
+
+def test_agents_and_observation_shapes():
+    env = make()
+    assert env.num_agents == 2 * 2 + 2 * 2 + 5
+    obs = env.observe()
+    assert obs["sensor_map"].shape == (13, 1, 48, 48)
+    assert obs["ped_map"].shape == (13, 3, 48, 48)
+    assert obs["goal"].shape == (13, 3)
+    assert all(v.dtype == np.float32 for v in obs.values())
+
+
+def test_thousands_of_random_steps_across_auto_resets():
+    env = make()
+    rng = np.random.default_rng(0)
+    episodes = {"arrived": 0, "collided": 0, "timeout": 0}
+    for _ in range(400):
+        obs, reward, terminated, truncated, info = env.step(rng.integers(0, 28, env.num_agents))
+        assert np.all(np.isfinite(reward))
+        assert not np.any(terminated & truncated)
+        collided = info.collision_pedestrian | info.collision_robot | info.collision_obstacle
+        assert np.array_equal(terminated, info.arrived | collided)
+        episodes["arrived"] += int(info.arrived.sum())
+        episodes["collided"] += int((terminated & collided).sum())
+        episodes["timeout"] += int(truncated.sum())
+        assert np.all(info.episode_length[info.done] >= 1)
+        assert np.all(env.episode_length[info.done] == 0)
+        for value in obs.values():
+            assert np.all(np.isfinite(value))
+    assert episodes["collided"] > 0 and episodes["timeout"] > 0
+    # 400 steps x 13 agents, at most 50 steps an episode: many auto-resets happened.
+    assert sum(episodes.values()) >= 13 * 400 // 50
+
+
+def test_same_seed_same_observations_and_rewards():
+    runs = []
+    for _ in range(2):
+        env = make(seed=11)
+        rng = np.random.default_rng(5)
+        trace = []
+        for _ in range(60):
+            obs, reward, *_ = env.step(rng.integers(0, 28, env.num_agents))
+            trace.append((obs["sensor_map"].copy(), obs["ped_map"].copy(), reward.copy()))
+        runs.append(trace)
+    for a, b in zip(*runs, strict=True):
+        for x, y in zip(a, b, strict=True):
+            np.testing.assert_array_equal(x, y)
+    other = make(seed=12)
+    assert not np.array_equal(other.observe()["goal"], make(seed=11).observe()["goal"])
+
+
+def test_park_mode_restarts_a_scene_when_all_its_robots_are_done():
+    env = make(robot_reset="park", max_episode_steps=5)
+    first_goal = env.world.state.robots.goal.copy()
+    for _ in range(5):
+        _, _, _, truncated, info = env.step(np.full(env.num_agents, 3))  # stand still -> time-out
+    assert truncated.all()
+    assert not np.array_equal(env.world.state.robots.goal, first_goal)  # new scenes
+    assert env.world.state.robots.present[env.agent_env, env.agent_robot].all()
+
+
+def test_continuous_actions_and_bad_actions():
+    env = make(action="continuous")
+    env.step(np.tile([0.3, 0.1], (env.num_agents, 1)))
+    with pytest.raises(ConfigError, match="NaN"):
+        env.step(np.full((env.num_agents, 2), np.nan))
+    discrete = make()
+    with pytest.raises(ConfigError, match="out of range"):
+        discrete.step(np.full(discrete.num_agents, 40))
+
+
+def test_bad_config_names_the_field():
+    from pydantic import ValidationError
+
+    with pytest.raises(ValidationError, match="groups.0.count"):
+        EnvConfig.model_validate({"groups": [{"scenario": "random", "count": 0}]})
+    with pytest.raises(ConfigError, match="unknown scenario 'randum'"):
+        make(groups=[{"scenario": "randum"}])

@@ -1,0 +1,68 @@
+import gymnasium
+import numpy as np
+import pytest
+import torch
+from gymnasium.utils.env_checker import check_env
+
+import pedsimkit  # noqa: F401  (registers pedsimkit/CrowdNav-v0)
+from pedsimkit.envs.config import EnvConfig
+from pedsimkit.envs.rsl_vecenv import RslRlNavEnv
+
+
+@pytest.mark.parametrize("action", ["discrete", "continuous"])
+def test_gymnasium_checker(action):
+    env = gymnasium.make("pedsimkit/CrowdNav-v0", scenario="random", behavior={"orca": 0.5, "sfm": 0.5}, action=action)
+    check_env(env.unwrapped, skip_render_check=True)
+    obs, _ = env.reset(seed=3)
+    assert set(obs) == {"sensor_map", "ped_map", "goal"}
+    assert env.observation_space["ped_map"].shape == (3, 48, 48)
+
+
+def test_gym_episode_ends_and_needs_reset():
+    env = gymnasium.make("pedsimkit/CrowdNav-v0", scenario="empty", max_episode_steps=5).unwrapped
+    env.reset(seed=0)
+    for _ in range(5):
+        *_, terminated, truncated, info = env.step(3)
+    assert truncated and not terminated
+    with pytest.raises(gymnasium.error.ResetNeeded):
+        env.step(3)
+
+
+def test_gym_same_seed_same_observation():
+    env = gymnasium.make("pedsimkit/CrowdNav-v0", scenario="circular", behavior="sfm").unwrapped
+    a, _ = env.reset(seed=7)
+    for _ in range(10):
+        a, *_ = env.step(10)
+    b, _ = env.reset(seed=7)
+    for _ in range(10):
+        b, *_ = env.step(10)
+    for key in a:
+        np.testing.assert_array_equal(a[key], b[key])
+
+
+def test_rsl_vecenv_contract():
+    from rsl_rl.env import VecEnv
+
+    cfg = EnvConfig.model_validate({"groups": [{"scenario": "random", "behavior": "orca", "count": 2}], "max_episode_steps": 20})
+    env = RslRlNavEnv(cfg)
+    assert isinstance(env, VecEnv)
+    assert env.num_envs == 4 and env.num_actions == 1 and env.max_episode_length == 20
+    obs = env.get_observations()
+    assert obs.batch_size == torch.Size([4])
+    logged = False
+    for _ in range(45):
+        with torch.inference_mode():
+            previous = obs["goal"]
+            obs, rewards, dones, extras = env.step(torch.randint(0, 28, (4, 1)).float())
+        assert obs["goal"] is not previous  # new tensors every step (PPO keeps the old one)
+        assert rewards.shape == (4,) and dones.shape == (4,)
+        assert set(extras) == {"time_outs", "log"}
+        assert not torch.any(extras["time_outs"] & ~dones)
+        if extras["log"]:
+            logged = True
+            assert 0.0 <= float(extras["log"]["/nav/success_rate"].mean()) <= 1.0
+    assert logged
+    # The runner may rewrite episode lengths (init_at_random_ep_len); the env adopts them.
+    env.episode_length_buf[:] = 19
+    _, _, dones, extras = env.step(torch.full((4, 1), 3.0))
+    assert bool(extras["time_outs"].all()) or bool(dones.all())

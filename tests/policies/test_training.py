@@ -1,0 +1,137 @@
+"""Training end to end at tiny sizes: learning signal, checkpoints, resume, export, config errors."""
+
+import csv
+import re
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from pedsimkit.errors import ConfigError, DataError
+from pedsimkit.policies.config import load_train_config
+from pedsimkit.policies.trainer import latest_checkpoint, train
+
+REPO = Path(__file__).resolve().parents[2]
+SMOKE = REPO / "configs" / "smoke.yaml"
+
+
+def tiny(tmp_path, iterations=3, **extra):
+    overrides = {
+        "runner.iterations": iterations,
+        "runner.transitions_per_update": 128,
+        "runner.save_interval": 2,
+        "env.groups": [{"scenario": "empty", "behavior": "static", "count": 4, "scenario_params": {"pedestrians": 1}}],
+        "logging.progress_bar": False,
+        **extra,
+    }
+    return load_train_config(SMOKE, overrides)
+
+
+def metrics(run_dir):
+    with open(run_dir / "metrics.csv") as handle:
+        return list(csv.DictReader(handle))
+
+
+def test_reward_rises_on_an_easy_scene(tmp_path):
+    config = load_train_config(SMOKE, {"logging.progress_bar": False})
+    train(config, tmp_path / "run")
+    rows = metrics(tmp_path / "run")
+    rewards = [float(r["mean_reward"]) for r in rows if r["mean_reward"] != "nan"]
+    assert len(rows) == config.runner.iterations
+    # Mean episode return of the last iterations beats that of the first ones.
+    assert np.mean(rewards[-5:]) > np.mean(rewards[:5]) + 20
+
+
+def test_checkpoints_resume_and_round_trip(tmp_path):
+    run = tmp_path / "run"
+    train(tiny(tmp_path, iterations=3), run)
+    names = sorted(p.name for p in (run / "checkpoints").iterdir())
+    assert names == ["model_0.pt", "model_2.pt"]
+    assert not list((run / "checkpoints").glob("*.tmp"))
+    assert (run / "config.yaml").is_file() and (run / "policy.pt").is_file()
+    # A resumed run continues after its checkpoint up to the new total.
+    with pytest.raises(ConfigError, match="already holds checkpoints"):
+        train(tiny(tmp_path, iterations=5), run)
+    train(tiny(tmp_path, iterations=5), run, resume=True)
+    assert latest_checkpoint(run / "checkpoints").name == "model_4.pt"
+    assert [int(r["iteration"]) for r in metrics(run)] == [0, 1, 2, 3, 4]
+    saved = torch.load(run / "checkpoints" / "model_4.pt", weights_only=True)
+    assert saved["iter"] == 4 and "pedsimkit_config" in saved["infos"]
+    # A half-written file left by a crash is never taken by a resume.
+    (run / "checkpoints" / ".model_9.pt.tmp").write_bytes(b"partial")
+    assert latest_checkpoint(run / "checkpoints").name == "model_4.pt"
+
+
+def test_resume_refuses_a_changed_config(tmp_path):
+    run = tmp_path / "run"
+    train(tiny(tmp_path, iterations=1), run)
+    with pytest.raises(ConfigError, match="differs from the one this run started with"):
+        train(tiny(tmp_path, iterations=2, **{"algorithm.entropy_coef": 0.5}), run, resume=True)
+
+
+def test_policy_file_acts_like_the_trained_actor(tmp_path):
+    from pedsimkit.envs import CrowdNavVecEnv
+    from pedsimkit.policies.ppo_policy import load_policy
+
+    run = tmp_path / "run"
+    train(tiny(tmp_path, iterations=1), run)
+    from_checkpoint = load_policy(latest_checkpoint(run / "checkpoints"))
+    from_file = load_policy(run / "policy.pt")
+    env = CrowdNavVecEnv(from_file.config.env)
+    obs = env.observe()
+    # The policy file stores half precision: the greedy actions agree on (almost) every input.
+    agree = np.mean(from_checkpoint.actions(obs) == from_file.actions(obs))
+    assert agree >= 0.9
+
+
+@pytest.mark.parametrize("variant", ["psd", "psc", "sd"])
+def test_export_matches_torch(tmp_path, variant, cli):
+    action = "continuous" if variant == "psc" else "discrete"
+    run = tmp_path / "run"
+    train(tiny(tmp_path, iterations=1, **{"policy.variant": variant, "env.action": action}), run)
+    result = cli("export", str(run / "policy.pt"), "--out-dir", str(tmp_path / "exp"), "--samples", "64")
+    assert result.returncode == 0, result.stderr
+    assert "max |diff| 0.00e+00" in result.stdout or "same action 100.0%" in result.stdout
+    import onnxruntime
+
+    session = onnxruntime.InferenceSession(str(tmp_path / "exp" / "policy.onnx"))
+    inputs = {i.name: np.zeros((2, *i.shape[1:]), np.float32) for i in session.get_inputs()}
+    commands = session.run(None, inputs)[0]
+    assert commands.shape == (2, 2) and np.all(commands[:, 0] >= 0)
+
+
+@pytest.mark.parametrize(
+    ("overrides", "message"),
+    [
+        ({"algorithm.learning_rate": -1}, "algorithm.learning_rate: Input should be greater than 0"),
+        ({"policy.variant": "xyz"}, "policy.variant: Input should be 'psd', 'psc' or 'sd'"),
+        ({"runner.iteration": 3}, "runner.iteration: Extra inputs are not permitted"),
+        ({"env.action": "continuous"}, "policy.variant 'psd' needs env.action 'discrete'"),
+        ({"algorithm.schedule": "adaptive"}, "set critic_learning_rate to null"),
+        ({"env.groups": [{"scenario": "random", "count": 0}]}, "env.groups.0.count: Input should be greater than or equal to 1"),
+    ],
+)
+def test_config_errors_name_the_field(overrides, message):
+    with pytest.raises(ConfigError, match=re.escape(f"{SMOKE}: ") + ".*" + re.escape(message)):
+        load_train_config(SMOKE, overrides)
+
+
+def test_damaged_checkpoints_are_clear_errors(tmp_path):
+    from pedsimkit.policies.ppo_policy import load_policy
+
+    bad = tmp_path / "bad.pt"
+    bad.write_bytes(b"not a checkpoint")
+    with pytest.raises(DataError, match=re.escape(f"{bad}: not a readable checkpoint")):
+        load_policy(bad)
+    with pytest.raises(DataError, match="checkpoint not found"):
+        load_policy(tmp_path / "missing.pt")
+
+
+def test_cli_train_and_bad_config(tmp_path, cli):
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("runner: {iterations: zero}\n")
+    result = cli("train", str(bad), "--run-dir", str(tmp_path / "r"))
+    assert result.returncode == 2
+    assert result.stderr.strip().startswith(f"error: {bad}: runner.iterations")
+    assert "Traceback" not in result.stderr
