@@ -336,69 +336,71 @@ def _project_on_obstacle_vo(o1, o2, px, py, vx, vy, radius, inv_tau, opt, udir,
 
 
 @numba.njit(cache=True)
-def _solve_one(e, i, ped_speed, pref, cand_pos, cand_vel, cand_radius, cand_share, grid_origin, grid_cell,
-               grid_dims, cell_start, cell_items, opt, nxt, prv, udir, convex, node_obst, node_left,
-               node_right, params, stack, on_idx, on_dist, an_idx, an_dist, dirs, pts, proj_dirs, proj_pts):
-    """New velocity of pedestrian i of environment e (candidate i of the same environment).
-
-    Returns (vx, vy, number of lines, number of obstacle lines).
-    """
+def _solve_env(lo, hi, ped_idx, ped_speed, pref, pos, vel, radius, share, grid, cell_start, cell_items, opt,
+               nxt, prv, udir, convex, node_obst, node_left, node_right, params, scratch, out_vel, out_lines):
+    """Agents lo..hi-1, all of one environment, whose per-environment arrays are passed as views:
+    ped_speed (N,), pref (N, 2), pos/vel (K, 2), radius/share (K,), grid (x0, y0, cell, nx, ny),
+    the environment's obstacle arrays (M, ...). Writes out_vel/out_lines rows lo..hi-1."""
     neighbor_dist, max_neighbors = params[0], int(params[1])
-    tau, tau_obst, dt = params[2], params[3], params[4]
-    px, py = cand_pos[e, i, 0], cand_pos[e, i, 1]
-    vx, vy = cand_vel[e, i, 0], cand_vel[e, i, 1]
-    radius, vmax = cand_radius[e, i], ped_speed[e, i]
-    inv_tau_o = 1.0 / tau_obst
-    # Obstacle lines first (hard constraints of the fallback program).
-    n_on = spatial.obstacle_neighbors(px, py, (tau_obst * vmax + radius) ** 2, opt[e], nxt[e], node_obst[e],
-                               node_left[e], node_right[e], stack, on_idx, on_dist)
-    n = 0
-    for k in range(n_on):
-        n = _add_obstacle_line(on_idx[k], px, py, vx, vy, radius, inv_tau_o, opt[e], nxt[e], prv[e],
-                               udir[e], convex[e], dirs, pts, n)
-    n_obstacle = n
-    # Then one line per agent neighbour, nearest first; each takes its share of the correction.
-    n_an = spatial.agent_neighbors(i, px, py, neighbor_dist * neighbor_dist, max_neighbors, cand_pos[e],
-                            grid_origin[e], grid_cell[e], grid_dims[e, 0], grid_dims[e, 1], cell_start[e],
-                            cell_items[e], an_idx, an_dist)
-    for k in range(n_an):
-        j = an_idx[k]
-        dx, dy, ux, uy = _agent_line(cand_pos[e, j, 0] - px, cand_pos[e, j, 1] - py,
-                                     vx - cand_vel[e, j, 0], vy - cand_vel[e, j, 1],
-                                     radius + cand_radius[e, j], 1.0 / tau, 1.0 / dt, 1.0 if i < j else -1.0)
-        share = cand_share[e, j]
-        n = _push(dirs, pts, n, dx, dy, vx + share * ux, vy + share * uy)
-    fail, rx, ry = _lp2(dirs, pts, n, vmax, pref[e, i, 0], pref[e, i, 1], False)
-    if fail < n:
-        rx, ry = _lp3(dirs, pts, n, n_obstacle, fail, vmax, rx, ry, proj_dirs, proj_pts)
-    return rx, ry, n, n_obstacle
+    inv_tau, tau_obst, inv_dt = 1.0 / params[2], params[3], 1.0 / params[4]
+    stack, on_idx, on_dist, an_idx, an_dist, dirs, pts, proj_dirs, proj_pts = scratch
+    has_obstacles = node_obst[0] >= 0
+    x0, y0, cell, nx, ny = grid[0], grid[1], grid[2], int(grid[3]), int(grid[4])
+    for a in range(lo, hi):
+        i = ped_idx[a]
+        px, py, vx, vy = pos[i, 0], pos[i, 1], vel[i, 0], vel[i, 1]
+        r, vmax = radius[i], ped_speed[i]
+        # Obstacle lines first (the hard constraints of the fallback program).
+        n = 0
+        if has_obstacles:
+            range_sq = (tau_obst * vmax + r) ** 2
+            n_on = spatial.obstacle_neighbors(px, py, range_sq, opt, nxt, node_obst, node_left, node_right,
+                                              stack, on_idx, on_dist)
+            for k in range(n_on):
+                n = _add_obstacle_line(on_idx[k], px, py, vx, vy, r, 1.0 / tau_obst, opt, nxt, prv, udir,
+                                       convex, dirs, pts, n)
+        n_obstacle = n
+        # Then one line per agent neighbour, nearest first; each takes its share of the correction.
+        n_an = spatial.agent_neighbors(i, px, py, neighbor_dist * neighbor_dist, max_neighbors, pos, x0, y0,
+                                       cell, nx, ny, cell_start, cell_items, an_idx, an_dist)
+        for k in range(n_an):
+            j = an_idx[k]
+            dx, dy, ux, uy = _agent_line(pos[j, 0] - px, pos[j, 1] - py, vx - vel[j, 0], vy - vel[j, 1],
+                                         r + radius[j], inv_tau, inv_dt, 1.0 if i < j else -1.0)
+            n = _push(dirs, pts, n, dx, dy, vx + share[j] * ux, vy + share[j] * uy)
+        fail, rx, ry = _lp2(dirs, pts, n, vmax, pref[i, 0], pref[i, 1], False)
+        if fail < n:
+            rx, ry = _lp3(dirs, pts, n, n_obstacle, fail, vmax, rx, ry, proj_dirs, proj_pts)
+        out_vel[a, 0], out_vel[a, 1] = rx, ry
+        out_lines[a, 0], out_lines[a, 1] = n, n_obstacle
 
 
 @numba.njit(cache=True)
 def _solve_block(lo, hi, env_idx, ped_idx, ped_speed, pref, cand_pos, cand_vel, cand_radius, cand_share,
                  grid_origin, grid_cell, grid_dims, cell_start, cell_items, opt, nxt, prv, udir, convex,
                  node_obst, node_left, node_right, params, out_vel, out_lines):
-    """Agents lo..hi-1 of :func:`solve_agents`, with one scratch buffer."""
+    """Agents lo..hi-1 of :func:`solve_agents` with one scratch buffer, in runs of one environment
+    (the per-environment views are taken once per run, not per agent)."""
     max_vertices = opt.shape[1]
     max_neighbors = int(params[1])
     max_lines = max_vertices + max_neighbors + 1
-    stack = np.empty((2 * max_vertices + 2, 2), np.int64)
-    on_idx = np.empty(max_vertices + 1, np.int64)
-    on_dist = np.empty(max_vertices + 1)
-    an_idx = np.empty(max_neighbors + 1, np.int64)
-    an_dist = np.empty(max_neighbors + 1)
-    dirs = np.empty((max_lines, 2))
-    pts = np.empty((max_lines, 2))
-    proj_dirs = np.empty((max_lines, 2))
-    proj_pts = np.empty((max_lines, 2))
-    for a in range(lo, hi):
-        vx, vy, n, n_obstacle = _solve_one(
-            env_idx[a], ped_idx[a], ped_speed, pref, cand_pos, cand_vel, cand_radius, cand_share,
-            grid_origin, grid_cell, grid_dims, cell_start, cell_items, opt, nxt, prv, udir, convex,
-            node_obst, node_left, node_right, params, stack, on_idx, on_dist, an_idx, an_dist, dirs, pts,
-            proj_dirs, proj_pts)
-        out_vel[a, 0], out_vel[a, 1] = vx, vy
-        out_lines[a, 0], out_lines[a, 1] = n, n_obstacle
+    scratch = (np.empty((2 * max_vertices + 2, 2), np.int64), np.empty(max_vertices + 1, np.int64),
+               np.empty(max_vertices + 1), np.empty(max_neighbors + 1, np.int64), np.empty(max_neighbors + 1),
+               np.empty((max_lines, 2)), np.empty((max_lines, 2)), np.empty((max_lines, 2)),
+               np.empty((max_lines, 2)))
+    grid = np.empty(5)
+    a = lo
+    while a < hi:
+        e = env_idx[a]
+        end = a + 1
+        while end < hi and env_idx[end] == e:
+            end += 1
+        grid[0], grid[1], grid[2] = grid_origin[e, 0], grid_origin[e, 1], grid_cell[e]
+        grid[3], grid[4] = grid_dims[e, 0], grid_dims[e, 1]
+        _solve_env(a, end, ped_idx, ped_speed[e], pref[e], cand_pos[e], cand_vel[e], cand_radius[e],
+                   cand_share[e], grid, cell_start[e], cell_items[e], opt[e], nxt[e], prv[e], udir[e],
+                   convex[e], node_obst[e], node_left[e], node_right[e], params, scratch, out_vel, out_lines)
+        a = end
 
 
 @numba.njit(cache=True)

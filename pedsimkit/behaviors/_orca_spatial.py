@@ -91,7 +91,7 @@ def _dist_sq_point_segment(ax, ay, bx, by, cx, cy):
 
 
 @numba.njit(cache=True)
-def agent_neighbors(self_k, px, py, range_sq, k_max, pos, grid_origin, cell, nx, ny, cell_start, cell_items,
+def agent_neighbors(self_k, px, py, range_sq, k_max, pos, x0, y0, cell, nx, ny, cell_start, cell_items,
                     out_idx, out_dist):
     """The k_max nearest candidates closer than sqrt(range_sq), sorted by distance (RVO2's set).
 
@@ -101,7 +101,6 @@ def agent_neighbors(self_k, px, py, range_sq, k_max, pos, grid_origin, cell, nx,
     count = 0
     if k_max <= 0:
         return 0
-    x0, y0 = grid_origin[0], grid_origin[1]
     cx = min(max(int((px - x0) / cell), 0), nx - 1)
     cy = min(max(int((py - y0) / cell), 0), ny - 1)
     for ring in range(max(nx, ny)):
