@@ -146,6 +146,8 @@ class CrowdNavVecEnv:
         self.agent_robot = np.concatenate([np.arange(n) for n in robots_per_env])
         self.agent_group = self.env_group[self.agent_env]
         self.num_agents = len(self.agent_env)
+        # Every environment fills all robot slots: (E, R, ...) -> (A, ...) is a reshape, not a gather.
+        self._dense_agents = bool(np.all(robots_per_env == self.world.state.robots.count))
         self.scene_steps = np.zeros(num_envs, np.int64)
         self.episode_length = np.zeros(self.num_agents, np.int64)
         self.episode_return = np.zeros(self.num_agents)
@@ -372,7 +374,10 @@ class CrowdNavVecEnv:
             expected = (self.config.num_envs, st.robots.count, *spec.shape)
             if batch.shape != expected:
                 raise ConfigError(f"sensor {sensor.name!r} returned shape {batch.shape}, expected {expected}")
-            per_agent = batch[self.agent_env, self.agent_robot].astype(np.float32, copy=False)
+            if self._dense_agents:
+                per_agent = batch.reshape(self.num_agents, *spec.shape).astype(np.float32, copy=False)
+            else:
+                per_agent = batch[self.agent_env, self.agent_robot].astype(np.float32, copy=False)
             if not present.all():
                 per_agent[~present] = 0.0
             out[spec.key] = per_agent
