@@ -30,7 +30,8 @@ from rosbags.typesys.base import Nodetype
 from rosbags.typesys.store import Typestore
 
 from pedsimkit.errors import DataError
-from pedsimkit.io._msgdefs import builtin_typestore
+from pedsimkit.io._fastdecode import spencer_tracks_cdr, spencer_tracks_ros1
+from pedsimkit.io._msgdefs import TRACKED_PERSONS, builtin_typestore
 
 __all__ = ["Bag", "TopicInfo", "bag_label"]
 
@@ -62,13 +63,30 @@ def bag_label(paths: Sequence[Path]) -> str:
     return ", ".join(str(p) for p in paths)
 
 
+_SPENCER_LAYOUT = (TRACKED_PERSONS, "pedsim_msgs/msg/TrackedPersons")  # pedsim's copy has the same fields
+
+
 @dataclass
 class _Decoder:
+    """Decodes one connection; SPENCER tracks take the vectorised path when the layout is exact."""
+
     store: Typestore
     msgtype: str
     ros2: bool
+    fast: bool = False
+
+    def __post_init__(self) -> None:
+        if self.msgtype in _SPENCER_LAYOUT:
+            # Same md5 text as pedsimkit's SPENCER definition (ROS1 md5 rules, so names do not matter).
+            spencer = builtin_typestore(self.ros2).generate_msgdef(TRACKED_PERSONS)[1]
+            self.fast = self.store.generate_msgdef(self.msgtype)[1] == spencer
 
     def __call__(self, raw: bytes) -> Any:
+        if self.fast:
+            try:
+                return spencer_tracks_cdr(raw) if self.ros2 else spencer_tracks_ros1(raw)
+            except ValueError:
+                pass  # the generic deserialiser decides (and reports) what is wrong
         if self.ros2:
             return self.store.deserialize_cdr(raw, self.msgtype)
         return self.store.deserialize_ros1(raw, self.msgtype)

@@ -14,6 +14,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from pedsimkit.io._fastdecode import TrackArrays
 from pedsimkit.io._msgdefs import PEDSIM_AGENT_STATES, PEOPLE, TRACKED_PERSONS
 from pedsimkit.io._tf import TransformBuffer, strip_frame
 
@@ -69,8 +70,7 @@ class TrackLog:
     backwards: int = 0
     _stamps: list[int] = field(default_factory=list)
     _frames: list[str] = field(default_factory=list)
-    _rows: list[tuple[int, float, float, float, float, bool]] = field(default_factory=list)
-    _counts: list[int] = field(default_factory=list)
+    _parts: list[TrackArrays] = field(default_factory=list)
 
     def _id(self, value: Any) -> int:
         """Integer track ids; string ids (people_msgs names, some pedsim forks) get stable numbers."""
@@ -81,44 +81,62 @@ class TrackLog:
             return int(text) & 0x7FFFFFFFFFFFFFFF
         return self.names.setdefault(text, 2**62 + len(self.names))
 
-    def add(self, msg: Any, record_ns: int) -> None:
-        rows = self._rows
-        before = len(rows)
+    def _rows(self, msg: Any) -> list[tuple[int, float, float, float, float, bool]]:
+        """Generic path: one row per track of a decoded message object."""
         if self.msgtype == PEDSIM_AGENT_STATES:
-            for a in msg.agent_states:
-                if str(a.type) == str(_PEDSIM_ROBOT_TYPE):
-                    continue  # pedsim lists the robot among its agents
-                p, v = a.pose.position, a.twist.linear
-                rows.append((self._id(a.id), p.x, p.y, v.x, v.y, False))
-        elif self.msgtype == PEOPLE:
-            for person in msg.people:
-                p, v = person.position, person.velocity
-                rows.append((self._id(person.name), p.x, p.y, v.x, v.y, False))
-        else:  # SPENCER layout
-            for tr in msg.tracks:
-                p, v = tr.pose.pose.position, tr.twist.twist.linear
-                rows.append((self._id(tr.track_id), p.x, p.y, v.x, v.y, bool(tr.is_occluded)))
-        self._stamps.append(stamp_ns(msg.header.stamp))
-        self._frames.append(strip_frame(msg.header.frame_id))
-        self._counts.append(len(rows) - before)
+            return [
+                (
+                    self._id(a.id),
+                    a.pose.position.x,
+                    a.pose.position.y,
+                    a.twist.linear.x,
+                    a.twist.linear.y,
+                    False,
+                )
+                for a in msg.agent_states
+                if str(a.type) != str(_PEDSIM_ROBOT_TYPE)  # pedsim lists the robot among its agents
+            ]
+        if self.msgtype == PEOPLE:
+            return [
+                (self._id(p.name), p.position.x, p.position.y, p.velocity.x, p.velocity.y, False)
+                for p in msg.people
+            ]
+        return [  # SPENCER layout
+            (self._id(tr.track_id), tr.pose.pose.position.x, tr.pose.pose.position.y,
+             tr.twist.twist.linear.x, tr.twist.twist.linear.y, bool(tr.is_occluded))
+            for tr in msg.tracks
+        ]  # fmt: skip
+
+    def add(self, msg: Any, record_ns: int) -> None:
+        if not isinstance(msg, TrackArrays):  # the vectorised SPENCER decoder gives arrays already
+            rows = self._rows(msg)
+            table = np.asarray([r[1:5] for r in rows], np.float64).reshape(-1, 4)
+            msg = TrackArrays(
+                stamp_ns(msg.header.stamp),
+                msg.header.frame_id,
+                np.asarray([r[0] for r in rows], np.int64),
+                table[:, :2],
+                table[:, 2:],
+                np.asarray([r[5] for r in rows], bool),
+            )
+        self._stamps.append(msg.stamp_ns)
+        self._frames.append(strip_frame(msg.frame_id))
+        self._parts.append(msg)
 
     def finish(self) -> None:
         stamps = np.asarray(self._stamps, np.int64)
-        counts = np.asarray(self._counts, np.int64)
-        table = np.asarray(self._rows, np.float64).reshape(-1, 6)
-        ids = np.asarray([r[0] for r in self._rows], np.int64)
         keep = _keep_forward(stamps)
         self.backwards = int((~keep).sum())
-        row_keep = np.repeat(keep, counts)
+        parts = [p for p, k in zip(self._parts, keep, strict=True) if k]
         self.stamps = stamps[keep]
         self.frames = [f for f, k in zip(self._frames, keep, strict=True) if k]
-        counts = counts[keep]
+        counts = np.asarray([len(p.ids) for p in parts], np.int64)
         self.starts = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
-        self.ids = ids[row_keep]
-        self.positions = table[row_keep, 1:3]
-        self.velocities = table[row_keep, 3:5]
-        self.occluded = table[row_keep, 5] > 0.5
-        self._rows, self._stamps, self._counts = [], [], []
+        self.ids = np.concatenate([p.ids for p in parts]) if parts else np.zeros(0, np.int64)
+        self.positions = np.concatenate([p.positions for p in parts]) if parts else np.zeros((0, 2))
+        self.velocities = np.concatenate([p.velocities for p in parts]) if parts else np.zeros((0, 2))
+        self.occluded = np.concatenate([p.occluded for p in parts]) if parts else np.zeros(0, bool)
+        self._parts, self._stamps, self._frames = [], [], []
 
 
 @dataclass
