@@ -2,8 +2,11 @@
 
 from __future__ import annotations
 
+import os
+import tempfile
+from collections.abc import Callable
 from pathlib import Path
-from typing import Any
+from typing import Annotated, Any
 
 import numpy as np
 import typer
@@ -13,7 +16,7 @@ from pedsimkit.core.plugins import get_registry
 from pedsimkit.core.scenario_file import load_scenario_file
 from pedsimkit.core.scenarios import make_scene
 from pedsimkit.core.scene import Scene
-from pedsimkit.core.world import World, WorldConfig
+from pedsimkit.core.world import StepEvents, World, WorldConfig
 from pedsimkit.errors import ConfigError
 
 __all__ = ["register", "run_simulation"]
@@ -22,9 +25,17 @@ CSV_HEADER = "step,time,id,kind,x,y,vx,vy"
 
 
 def run_simulation(
-    scene: Scene, steps: int, dt: float, seed: int, policy_name: str = "straight"
+    scene: Scene,
+    steps: int,
+    dt: float,
+    seed: int,
+    policy_name: str = "straight",
+    on_step: Callable[[World, StepEvents | None], None] | None = None,
 ) -> tuple[np.ndarray, dict[str, Any], World]:
     """Step one scene; robots follow ``policy_name`` and are parked once they arrive.
+
+    ``on_step(world, events)`` (a recorder, a trace) sees the world once before the first step
+    (``events`` None) and after every step, before arrived robots are parked.
 
     Returns:
         (rows (steps + 1, N + R, 4) float64 of x, y, vx, vy per agent — pedestrians then robots,
@@ -43,6 +54,8 @@ def run_simulation(
         rows[t, n:, 2:] = st.robots.velocity[0, :r]
 
     record(0)
+    if on_step is not None:
+        on_step(world, None)
     previous = {"pedestrian": np.zeros(r, bool), "robot": np.zeros(r, bool), "obstacle": np.zeros(r, bool)}
     collisions = dict.fromkeys(previous, 0)
     arrived = np.zeros(r, bool)
@@ -52,6 +65,8 @@ def run_simulation(
         commands = policy.act({}, st) if r else None
         events = world.step(commands)
         record(t)
+        if on_step is not None:
+            on_step(world, events)
         for kind, now in (
             ("pedestrian", events.robot_pedestrian[0, :r]),
             ("robot", events.robot_robot[0, :r]),
@@ -101,14 +116,25 @@ def trajectories_csv(rows: np.ndarray, dt: float, num_pedestrians: int) -> str:
 
 
 def simulate(
-    scenario_file: Path | None = typer.Argument(None, help="a scenario file (.yaml); or use --scenario"),
-    scenario: str = typer.Option("", help="a generated scenario: random, circular, robots-circular, corridor, empty"),
-    behavior: str = typer.Option("", help="strategy name or mixture 'orca:0.5,sfm:0.5' (file: overrides every pedestrian)"),
-    steps: int = typer.Option(200, min=1, help="number of steps"),
-    seed: int = typer.Option(0, help="random seed (same seed, same run)"),
-    dt: float = typer.Option(0.0, help="time step in s (default: the file's dt, else 0.1)"),
-    out: Path | None = typer.Option(None, help="write trajectories as CSV (step,time,id,kind,x,y,vx,vy)"),
-    policy: str = typer.Option("straight", help="robot policy plug-in"),
+    scenario_file: Annotated[
+        Path | None, typer.Argument(help="a scenario file (.yaml); or use --scenario")
+    ] = None,
+    scenario: Annotated[
+        str, typer.Option(help="a generated scenario: random, circular, robots-circular, corridor, empty")
+    ] = "",
+    behavior: Annotated[
+        str,
+        typer.Option(help="strategy name or mixture 'orca:0.5,sfm:0.5' (file: overrides every pedestrian)"),
+    ] = "",
+    steps: Annotated[int, typer.Option(min=1, help="number of steps")] = 200,
+    seed: Annotated[int, typer.Option(help="random seed (same seed, same run)")] = 0,
+    dt: Annotated[float, typer.Option(help="time step in s (default: the file's dt, else 0.1)")] = 0.0,
+    out: Annotated[
+        Path | None, typer.Option(help="write trajectories as CSV (step,time,id,kind,x,y,vx,vy)")
+    ] = None,
+    policy: Annotated[str, typer.Option(help="robot policy plug-in")] = "straight",
+    rrd: Annotated[Path | None, typer.Option(help="record the run for `pedsimkit view` (rerun .rrd)")] = None,
+    png: Annotated[Path | None, typer.Option(help="draw the trajectories as a PNG picture")] = None,
 ) -> None:
     """Simulate one scene and print a summary (arrivals, collisions by type, mean speed)."""
     if (scenario_file is None) == (not scenario):
@@ -128,15 +154,68 @@ def simulate(
         step_dt = dt or 0.1
     if step_dt <= 0:
         raise ConfigError(f"--dt: must be positive, got {dt}")
-    rows, summary, _ = run_simulation(scene, steps, step_dt, seed, policy)
+    for option, path in (("--rrd", rrd), ("--png", png)):
+        if path is not None and not path.parent.is_dir():
+            raise ConfigError(f"{option}: the directory {path.parent} of {path} does not exist")
+    with _Visuals(rrd, png, f"simulate-{scene.name}-seed{seed}") as visuals:
+        hook = visuals.on_step if visuals.active else None
+        rows, summary, _ = run_simulation(scene, steps, step_dt, seed, policy, hook)
     if out is not None:
         atomic_write_text(out, trajectories_csv(rows, step_dt, len(scene.pedestrians)))
     width = max(len(k) for k in summary)
     for key, value in summary.items():
         shown = f"{value:.3f}" if isinstance(value, float) else str(value)
         typer.echo(f"{key:<{width}}  {shown}")
-    if out is not None:
-        typer.echo(f"wrote {out}")
+    for path in (out, rrd, png):
+        if path is not None:
+            typer.echo(f"wrote {path}")
+
+
+class _Visuals:
+    """The optional rerun recording and PNG picture of a run; files appear only if the run completes."""
+
+    def __init__(self, rrd: Path | None, png: Path | None, recording_id: str) -> None:
+        self.rrd, self.png, self.recording_id = rrd, png, recording_id
+        self.active = rrd is not None or png is not None
+        self._tmp: Path | None = None
+        self._recorder: Any = None
+        self._trace: Any = None
+
+    def __enter__(self) -> _Visuals:
+        if self.rrd is not None:
+            from pedsimkit.viz import Recorder  # rerun loads only when asked for
+
+            fd, name = tempfile.mkstemp(prefix=f".{self.rrd.name}.", suffix=".tmp", dir=self.rrd.parent)
+            os.close(fd)
+            self._tmp = Path(name)
+            self._recorder = Recorder(self._tmp, recording_id=self.recording_id)
+        return self
+
+    def on_step(self, world: World, events: StepEvents | None) -> None:
+        if self._recorder is not None:
+            self._recorder.log_world(world, events)
+        if self.png is not None:
+            if self._trace is None:
+                from pedsimkit.viz import EpisodeTrace
+
+                self._trace = EpisodeTrace(world.state)
+            else:
+                self._trace.add(world.state)
+
+    def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: object) -> None:
+        if self._recorder is not None:
+            self._recorder.close()
+            assert self._tmp is not None and self.rrd is not None
+            if exc_type is None:
+                from pedsimkit.viz.png import publish
+
+                publish(self._tmp, self.rrd)
+            else:
+                self._tmp.unlink(missing_ok=True)
+        if exc_type is None and self._trace is not None and self.png is not None:
+            from pedsimkit.viz import save_trajectory_png
+
+            save_trajectory_png(self._trace, self.png, title=self.recording_id)
 
 
 def register(app: typer.Typer) -> None:

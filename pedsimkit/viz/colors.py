@@ -87,8 +87,8 @@ def grey_u8(values: ArrayLike, low: float = 0.0, high: float = 1.0) -> NDArray[n
 
 
 def _diverging_lut() -> NDArray[np.uint8]:
-    """256 colours from blue (-1) through white (0) to red (+1) (ColorBrewer RdBu end points)."""
-    t = np.linspace(-1.0, 1.0, 256)[:, None]
+    """255 colours from blue (-1) through white (0, entry 127) to red (+1) (ColorBrewer RdBu end points)."""
+    t = np.linspace(-1.0, 1.0, 255)[:, None]
     white = np.array([247.0, 247.0, 247.0])
     blue = np.array([33.0, 102.0, 172.0])
     red = np.array([178.0, 24.0, 43.0])
@@ -110,6 +110,6 @@ def diverging_rgb(values: ArrayLike, limit: float = 1.0) -> NDArray[np.uint8]:
         (..., 3) uint8 RGB.
     """
     v = np.asarray(values, dtype=np.float32)
-    index = np.rint((np.clip(v / limit, -1.0, 1.0) + 1.0) * 127.5).astype(np.intp)
+    index = np.rint((np.clip(v / limit, -1.0, 1.0) + 1.0) * 127.0).astype(np.intp)
     rgb: NDArray[np.uint8] = _LUT[index]
     return rgb

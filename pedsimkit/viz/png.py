@@ -27,7 +27,7 @@ from pedsimkit.errors import ConfigError
 from pedsimkit.viz._layers import scene_polygons
 from pedsimkit.viz.colors import ROBOT_COLOR, strategy_color
 
-__all__ = ["EpisodeTrace", "draw_trajectories", "save_trajectory_png"]
+__all__ = ["EpisodeTrace", "draw_trajectories", "publish", "save_trajectory_png"]
 
 FloatArray = NDArray[np.float64]
 
@@ -175,7 +175,7 @@ def save_trajectory_png(
     *,
     size_px: int = 800,
     dpi: int = 100,
-    dot_every: int = 1,
+    dot_every: int = 2,
     title: str | None = None,
 ) -> Path:
     """Write ``trace`` as a square PNG of ``size_px`` x ``size_px`` pixels; return the path.
@@ -200,11 +200,19 @@ def save_trajectory_png(
     try:
         with os.fdopen(fd, "wb") as handle:
             handle.write(buffer.getvalue())
-        os.replace(tmp, path)
+        publish(Path(tmp), path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
     return path
+
+
+def publish(tmp: Path, path: Path) -> None:
+    """Move a finished temporary file onto ``path`` with ordinary permissions (mkstemp makes it 0600)."""
+    umask = os.umask(0)
+    os.umask(umask)
+    os.chmod(tmp, 0o666 & ~umask)
+    os.replace(tmp, path)
 
 
 def _dots(

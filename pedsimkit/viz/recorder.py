@@ -198,9 +198,9 @@ class Recorder(BaseRecorder):
         self._store = ColumnStore()
         self.frames = 0
         """Frames recorded so far."""
-        self._sim_next = 0.0
+        self._sim_next_ns = 0  # integer nanoseconds: sums of dt stay exact on the timeline
         self._frame_base = 0
-        self._frame_sim: list[float] = []
+        self._frame_sim: list[int] = []
         self._frame_iter: list[int] = []
         self._iteration: int | None = None
         self._tracks: dict[int, EnvTrack] = {}
@@ -222,9 +222,9 @@ class Recorder(BaseRecorder):
         if self._closed:
             raise ConfigError("recorder: already closed")
         frame = self.frames
-        self._frame_sim.append(self._sim_next)
+        self._frame_sim.append(self._sim_next_ns)
         self._frame_iter.append(-1 if self._iteration is None else self._iteration)
-        self._sim_next += float(dt)
+        self._sim_next_ns += round(float(dt) * 1e9)
         self.frames += 1
         return frame
 
@@ -233,7 +233,7 @@ class Recorder(BaseRecorder):
         s = self.stream
         s.reset_time()
         s.set_time("step", sequence=frame)
-        s.set_time("sim_time", duration=self._frame_sim[frame - self._frame_base])
+        s.set_time("sim_time", duration=np.timedelta64(self._frame_sim[frame - self._frame_base], "ns"))
         if self._iteration is not None:
             s.set_time("iteration", sequence=self._iteration)
 
@@ -241,7 +241,7 @@ class Recorder(BaseRecorder):
         idx = frames - self._frame_base
         columns = [
             rr.TimeColumn("step", sequence=frames),
-            rr.TimeColumn("sim_time", duration=np.asarray(self._frame_sim)[idx]),
+            rr.TimeColumn("sim_time", duration=np.asarray(self._frame_sim, dtype="timedelta64[ns]")[idx]),
         ]
         iterations = np.asarray(self._frame_iter, dtype=np.int64)[idx]
         if np.all(iterations >= 0):

@@ -1,0 +1,44 @@
+"""``pedsimkit view``: open a recording (``.rrd``) in the rerun viewer, native or in a browser."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+__all__ = ["register"]
+
+
+def view(
+    file: Annotated[Path, typer.Argument(help="a recording (`simulate --rrd`, pedsimkit.viz.Recorder)")],
+    web: Annotated[
+        bool, typer.Option("--web", help="serve a web viewer on 127.0.0.1, not a window (no display needed)")
+    ] = False,
+    port: Annotated[int, typer.Option(help="--web: port of the data stream the web page reads")] = 9876,
+    web_port: Annotated[int, typer.Option(help="--web: port of the web viewer page")] = 9090,
+) -> None:
+    """Open FILE in the rerun viewer; with --web, serve it on 127.0.0.1 (forward the ports over SSH)."""
+    from pedsimkit.viz.viewer import check_recording, viewer_command, web_url
+
+    check_recording(file)
+    command = viewer_command(file, web=web, port=port, web_port=web_port)
+    if web:
+        typer.echo(f"serving {file} at {web_url(port, web_port)}")
+        typer.echo(
+            f"from another machine: ssh -L {web_port}:127.0.0.1:{web_port} -L {port}:127.0.0.1:{port} HOST"
+        )
+        typer.echo("stop with Ctrl+C")
+    sys.stdout.flush()
+    sys.stderr.flush()
+    if os.name == "posix":
+        # Become the viewer: Ctrl+C and SIGTERM reach it directly and no orphan process is left.
+        os.execv(command[0], command)
+    raise typer.Exit(code=subprocess.call(command))  # pragma: no cover - non-POSIX
+
+
+def register(app: typer.Typer) -> None:
+    app.command("view")(view)
