@@ -143,9 +143,10 @@ class TrackLog:
 class ScanLog:
     """Scans of one LaserScan topic.
 
-    After :meth:`finish`: ``stamps`` (M,) int64 ns, ``frame`` the laser frame id, ``points``
-    (M, B, 2) float64 m in the laser frame and ``valid`` (M, B) bool (finite and
-    ``range_min <= r <= range_max``); scans with fewer beams are padded with invalid points.
+    After :meth:`finish`: ``stamps`` (M,) int64 ns, ``frame`` the laser frame id, ``ranges``
+    (M, B) float32 m (NaN where a scan has fewer beams) and ``head`` (M, 4) float64 of
+    angle_min rad, angle_increment rad, range_min m, range_max m; :meth:`points` gives end points.
+    Ranges stay float32 (4 bytes a beam) so hour-long recordings fit in memory.
     """
 
     topic: str
@@ -171,17 +172,23 @@ class ScanLog:
         self.frame = frames[0] if frames else ""
         self.other_frames = set(frames) - {self.frame}
         beams = max((len(s[4]) for s in scans), default=0)
-        ranges = np.full((len(scans), beams), np.nan, np.float64)
-        head = np.zeros((len(scans), 4))
+        self.ranges = np.full((len(scans), beams), np.nan, np.float32)
+        self.head = np.zeros((len(scans), 4))
         for m, (a0, inc, rmin, rmax, r) in enumerate(scans):  # one row copy per scan, beams vectorised
-            ranges[m, : len(r)] = r
-            head[m] = (a0, inc, rmin, rmax)
-        angles = head[:, :1] + head[:, 1:2] * np.arange(beams)
-        with np.errstate(invalid="ignore"):
-            self.valid = np.isfinite(ranges) & (ranges >= head[:, 2:3]) & (ranges <= head[:, 3:4])
-        r = np.where(self.valid, ranges, 0.0)
-        self.points = np.stack([r * np.cos(angles), r * np.sin(angles)], axis=-1)
+            self.ranges[m, : len(r)] = r
+            self.head[m] = (a0, inc, rmin, rmax)
         self._scans, self._stamps, self._frames = [], [], []
+
+    def points(self, rows: NDArray[np.int64]) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
+        """End points (K, B, 2) float64 m in the laser frame of scans ``rows`` (K,), and valid (K, B)
+        bool: finite and ``range_min <= r <= range_max`` (invalid points are at the origin)."""
+        head = self.head[rows]
+        ranges = self.ranges[rows].astype(np.float64)
+        with np.errstate(invalid="ignore"):
+            valid = np.isfinite(ranges) & (ranges >= head[:, 2:3]) & (ranges <= head[:, 3:4])
+        angles = head[:, :1] + head[:, 1:2] * np.arange(ranges.shape[1])
+        r = np.where(valid, ranges, 0.0)
+        return np.stack([r * np.cos(angles), r * np.sin(angles)], axis=-1), valid
 
 
 @dataclass

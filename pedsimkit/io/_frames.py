@@ -267,10 +267,11 @@ class FrameBuilder:
             mm = np.maximum(m, 0)
             t, q, covered = self._laser_tf[log.topic]
             ok = (m >= 0) & (times - log.stamps[mm] <= self.max_age_ns) & covered[mm]
-            pts = np.concatenate([log.points[mm], np.zeros((*log.points[mm].shape[:2], 1))], axis=-1)
+            local, ok_beams = log.points(mm)
+            pts = np.concatenate([local, np.zeros((*local.shape[:2], 1))], axis=-1)
             world = quat_rotate(q[mm][:, None, :], pts)[..., :2] + t[mm][:, None, :2]
             parts.append(to_robot_frame(world, pose[:, :2], pose[:, 2]))
-            valid.append(log.valid[mm] & ok[:, None])
+            valid.append(ok_beams & ok[:, None])
             has |= ok
         if not parts:
             return np.zeros((k, 0, 2)), np.zeros((k, 0), bool), has

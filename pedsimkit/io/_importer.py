@@ -196,6 +196,12 @@ def _report_skips(bag: Bag, logs: _Logs, warnings: list[str]) -> None:
             warnings.append(
                 f"{bag.label}: {what}: skipped {log.backwards} messages whose header stamps went backwards"
             )
+    for topic, log in logs.scans.items():
+        if log.other_frames:
+            others = ", ".join(sorted(log.other_frames))
+            warnings.append(
+                f"{bag.label}: {topic}: frame id changes ({others}); all scans taken in {log.frame!r}"
+            )
     for (parent, child), count in sorted(logs.tf.skipped_backwards.items()):
         warnings.append(
             f"{bag.label}: tf {parent}->{child}: skipped {count} transforms whose stamps went backwards"

@@ -154,3 +154,33 @@ def test_relative_velocity_subtracts_the_robot_motion(tmp_path: Path) -> None:
         to_robot(pos, pose)[None], rel[None], (~occ)[None], GEOMETRY, velocity_scale=1.1
     )
     np.testing.assert_allclose(d.ped_map[k], expected[0], atol=1e-6)
+
+
+def test_a_recording_split_over_several_ros1_bags(tmp_path: Path) -> None:
+    from rosbags.rosbag1 import Writer as Writer1
+
+    whole = tmp_path / "whole.bag"
+    write_scenario(whole, "ros1", spencer_texts(None))
+    parts = [tmp_path / "part_0.bag", tmp_path / "part_1.bag"]
+    split = T0_NS + 1_500_000_000
+    with Reader1(whole) as reader:
+        for index, part in enumerate(parts):
+            with Writer1(part) as w:
+                conns = {
+                    c.id: w.add_connection(c.topic, c.msgtype, msgdef=c.msgdef.data, md5sum=c.digest,
+                                           latching=c.ext.latching)
+                    for c in reader.connections
+                }  # fmt: skip
+                # rosbag record --split: each part latches /tf_static again.
+                for c, t, raw in reader.messages(
+                    start=None if index == 0 else split, stop=split if index == 0 else None
+                ):
+                    w.write(conns[c.id], t, raw)
+                if index == 1:
+                    static = [(c, t, raw) for c, t, raw in reader.messages() if c.topic == "/tf_static"]
+                    w.write(conns[static[0][0].id], split, static[0][2])
+    one = import_bag([whole], ImportOptions(rate_hz=10)).dataset
+    two = import_bag(parts, ImportOptions(rate_hz=10)).dataset
+    for key, value in one.arrays().items():
+        np.testing.assert_array_equal(getattr(two, key), value, err_msg=key)
+    assert two.meta["sources"] == [str(p) for p in parts]
