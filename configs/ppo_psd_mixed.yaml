@@ -28,3 +28,4 @@ runner:
   iterations: 600
   transitions_per_update: 2048    # paper, Table I: buffer size
   save_interval: 10
+  learn_threads: 1                # 2-core machine shared with other work: one thread each is faster

@@ -77,6 +77,11 @@ class RunnerConfig(BaseModel):
     transitions_per_update: int = Field(2048, ge=1, description="paper's buffer size: rollout = this many robot steps")
     save_interval: int = Field(25, ge=1, description="checkpoint every this many iterations (and at the end)")
     keep_checkpoints: int = Field(5, ge=1, description="older checkpoints are deleted beyond this many")
+    rollout_threads: int | None = Field(
+        1, ge=1, description="torch threads while collecting (small batches: 1 thread is fastest, and much faster "
+        "on a busy machine); None: torch's default",
+    )
+    learn_threads: int | None = Field(None, ge=1, description="torch threads during the PPO update; None: torch's default")
 
 
 class LoggingConfig(BaseModel):

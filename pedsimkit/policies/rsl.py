@@ -275,6 +275,8 @@ class NavRunner(OnPolicyRunner):
         save_interval: int,
         on_iteration: Callable[[int, dict[str, float]], None] | None = None,
         show_progress: bool = True,
+        rollout_threads: int | None = None,
+        learn_threads: int | None = None,
     ) -> None:
         """rsl-rl's learn loop up to ``total_iterations``, with checkpoints ``model_<it>.pt`` every
         ``save_interval`` iterations and after the last.
@@ -294,9 +296,11 @@ class NavRunner(OnPolicyRunner):
         is_main = not self.is_distributed or self.gpu_global_rank == 0
         bar = tqdm(range(start_it, total_it), desc="train", unit="it", disable=not (show_progress and is_main))
         successes: list[float] = []
+        default_threads = torch.get_num_threads()
         for it in bar:
             start = time.time()
             successes.clear()
+            torch.set_num_threads(rollout_threads or default_threads)
             with torch.inference_mode():
                 for _ in range(self.cfg["num_steps_per_env"]):
                     actions = self.alg.act(obs)
@@ -312,6 +316,7 @@ class NavRunner(OnPolicyRunner):
                 collect_time = time.time() - start
                 start = time.time()
                 self.alg.compute_returns(obs)
+            torch.set_num_threads(learn_threads or default_threads)
             loss_dict = self.alg.update()
             learn_time = time.time() - start
             self.current_learning_iteration = it
@@ -331,5 +336,6 @@ class NavRunner(OnPolicyRunner):
                 on_iteration(it, stats)
             if is_main and (it % save_interval == 0 or it == total_it - 1):
                 self.save(str(checkpoint_dir / f"model_{it}.pt"))
+        torch.set_num_threads(default_threads)
         if self.logger.writer is not None:
             self.logger.stop_logging_writer()

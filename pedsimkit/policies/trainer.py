@@ -186,7 +186,8 @@ def train(
             _prune(checkpoint_dir, config.runner.keep_checkpoints)
 
     runner.learn_with_progress(config.runner.iterations, checkpoint_dir, config.runner.save_interval,
-                               on_iteration=on_iteration, show_progress=show_progress and config.logging.progress_bar)
+                               on_iteration=on_iteration, show_progress=show_progress and config.logging.progress_bar,
+                               rollout_threads=config.runner.rollout_threads, learn_threads=config.runner.learn_threads)
     final = latest_checkpoint(checkpoint_dir)
     if final is None:
         raise DataError(f"{checkpoint_dir}: training wrote no checkpoint")
