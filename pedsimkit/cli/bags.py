@@ -85,6 +85,9 @@ def import_bag_cmd(
     velocity_scale: Annotated[
         float | None, typer.Option(help="m/s mapped to 1 in the pedestrian map (default 0.5; relative 1.1)")
     ] = None,
+    footprint_radius: Annotated[
+        float, typer.Option(help="robot footprint in the sensor map, m (0: none)")
+    ] = 0.17,
     inflation_radius: Annotated[
         float, typer.Option(help="also mark sensor-map cells this close to a hit, m")
     ] = 0.0,
@@ -120,6 +123,7 @@ def import_bag_cmd(
         pedestrian_radius=pedestrian_radius,
         velocity_scale=velocity_scale,
         inflation_radius=inflation_radius,
+        footprint_radius=footprint_radius if footprint_radius > 0 else None,
         map_size=map_size,
         map_resolution=map_resolution,
         laser_mount=mount,  # type: ignore[arg-type]  # three floats, checked

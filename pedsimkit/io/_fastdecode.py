@@ -2,7 +2,7 @@
 
 A ``TrackedPerson`` has a fixed size (no strings or sequences), so the tracks of one message are
 one ``numpy.frombuffer`` over a structured dtype instead of ~10 Python objects per track: the
-import's dominant cost drops by ~20x. Used only for connections whose definition is exactly
+import's dominant cost drops ~50x for 20 tracks. Used only for connections whose definition is exactly
 SPENCER's (same md5 / RIHS01); any size inconsistency raises ValueError and the caller falls back
 to rosbags' generic deserialiser.
 """

@@ -137,6 +137,12 @@ class FrameBuilder:
             tf.add(o.frame or self.world, o.child or self.base, o.stamps, o.translation, o.rotation)
             tf.finalize()
             self.pose_source = "odometry"
+            if not tf.connects(self.world, self.base) and o.frame and tf.connects(o.frame, self.base):
+                self.warnings.append(
+                    f"{self.label}: odometry is in {o.frame!r}, not {self.world!r}: "
+                    f"using {o.frame!r} as the world frame"
+                )
+                self.world = o.frame
         if self.options.laser_mount is not None:
             x, y, yaw_deg = self.options.laser_mount
             for log in self.scans.values():

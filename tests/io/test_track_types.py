@@ -94,3 +94,21 @@ def test_people_msgs_with_string_names_and_odometry(tmp_path: Path) -> None:
     ids = d.track_ids[0]
     assert 17 in ids and len(set(ids)) == 2  # numeric names keep their number, others get a stable id
     assert np.all(d.track_ids == d.track_ids[0])
+
+
+def test_odometry_in_another_frame_becomes_the_world(tmp_path: Path) -> None:
+    path = tmp_path / "odom_combined.bag"
+    with SpencerBagWriter(path) as w:
+        for k in range(5):
+            t = T0 + k * 10**8
+            w.odometry("/robot/odom", t, "odom_combined", "base_footprint", (0.1 * k, 0.0, 0.0), 1.0, 0.0)
+            w.tracked_persons(t, [1], [[1.0, 2.0]], [[0.0, 0.0]], frame_id="odom_combined")
+    result = import_bag([path], ImportOptions(rate_hz=0))
+    assert (
+        f"{path}: odometry is in 'odom_combined', not 'odom': using 'odom_combined' as the world frame"
+        in (result.warnings)
+    )
+    d = result.dataset
+    assert d.meta["frames"]["world"] == "odom_combined" and d.meta["topics"]["odom"] == "/robot/odom"
+    np.testing.assert_allclose(d.robot_pose[:, 0], 0.1 * np.arange(5))
+    np.testing.assert_allclose(d.track_positions[:, 0], [[1.0, 2.0]] * 5)
