@@ -105,6 +105,10 @@ def import_bag_cmd(
         return
     if out is None:
         raise ConfigError("--out: give the dataset file to write (or --list to only list the topics)")
+    if out.is_dir() or not out.parent.is_dir():  # checked before a long import, not after
+        raise ConfigError(
+            f"--out: {out} is a directory" if out.is_dir() else f"--out: {out.parent} does not exist"
+        )
     mount = _floats(laser_mount, 3, "--laser-mount") if laser_mount else None
     options = ImportOptions(
         tracks_topic=tracks_topic,

@@ -56,6 +56,10 @@ def test_usage_errors(cli, tmp_path: Path) -> None:
     assert no_out.returncode == 2 and "error: --out: give the dataset file to write" in no_out.stderr
     mount = cli("import-bag", str(bag), "--out", str(tmp_path / "x.npz"), "--laser-mount", "1,2")
     assert mount.returncode == 2 and "--laser-mount: expected 3 comma-separated" in mount.stderr
+    nowhere = cli("import-bag", str(bag), "--out", str(tmp_path / "missing" / "x.npz"))
+    assert (
+        nowhere.returncode == 2 and f"error: --out: {tmp_path / 'missing'} does not exist" in nowhere.stderr
+    )
     none = cli("convert-trajectories", str(tmp_path / "t.txt"), "--out", str(tmp_path / "t.bag"))
     assert none.returncode == 2 and "give exactly one of --ego-id" in none.stderr
     assert sorted(p.name for p in tmp_path.iterdir()) == ["s.bag"]
