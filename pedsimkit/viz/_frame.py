@@ -52,6 +52,7 @@ class RobotRows:
         reward_terms: {term: (k,)} reward terms.
         actions: (k,) discrete action indices or (k, 2) continuous actions, or None.
         policy: {"action_probs": (k, K), "value": (k,), <name>: (k,)}.
+        done: (k,) bool, robots whose episode ended in this step (they may have respawned), or None.
     """
 
     slots: NDArray[np.int64]
@@ -61,6 +62,7 @@ class RobotRows:
     reward_terms: Mapping[str, NDArray[np.float64]] = field(default_factory=dict)
     actions: NDArray[Any] | None = None
     policy: Mapping[str, NDArray[Any]] = field(default_factory=dict)
+    done: NDArray[np.bool_] | None = None
 
 
 @dataclass

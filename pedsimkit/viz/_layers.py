@@ -110,15 +110,17 @@ def log_scene(stream: rr.RecordingStream, root: str, state: WorldState, env: int
 
 
 class Trails:
-    """Growing line strips of ``count`` agents: one point every ``stride`` frames plus the live tip.
+    """Growing line strips of ``count`` agents, sampled every ``stride`` frames.
 
-    At most ``max_points`` committed points are kept per agent; when an agent's trail is full its
-    oldest half is dropped (amortised O(1) per frame), so long runs keep the last
-    ``max_points * stride`` frames.
+    A trail gains a point on every ``stride``-th frame while its agent is in the scene, and also
+    on the frame the agent enters (its start) and the frame it leaves (where it stopped). Only
+    frames that add a point produce a new row, so between samples the viewer keeps showing the
+    last strip: it ends at most ``stride - 1`` frames behind the agent's disc. At most
+    ``max_points`` points are kept per agent; a full trail drops its oldest half.
 
     Attributes:
-        points: (count, max_points + 1, 3) float32, m, world frame; the last slot holds the tip.
-        length: (count,) committed points per agent.
+        points: (count, max_points + 1, 3) float32, m, world frame.
+        length: (count,) points per agent.
     """
 
     def __init__(self, count: int, max_points: int, stride: int, z: float) -> None:
@@ -127,49 +129,43 @@ class Trails:
         self.points = np.zeros((count, self.max_points + 1, 3), dtype=np.float32)
         self.points[..., 2] = z
         self.length = np.zeros(count, dtype=np.int64)
-        self._pending = np.zeros(count, dtype=bool)  # the tip slot holds a point not yet committed
-        self._frames = 0
+        self._moving = np.zeros(count, dtype=bool)
 
     def restart(self, mask: NDArray[np.bool_]) -> None:
-        """Empty the trails of the agents in ``mask`` (count,)."""
+        """Empty the trails of the agents in ``mask`` (count,); their next point starts a new trail."""
         self.length[mask] = 0
-        self._pending[mask] = False
+        self._moving[mask] = False
 
     def update(
-        self, xy: FloatArray, moving: NDArray[np.bool_]
-    ) -> tuple[F32, NDArray[np.int64], NDArray[np.int64]]:
-        """Add this frame's positions of the ``moving`` agents; return the strips to draw.
+        self, xy: FloatArray, moving: NDArray[np.bool_], frame: int
+    ) -> tuple[F32, NDArray[np.int64], NDArray[np.int64]] | None:
+        """Take this frame's positions; return the strips when a point was added, else None.
 
         Args:
             xy: (count, 2) m, world frame.
-            moving: (count,) bool; agents whose trail grows (present in the scene). An agent that
-                stops keeps its trail, ending where it was last seen.
+            moving: (count,) bool; agents in the scene (their trails grow).
+            frame: the frame number; every ``stride``-th frame is a sample.
 
         Returns:
-            (points (P, 3) float32, lengths (S,) int64, agent index of each strip (S,)), strips of
-            at least two points only, in agent order.
+            (points (P, 3) float32, lengths (S,) int64, agent index of each strip (S,)) of the
+            strips with at least two points, in agent order; None when nothing changed.
         """
-        # An agent that stopped keeps the tip it had in the last frame as its final point.
-        stopped = self._pending & ~moving
-        self.length[stopped] += 1
-        self._pending[stopped] = False
+        entered = moving & ~self._moving
+        left = self._moving & ~moving
+        add = entered | left | (moving if frame % self.stride == 0 else False)
+        self._moving = moving.copy()
+        if not np.any(add):
+            return None
         keep = self.max_points // 2
-        for a in np.nonzero(self.length >= self.max_points)[0]:  # rare: once per max_points / 2 commits
-            n = self.length[a]
-            self.points[a, :keep] = self.points[a, n - keep : n]
+        for a in np.nonzero(add & (self.length >= self.max_points))[0]:  # rare: once per max_points / 2
+            self.points[a, :keep] = self.points[a, self.max_points - keep : self.max_points]
             self.length[a] = keep
-        rows = np.nonzero(moving)[0]
+        rows = np.nonzero(add)[0]
         self.points[rows, self.length[rows], :2] = xy[rows]
-        counts = self.length + moving
-        if self._frames % self.stride == 0:
-            self.length[rows] += 1
-            self._pending[rows] = False
-        else:
-            self._pending[rows] = True
-        self._frames += 1
-        shown = counts >= 2
-        mask = (np.arange(self.max_points + 1)[None, :] < counts[:, None]) & shown[:, None]
-        return self.points[mask], counts[shown], np.nonzero(shown)[0]
+        self.length[rows] += 1
+        shown = self.length >= 2
+        mask = (np.arange(self.max_points + 1)[None, :] < self.length[:, None]) & shown[:, None]
+        return self.points[mask], self.length[shown], np.nonzero(shown)[0]
 
 
 def debug_arrows(

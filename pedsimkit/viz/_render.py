@@ -72,6 +72,8 @@ def render_env(store: ColumnStore, frame: int, track: EnvTrack, f: EnvFrame, cfg
     _world_layer(store, frame, track, f, cfg, direct)
     if f.robots is not None:
         _robot_panels(store, frame, track, f.robots, f.state, f.env, direct)
+        if rows_have_maps(f.robots):
+            _maps(store, frame, track, f.robots, direct)
     for event in f.events:
         direct.append((f"{track.root}/events", rr.TextLog(event.text, level=event.level), False))
     # Markers belong to the scene they happened in; an event that ended the previous scene is only text.
@@ -226,17 +228,23 @@ def _trails(
 ) -> None:
     st, e = f.state, f.env
     p, r = st.pedestrians, st.robots
-    present = r.present[e]
-    # A robot that re-enters the scene (respawned) starts a new trail.
-    track.robot_trails.restart(present & ~track.prev_present)
-    pts, lengths, agents = track.ped_trails.update(p.position[e], p.valid[e])
+    if f.robots is not None and f.robots.done is not None:
+        # A robot whose episode ended was restarted elsewhere (respawn): its trail starts over.
+        restarted = np.zeros(r.count, bool)
+        restarted[f.robots.slots[f.robots.done]] = True
+        track.robot_trails.restart(restarted)
+    strips = track.ped_trails.update(p.position[e], p.valid[e], frame)
     path = f"{base}/trails/pedestrians"
     _once(track, direct, path, lambda: rr.LineStrips3D.from_fields(radii=[0.02]))
-    store.strips(path, rr.LineStrips3D, frame, pts, lengths, class_ids=cls_of_slot[agents])
-    pts, lengths, _ = track.robot_trails.update(r.position[e], present & r.valid[e])
+    if strips is not None:
+        pts, lengths, agents = strips
+        store.strips(path, rr.LineStrips3D, frame, pts, lengths, class_ids=cls_of_slot[agents])
+    strips = track.robot_trails.update(r.position[e], r.present[e], frame)
     path = f"{base}/trails/robots"
     _once(track, direct, path, lambda: rr.LineStrips3D.from_fields(radii=[0.03], class_ids=[0]))
-    store.strips(path, rr.LineStrips3D, frame, pts, lengths)
+    if strips is not None:
+        pts, lengths, _ = strips
+        store.strips(path, rr.LineStrips3D, frame, pts, lengths)
 
 
 def _markers(store: ColumnStore, frame: int, track: EnvTrack) -> None:
@@ -292,30 +300,37 @@ def _robot_panels(
                 store.bar(f"{base}/policy/action_probs", frame, v.astype(np.float32).reshape(-1))
             elif v.size == 1:
                 store.row(f"{base}/policy/{key}", rr.Scalars, frame, scalars=v.reshape(1))
-        _maps(store, frame, track, rows, i, base, direct)
 
 
-def _maps(
-    store: ColumnStore, frame: int, track: EnvTrack, rows: RobotRows, i: int, base: str, direct: Direct
-) -> None:
+def rows_have_maps(rows: RobotRows) -> bool:
+    """Whether there are observations to draw (and robots to draw them for)."""
+    return bool(rows.observations) and len(rows.slots) > 0
+
+
+def _maps(store: ColumnStore, frame: int, track: EnvTrack, rows: RobotRows, direct: Direct) -> None:
+    """Every map channel of every robot as an image; one colour conversion per channel for all robots."""
     entities = []
+    bases = [f"{track.root}/robot{int(slot)}" for slot in rows.slots]
     for key, batch in rows.observations.items():
         low, high = rows.specs.get(key, (0.0, 1.0))
         styles = map_channels(key, tuple(batch.shape[1:]), low, high)
         if styles is None:
             continue
-        maps = np.asarray(batch[i], dtype=np.float32).reshape(len(styles), *batch.shape[-2:])
+        maps = np.asarray(batch, dtype=np.float32).reshape(len(bases), len(styles), *batch.shape[-2:])
         for c, style in enumerate(styles):
             suffix = key if len(styles) == 1 else f"{key}/{style.name}"
-            path = f"{base}/{suffix}"
-            image = render_channel(maps[c], style)
-            if path not in track.styled:
-                track.styled.add(path)
-                h, w = image.shape[:2]
-                model = "L" if image.ndim == 2 else "RGB"
-                fmt = rr.components.ImageFormat(width=w, height=h, color_model=model, channel_datatype="U8")
-                direct.append((path, rr.Image.from_fields(format=fmt), True))
-            store.row(path, rr.Image, frame, buffer=image.reshape(-1))
+            images = render_channel(maps[:, c], style)  # (k, H, W) grey or (k, H, W, 3) RGB
+            for base, image in zip(bases, images, strict=True):
+                path = f"{base}/{suffix}"
+                if path not in track.styled:
+                    track.styled.add(path)
+                    h, w = image.shape[:2]
+                    model = "L" if image.ndim == 2 else "RGB"
+                    fmt = rr.components.ImageFormat(
+                        width=w, height=h, color_model=model, channel_datatype="U8"
+                    )
+                    direct.append((path, rr.Image.from_fields(format=fmt), True))
+                store.row(path, rr.Image, frame, buffer=image.reshape(-1))
             entities.append(suffix)
     if entities and not track.map_entities:
         track.map_entities = tuple(entities)

@@ -398,6 +398,7 @@ class Recorder(BaseRecorder):
                 policy={}
                 if policy_info is None
                 else {k: np.asarray(v)[agents] for k, v in policy_info.items()},
+                done=None if info is None else np.asarray(info.done, dtype=bool)[agents],
             )
             track = self._tracks.get(e)
             if info is not None and track is not None:

@@ -48,8 +48,9 @@ def simulated(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, str]:
 def test_simulate_writes_a_recording_with_every_frame(simulated):
     tmp, _ = simulated
     entities = read_rrd(tmp / "run.rrd")
-    for path in ("/env0/world/pedestrians", "/env0/world/robots", "/env0/world/trails/pedestrians"):
+    for path in ("/env0/world/pedestrians", "/env0/world/robots", "/env0/robot0/action"):
         assert entities[path].steps == list(range(41)), path
+    assert entities["/env0/world/trails/pedestrians"].steps == list(range(0, 41, 5))
     assert not list(tmp.glob(".*.tmp"))
     assert (tmp / "run.rrd").stat().st_mode & 0o044  # readable like any other output, not 0600
 

@@ -15,44 +15,50 @@ from pedsimkit.viz.colors import ROBOT_COLOR, diverging_rgb, grey_u8, pack_rgba,
 def _reference_trail(
     history: list[np.ndarray], moving: list[np.ndarray], stride: int, agent: int
 ) -> np.ndarray:
-    """One agent's strip, naively: its points every ``stride``-th frame, then its last point if not kept."""
-    frames = [t for t, m in enumerate(moving) if m[agent]]
-    kept = [t for t in frames if t % stride == 0]
-    if frames and (not kept or kept[-1] != frames[-1]):
-        kept.append(frames[-1])
-    return np.array([history[t][agent] for t in kept])
+    """One agent's strip, naively: its points on sample frames, its first frame and the frame it left."""
+    kept = []
+    for t, m in enumerate(moving):
+        was = t > 0 and moving[t - 1][agent]
+        if (m[agent] and (t % stride == 0 or not was)) or (was and not m[agent]):
+            kept.append(history[t][agent])
+    return np.array(kept)
 
 
-def test_trail_points_follow_stride_and_end_at_the_live_tip():
+def test_trails_sample_every_stride_frames_and_keep_starts_and_stops():
     rng = np.random.default_rng(0)
     trails = Trails(3, max_points=1000, stride=3, z=0.0)
-    history, moving = [], []
+    history, moving, rows, last = [], [], [], None
     for t in range(20):
         xy = rng.normal(size=(3, 2))
         m = np.array([True, t < 10, t >= 5])
         history.append(xy)
         moving.append(m)
-        points, lengths, agents = trails.update(xy, m)
+        out = trails.update(xy, m, t)
+        if out is not None:
+            rows.append(t)
+            last = out
+    assert last is not None
+    points, lengths, agents = last
     strips = np.split(points[:, :2], np.cumsum(lengths)[:-1])
     by_agent = dict(zip(agents.tolist(), strips, strict=True))
-    # Agent 0 moved all along: every third frame plus the live tip (frame 19 is not a stride frame);
-    # agent 1 stopped after frame 9 and keeps its trail; agent 2 started at frame 5.
+    # Agent 0 moved all along; agent 1 left at frame 10 (its trail ends there); agent 2 entered at 5.
     for agent in range(3):
         np.testing.assert_allclose(by_agent[agent], _reference_trail(history, moving, 3, agent), atol=1e-6)
-    assert len(by_agent[0]) == 8
+    # A row only when something was added: the samples, plus frames 5 (entry) and 10 (exit).
+    assert rows == sorted({*range(0, 20, 3), 5, 10})
 
 
 def test_trail_cap_drops_the_oldest_half_and_restart_empties():
     trails = Trails(1, max_points=10, stride=1, z=0.5)
     for t in range(25):
-        points, lengths, _ = trails.update(np.array([[float(t), 0.0]]), np.array([True]))
-    assert lengths[0] <= 11
+        points, lengths, _ = trails.update(np.array([[float(t), 0.0]]), np.array([True]), t)
+    assert lengths[0] <= 10
     np.testing.assert_allclose(points[:, 0], np.arange(25 - lengths[0], 25))  # contiguous, newest last
     np.testing.assert_allclose(points[:, 2], 0.5)
     trails.restart(np.array([True]))
-    points, lengths, _ = trails.update(np.array([[99.0, 0.0]]), np.array([True]))
+    points, lengths, _ = trails.update(np.array([[99.0, 0.0]]), np.array([True]), 25)
     assert len(lengths) == 0  # one point is no strip yet
-    points, lengths, _ = trails.update(np.array([[100.0, 0.0]]), np.array([True]))
+    points, lengths, _ = trails.update(np.array([[100.0, 0.0]]), np.array([True]), 26)
     np.testing.assert_allclose(points[:, 0], [99.0, 100.0])
 
 

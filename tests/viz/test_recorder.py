@@ -46,8 +46,6 @@ PER_FRAME = [
     "/env0/world/robots",
     "/env0/world/robots/heading",
     "/env0/world/goals",
-    "/env0/world/trails/pedestrians",
-    "/env0/world/trails/robots",
 ]
 
 
@@ -56,6 +54,10 @@ def test_world_entities_have_one_row_per_frame(world_recording):
     for path in PER_FRAME:
         assert path in entities, path
         assert entities[path].steps == list(range(STEPS + 1)), path
+    # Trails are sampled every trail_stride frames (and when an agent enters or leaves the scene).
+    stride = RecorderConfig().trail_stride
+    assert entities["/env0/world/trails/pedestrians"].steps == list(range(0, STEPS + 1, stride))
+    assert set(range(0, STEPS + 1, stride)) <= set(entities["/env0/world/trails/robots"].steps)
     # sim_time: exact multiples of dt, in nanoseconds.
     assert entities["/env0/world/pedestrians"].column("sim_time") == [
         t * 100_000_000 for t in range(STEPS + 1)
@@ -78,7 +80,7 @@ def test_world_agents_match_the_final_state(world_recording):
     assert len(legs["Cylinders3D:centers"]) == 2 * int(p.valid[0].sum())
     robots = entities["/env0/world/robots"].rows[-1]
     np.testing.assert_allclose(xy(robots["Cylinders3D:centers"]), r.position[0, r.present[0]], atol=1e-5)
-    # Each pedestrian's trail ends where the pedestrian is (the tip is live), starts where it began.
+    # Each pedestrian's trail ends where the pedestrian is (STEPS is a sample frame), starts where it began.
     trails = entities["/env0/world/trails/pedestrians"].rows[-1]["LineStrips3D:strips"]
     ends = np.array([strip[-1][:2] for strip in trails])
     np.testing.assert_allclose(ends, p.position[0, p.valid[0]], atol=1e-5)
