@@ -3,11 +3,14 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Annotated
+from typing import TYPE_CHECKING, Annotated
 
 import typer
 
 from pedsimkit.errors import ConfigError
+
+if TYPE_CHECKING:
+    from pedsimkit.io import ImportResult
 
 __all__ = ["register"]
 
@@ -37,6 +40,19 @@ def _print_topics(bags: list[Path]) -> None:
         typer.echo("  ".join(f"{c:<{w}}" for c, w in zip(row, widths, strict=True)).rstrip())
     for warning in warnings:
         typer.echo(f"warning: {warning}", err=True)
+
+
+def _print_summary(result: ImportResult) -> None:
+    """What an import made, one line per part."""
+    d, sel = result.dataset, result.selection
+    typer.echo(f"frames      {len(d)} ({d.time[-1]:.1f} s, clock {d.meta['clock']})")
+    typer.echo(
+        f"tracks      {sel.tracks[0] if sel.tracks else 'none'} ({int(d.track_mask.sum())} track samples)"
+    )
+    typer.echo(f"lasers      {', '.join(sel.lasers) or 'none'} ({int(d.has_laser.sum())} frames with a scan)")
+    typer.echo(f"robot pose  {d.meta['robot_pose_source']}; velocity: {d.meta['robot_velocity_source']}")
+    typer.echo(f"cmd_vel     {sel.cmd_vel[0] if sel.cmd_vel else 'none'}")
+    typer.echo(f"messages    {result.messages}")
 
 
 def import_bag_cmd(
@@ -136,15 +152,7 @@ def import_bag_cmd(
     for warning in result.warnings:
         typer.echo(f"warning: {warning}", err=True)
     result.dataset.save(out)
-    d, sel = result.dataset, result.selection
-    typer.echo(f"frames      {len(d)} ({d.time[-1]:.1f} s, clock {d.meta['clock']})")
-    typer.echo(
-        f"tracks      {sel.tracks[0] if sel.tracks else 'none'} ({int(d.track_mask.sum())} track samples)"
-    )
-    typer.echo(f"lasers      {', '.join(sel.lasers) or 'none'} ({int(d.has_laser.sum())} frames with a scan)")
-    typer.echo(f"robot pose  {d.meta['robot_pose_source']}; velocity: {d.meta['robot_velocity_source']}")
-    typer.echo(f"cmd_vel     {sel.cmd_vel[0] if sel.cmd_vel else 'none'}")
-    typer.echo(f"messages    {result.messages}")
+    _print_summary(result)
     typer.echo(f"wrote {out}")
 
 

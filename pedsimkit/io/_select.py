@@ -91,6 +91,16 @@ def _pick_single(bag: Bag, types: Sequence[str], preferred: Sequence[str], patte
     return matching[0] if len(matching) == 1 else None
 
 
+def _tf_topics(bag: Bag) -> tuple[tuple[str, bool], ...]:
+    """Every TFMessage topic with whether it is static (named ``*tf_static`` or recorded latched)."""
+    latched = {c.topic for c in bag.connections if getattr(c.ext, "latching", None)}
+    return tuple(
+        (t.name, t.name.endswith("tf_static") or t.name in latched)
+        for t in bag.topics.values()
+        if t.msgtype == TF_TYPE
+    )
+
+
 def select_topics(
     bag: Bag,
     warnings: list[str],
@@ -137,19 +147,7 @@ def select_topics(
     else:
         name = _pick_single(bag, CMD_TYPES, ("/cmd_vel",), r"cmd_vel")
         cmd = (name, _type_of(bag, name)) if name else None
-    tf = tuple(
-        (
-            t.name,
-            t.name.endswith("tf_static")
-            or any(
-                bool(c.ext.latching)
-                for c in bag.connections
-                if c.topic == t.name and hasattr(c.ext, "latching")
-            ),
-        )
-        for t in topics.values()
-        if t.msgtype == TF_TYPE
-    )
+    tf = _tf_topics(bag)
     if tracks is None and not lasers:
         raise DataError(
             f"{bag.label}: no track topic ({', '.join(TRACK_TYPES)}) and no {LASER_TYPE} topic; "
