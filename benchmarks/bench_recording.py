@@ -3,13 +3,16 @@
 Steps per second of
 
 - a bare world (``World.step`` + the ``straight`` robot policy, as ``pedsimkit simulate`` runs it):
-  recording off (a :class:`~pedsimkit.viz.NullRecorder` in the loop), and on (every layer);
-- the batched navigation env (``CrowdNavVecEnv.step``, sensors computing the paper's maps):
-  recording off, on without the maps (``maps=False``), and on with the maps as images.
+  no recorder calls at all, recording off (a :class:`~pedsimkit.viz.NullRecorder` called every
+  step), and on (the default :class:`~pedsimkit.viz.RecorderConfig`: every layer);
+- the batched navigation env (``CrowdNavVecEnv.step`` with the paper's sensors, 4 environments,
+  environment 0 recorded): no recorder calls, recording on without the maps (``maps=False``),
+  and on with the maps as images.
 
 Every variant runs ``--repeats`` times, interleaved, and the best run counts (the machine is
-shared; the best run is the least disturbed one). Recordings go to a temporary directory; the
-table gives their size too. Run: ``python benchmarks/bench_recording.py [--steps 300]``.
+shared; the best run is the least disturbed one). The slowdown is against "no calls". Recordings
+go to a temporary directory; the table gives their size. Run:
+``python benchmarks/bench_recording.py [--steps 300] [--repeats 3]``.
 """
 
 from __future__ import annotations
@@ -27,11 +30,12 @@ from pedsimkit.core.scenarios import make_scene
 from pedsimkit.core.world import World
 from pedsimkit.viz import BaseRecorder, NullRecorder, Recorder, RecorderConfig
 
+Run = Callable[[BaseRecorder | None, int], float]
+"""(recorder, or None for a loop without recorder calls; steps) -> seconds per step."""
 
-def world_run(
-    scenario: str, behavior: str | dict[str, float], pedestrians: int | None
-) -> Callable[[BaseRecorder, int], float]:
-    """A function (recorder, steps) -> seconds per step of a one-env world."""
+
+def world_run(scenario: str, behavior: str | dict[str, float], pedestrians: int | None) -> Run:
+    """Steps of a one-environment world driven by the ``straight`` policy."""
     policy = get_registry().policy("straight")
     params = (
         {}
@@ -39,11 +43,15 @@ def world_run(
         else {"pedestrians": pedestrians, "room_size": 14.0, "circle_radius": (4.0, 5.0)}
     )
 
-    def run(rec: BaseRecorder, steps: int) -> float:
-        scene = make_scene(scenario, np.random.default_rng(0), behavior, params)
-        world = World([scene], seed=0)
+    def run(rec: BaseRecorder | None, steps: int) -> float:
+        world = World([make_scene(scenario, np.random.default_rng(0), behavior, params)], seed=0)
         for _ in range(3):  # numba kernels compiled, caches warm
             world.step(policy.act({}, world.state))
+        if rec is None:
+            start = time.perf_counter()
+            for _ in range(steps):
+                world.step(policy.act({}, world.state))
+            return (time.perf_counter() - start) / steps
         rec.log_world(world)
         start = time.perf_counter()
         for _ in range(steps):
@@ -55,37 +63,37 @@ def world_run(
     return run
 
 
-def env_run(num_envs: int) -> Callable[[BaseRecorder, int], float]:
-    """A function (recorder, steps) -> seconds per step of the paper's env batch (random actions)."""
+def env_run(num_envs: int) -> Run:
+    """Steps of the paper's env batch with random discrete actions."""
     from pedsimkit.envs import CrowdNavVecEnv, EnvConfig, EnvGroup
 
     groups = [EnvGroup(scenario="random", behavior="orca", count=num_envs)]
 
-    def run(rec: BaseRecorder, steps: int) -> float:
+    def run(rec: BaseRecorder | None, steps: int) -> float:
         env = CrowdNavVecEnv(EnvConfig(groups=groups, seed=0))
         rng = np.random.default_rng(0)
         obs = env.reset()
         for _ in range(3):
             obs, *_ = env.step(rng.integers(0, 28, env.num_agents))
-        rec.log_env_step(env, obs)
+        if rec is not None:
+            rec.log_env_step(env, obs)
         start = time.perf_counter()
         for _ in range(steps):
             actions = rng.integers(0, 28, env.num_agents)
             obs, reward, _, _, info = env.step(actions)
-            rec.log_env_step(env, obs, reward, info, actions=actions)
-        rec.close()
+            if rec is not None:
+                rec.log_env_step(env, obs, reward, info, actions=actions)
+        if rec is not None:
+            rec.close()
         return (time.perf_counter() - start) / steps
 
     return run
 
 
 def measure(
-    run: Callable[[BaseRecorder, int], float],
-    makers: dict[str, Callable[[], BaseRecorder]],
-    steps: int,
-    repeats: int,
+    run: Run, makers: dict[str, Callable[[], BaseRecorder | None]], steps: int, repeats: int
 ) -> dict[str, tuple[float, int]]:
-    """Best seconds per step and recording size (bytes) of each recorder variant."""
+    """Best seconds per step and recording size (bytes) of each variant."""
     best = dict.fromkeys(makers, float("inf"))
     size = dict.fromkeys(makers, 0)
     for _ in range(repeats):
@@ -98,38 +106,46 @@ def measure(
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=(__doc__ or "").splitlines()[0])
     parser.add_argument("--steps", type=int, default=300)
     parser.add_argument("--repeats", type=int, default=3)
     args = parser.parse_args()
     tmp = Path(tempfile.mkdtemp(prefix="bench_rec_"))
     rows: list[tuple[str, str, float, float, int]] = []
 
-    def rec(name: str, **cfg: object) -> Callable[[], BaseRecorder]:
-        return lambda: Recorder(tmp / f"{name}.rrd", RecorderConfig(**cfg), recording_id="bench")  # type: ignore[arg-type]
+    def recorder(name: str, **cfg: bool) -> Callable[[], BaseRecorder]:
+        return lambda: Recorder(tmp / f"{name}.rrd", RecorderConfig(**cfg), recording_id="bench")
 
-    worlds = [
-        ("world random orca+sfm (4 peds, 2 robots)", world_run("random", {"orca": 0.5, "sfm": 0.5}, None)),
-        ("world circular orca (20 peds, 1 robot)", world_run("circular", "orca", 20)),
+    def none() -> None:
+        return None
+
+    cases: list[tuple[str, Run, dict[str, Callable[[], BaseRecorder | None]]]] = [
+        (
+            "world random orca+sfm (4 peds, 2 robots)",
+            world_run("random", {"orca": 0.5, "sfm": 0.5}, None),
+            {"no calls": none, "off": NullRecorder, "on": recorder("w1")},
+        ),
+        (
+            "world circular orca (20 peds, 1 robot)",
+            world_run("circular", "orca", 20),
+            {"no calls": none, "off": NullRecorder, "on": recorder("w2")},
+        ),
     ]
-    for label, run in worlds:
-        res = measure(run, {"off": NullRecorder, "on": rec("world")}, args.steps, args.repeats)
-        base = res["off"][0]
+    try:
+        cases.append(
+            (
+                "env random orca x4 (maps), env 0 recorded",
+                env_run(4),
+                {"no calls": none, "on, no maps": recorder("e1", maps=False), "on, maps": recorder("e2")},
+            )
+        )
+    except ImportError as exc:
+        print(f"env cases skipped: {exc}")
+    for label, run, makers in cases:
+        res = measure(run, makers, args.steps, args.repeats)
+        base = res["no calls"][0]
         for name, (sec, size) in res.items():
             rows.append((label, name, 1.0 / sec, sec / base, size))
-    try:
-        env = env_run(4)
-        res = measure(
-            env,
-            {"off": NullRecorder, "on, no maps": rec("env_nomaps", maps=False), "on, maps": rec("env_maps")},
-            args.steps,
-            args.repeats,
-        )
-        base = res["off"][0]
-        for name, (sec, size) in res.items():
-            rows.append(("env random orca x4 (sensor+ped maps)", name, 1.0 / sec, sec / base, size))
-    except Exception as exc:  # the env needs the stock sensors; report instead of failing the table
-        rows.append((f"env: not run ({type(exc).__name__}: {exc})", "-", float("nan"), float("nan"), 0))
     width = max(len(r[0]) for r in rows)
     print(f"{'case':<{width}}  {'recording':<12} {'steps/s':>9} {'slowdown':>9} {'file':>9}")
     for case, name, sps, slow, size in rows:

@@ -281,8 +281,10 @@ def _robot_panels(
             f"{base}/action", rr.Scalars, frame, scalars=np.array([r.linear[e, slot], r.angular[e, slot]])
         )
         if rows.actions is not None and rows.actions.ndim == 1:
-            _series(track, direct, f"{base}/action_index", ["action index"])
-            store.row(f"{base}/action_index", rr.Scalars, frame, scalars=np.array([float(rows.actions[i])]))
+            _series(track, direct, f"{base}/policy/action_index", ["action index"])
+            store.row(
+                f"{base}/policy/action_index", rr.Scalars, frame, scalars=np.array([float(rows.actions[i])])
+            )
         if rows.rewards is not None:
             store.row(f"{base}/reward", rr.Scalars, frame, scalars=np.array([rows.rewards[i]]))
         if rows.reward_terms:

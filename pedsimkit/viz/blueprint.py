@@ -60,7 +60,14 @@ def _robot_panel(root: str, robot: int, maps: tuple[str, ...], policy: bool) -> 
                 grid_columns=min(len(maps), 4),
             )
         )
-    parts.append(rrb.TimeSeriesView(origin=base, name=f"robot {robot}"))
+    parts.append(rrb.TimeSeriesView(origin=f"{base}/action", name=f"robot {robot}: v, w"))
+    parts.append(
+        rrb.TimeSeriesView(
+            origin=base,
+            contents=["$origin/reward", "$origin/reward_terms", "$origin/policy/value"],
+            name="reward, value",
+        )
+    )
     if policy:
         parts.append(rrb.BarChartView(origin=f"{base}/policy/action_probs", name="action distribution"))
     return rrb.Vertical(*parts, name=f"robot {robot}")
