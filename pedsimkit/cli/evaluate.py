@@ -8,7 +8,8 @@ from pathlib import Path
 
 import typer
 
-from pedsimkit.cli.common import atomic_write_text, parse_behavior_choice
+from pedsimkit._atomic import atomic_write_text
+from pedsimkit.cli.common import parse_behavior_choice
 from pedsimkit.errors import ConfigError
 
 __all__ = ["register"]

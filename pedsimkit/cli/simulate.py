@@ -11,7 +11,8 @@ from typing import Annotated, Any
 import numpy as np
 import typer
 
-from pedsimkit.cli.common import atomic_write_text, parse_behavior_choice
+from pedsimkit._atomic import atomic_write_text
+from pedsimkit.cli.common import parse_behavior_choice
 from pedsimkit.core.plugins import get_registry
 from pedsimkit.core.scenario_file import load_scenario_file
 from pedsimkit.core.scenarios import make_scene

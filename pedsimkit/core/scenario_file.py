@@ -50,6 +50,8 @@ class PedestrianEntry(_Strict):
     max_speed: float = Field(DEFAULT_PEDESTRIAN_MAX_SPEED, gt=0)
     velocity: Point = (0.0, 0.0)
     on_goal: Literal["stop", "return", "new_goal"] = "stop"
+    appear_time: float = Field(0.0, ge=0)
+    leave_time: float = Field(float("inf"), gt=0)
 
 
 class RobotEntry(_Strict):
@@ -105,7 +107,8 @@ def parse_scenario(data: Any, source: str) -> tuple[Scene, float]:
     scene = Scene(
         name=Path(source).stem,
         pedestrians=[
-            PedestrianSpec(p.position, p.goal, p.behavior, p.radius, p.max_speed, p.velocity, GoalMode[p.on_goal.upper()])
+            PedestrianSpec(p.position, p.goal, p.behavior, p.radius, p.max_speed, p.velocity, GoalMode[p.on_goal.upper()],
+                           p.appear_time, p.leave_time)
             for p in parsed.pedestrians
         ],
         robots=[RobotSpec(r.position, r.goal, r.heading, r.radius, r.goal_heading) for r in parsed.robots],

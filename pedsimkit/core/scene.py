@@ -50,6 +50,10 @@ class PedestrianSpec:
     max_speed: float = DEFAULT_PEDESTRIAN_MAX_SPEED
     velocity: tuple[float, float] = (0.0, 0.0)
     on_goal: GoalMode = GoalMode.STOP
+    appear_time: float = 0.0
+    """s: enters the scene then (recorded tracks); before that it is not seen and does not move."""
+    leave_time: float = float("inf")
+    """s: leaves the scene then."""
 
 
 @dataclass
@@ -138,7 +142,10 @@ class Scene:
             _check_point(ped.position, f"{where}.position")
             _check_point(ped.goal, f"{where}.goal")
             _check_point(ped.velocity, f"{where}.velocity")
-            discs.append((f"{where}.position", np.asarray(ped.position, dtype=np.float64), ped.radius))
+            if not (ped.appear_time >= 0 and ped.leave_time > ped.appear_time):
+                raise ScenarioError(f"{where}: need 0 <= appear_time < leave_time, got {ped.appear_time}, {ped.leave_time}")
+            if ped.appear_time == 0:  # a later arrival may start where someone stands now
+                discs.append((f"{where}.position", np.asarray(ped.position, dtype=np.float64), ped.radius))
         for i, robot in enumerate(self.robots):
             where = f"{source}: robots[{i}]"
             _check_positive(robot.radius, f"{where}.radius")

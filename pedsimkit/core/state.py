@@ -52,11 +52,15 @@ class PedestrianState:
         start: (E, N, 2) float64, m, world frame; where the pedestrian started (used by ``RETURN``).
         radius: (E, N) float64, m; body disc used for collisions and by the behaviours.
         max_speed: (E, N) float64, m/s.
-        valid: (E, N) bool; False for padding slots.
+        valid: (E, N) bool; the pedestrian is in the scene now (False for padding slots, and outside
+            the pedestrian's [appear_time, leave_time) window).
         strategy: (E, N) int64; index into :attr:`WorldState.strategy_names`, -1 for padding.
         goal_mode: (E, N) int64; a :class:`GoalMode` per pedestrian.
         gait_phase: (E, N) float64, rad; walking-gait phase, advanced with distance walked
             (the laser's leg model reads it).
+        exists: (E, N) bool; the slot holds a pedestrian of the scene (present or not yet / no longer).
+        appear_time: (E, N) float64, s; when the pedestrian enters the scene (0 for most).
+        leave_time: (E, N) float64, s; when it leaves (inf for most); recorded tracks use both.
     """
 
     position: FloatArray
@@ -69,6 +73,18 @@ class PedestrianState:
     strategy: IntArray
     goal_mode: IntArray
     gait_phase: FloatArray
+    # Optional for callers that build a state by hand: default to "present for ever" where valid.
+    exists: BoolArray = None  # type: ignore[assignment]
+    appear_time: FloatArray = None  # type: ignore[assignment]
+    leave_time: FloatArray = None  # type: ignore[assignment]
+
+    def __post_init__(self) -> None:
+        if self.exists is None:
+            self.exists = np.asarray(self.valid, dtype=bool).copy()
+        if self.appear_time is None:
+            self.appear_time = np.zeros(np.shape(self.valid))
+        if self.leave_time is None:
+            self.leave_time = np.full(np.shape(self.valid), np.inf)
 
     @property
     def count(self) -> int:

@@ -24,6 +24,7 @@ import numpy as np
 from numpy.typing import NDArray
 from pydantic import BaseModel, ConfigDict, Field
 
+from pedsimkit.core._kernels import count_overlapping_pairs
 from pedsimkit.core.behavior import Behavior, StepContext
 from pedsimkit.core.geometry import cross2, point_segment_distance, wrap_angle
 from pedsimkit.core.plugins import PluginRegistry, get_registry
@@ -152,6 +153,7 @@ class World:
             start=np.zeros((e, 0, 2)), radius=np.zeros((e, 0)), max_speed=np.zeros((e, 0)),
             valid=np.zeros((e, 0), bool), strategy=np.full((e, 0), -1, np.int64),
             goal_mode=np.zeros((e, 0), np.int64), gait_phase=np.zeros((e, 0)),
+            exists=np.zeros((e, 0), bool), appear_time=np.zeros((e, 0)), leave_time=np.full((e, 0), np.inf),
         )
         robots = RobotState(
             position=np.zeros((e, 0, 2)), heading=np.zeros((e, 0)), velocity=np.zeros((e, 0, 2)),
@@ -182,8 +184,9 @@ class World:
             extra = need.pedestrians - cap.pedestrians
             p = st.pedestrians
             for name in ("position", "velocity", "goal", "start", "radius", "max_speed", "valid",
-                         "goal_mode", "gait_phase"):
+                         "goal_mode", "gait_phase", "exists", "appear_time"):
                 setattr(p, name, _pad_axis1(getattr(p, name), extra, 0))
+            p.leave_time = _pad_axis1(p.leave_time, extra, np.inf)
             p.strategy = _pad_axis1(p.strategy, extra, -1)
             cap.pedestrians = need.pedestrians
         if need.robots > cap.robots:
@@ -254,6 +257,9 @@ class World:
         p, r, o = st.pedestrians, st.robots, st.obstacles
         # Pedestrians.
         p.valid[e] = False
+        p.exists[e] = False
+        p.appear_time[e] = 0.0
+        p.leave_time[e] = np.inf
         p.strategy[e] = -1
         p.velocity[e] = 0.0
         p.gait_phase[e] = 0.0
@@ -264,7 +270,10 @@ class World:
             p.start[e, i] = spec.position
             p.radius[e, i] = spec.radius
             p.max_speed[e, i] = spec.max_speed
-            p.valid[e, i] = True
+            p.exists[e, i] = True
+            p.appear_time[e, i] = spec.appear_time
+            p.leave_time[e, i] = spec.leave_time
+            p.valid[e, i] = spec.appear_time <= 0.0 < spec.leave_time
             p.strategy[e, i] = self._behavior_index(spec.behavior, scene)
             p.goal_mode[e, i] = int(spec.on_goal)
             # Desynchronise the gaits of a crowd deterministically from the environment's stream.
@@ -366,6 +375,8 @@ class World:
         arrived = self._update_pedestrian_goals()
         st.time += st.dt
         st.step_count += 1
+        # Scheduled pedestrians (recorded tracks) enter and leave the scene.
+        p.valid = p.exists & (p.appear_time <= st.time[:, None] + 1e-9) & (st.time[:, None] + 1e-9 < p.leave_time)
         return self._detect_events(arrived)
 
     def _decide_pedestrian_velocities(self) -> FloatArray:
@@ -532,12 +543,11 @@ class World:
         else:
             robot_robot = np.zeros((e_count, r_count), bool)
         robot_obstacle = self._robot_obstacle_overlap() & present
-        # Pedestrian-pedestrian overlaps, counted once per pair.
+        # Pedestrian-pedestrian overlaps, counted once per pair (a kernel: no N x N temporaries).
         if p.count > 1:
-            pp = np.linalg.norm(p.position[:, :, None] - p.position[:, None, :], axis=-1)
-            pp -= p.radius[:, :, None] + p.radius[:, None, :]
-            both = p.valid[:, :, None] & p.valid[:, None, :] & np.triu(np.ones((p.count, p.count), bool), 1)[None]
-            ped_pairs = np.sum(both & (pp < 0.0), axis=(1, 2)).astype(np.int64)
+            ped_pairs = count_overlapping_pairs(
+                np.ascontiguousarray(p.position), np.ascontiguousarray(p.radius), np.ascontiguousarray(p.valid)
+            )
         else:
             ped_pairs = np.zeros(e_count, np.int64)
         arrived = present & (np.linalg.norm(r.goal - r.position, axis=-1) < self.config.robot_goal_tolerance)

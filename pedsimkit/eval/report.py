@@ -12,7 +12,7 @@ import math
 from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 
-from pedsimkit.cli.common import atomic_write, atomic_write_text
+from pedsimkit._atomic import atomic_write, atomic_write_text
 from pedsimkit.eval.metrics import EpisodeRecord, MetricSummary
 
 __all__ = [

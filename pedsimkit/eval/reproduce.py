@@ -110,7 +110,7 @@ def reproduce(
             _run(result, method, result.policies[method], scenario, episodes, seed, log)
     out_dir.mkdir(parents=True, exist_ok=True)
     md, csv_text = table2(result.results)
-    from pedsimkit.cli.common import atomic_write_text
+    from pedsimkit._atomic import atomic_write_text
 
     atomic_write_text(out_dir / "table2.md", md)
     atomic_write_text(out_dir / "table2.csv", csv_text)
@@ -153,7 +153,7 @@ def demo(out_dir: Path, episodes: int = 100, seed: int = 0, policy: Path | None 
             _run(result, method, ref, scenario, episodes, seed, log)
     out_dir.mkdir(parents=True, exist_ok=True)
     md, csv_text = table2(result.results)
-    from pedsimkit.cli.common import atomic_write_text
+    from pedsimkit._atomic import atomic_write_text
 
     atomic_write_text(out_dir / "table2.md", md)
     atomic_write_text(out_dir / "table2.csv", csv_text)

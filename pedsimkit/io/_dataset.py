@@ -115,7 +115,7 @@ class Dataset:
         Returns:
             the path written.
         """
-        from pedsimkit.cli.common import atomic_write  # the one atomic writer of the project
+        from pedsimkit._atomic import atomic_write  # the one atomic writer of the project
 
         self.validate(str(path))
         payload = {**self.arrays(), "meta": np.array(json.dumps(self.meta, sort_keys=True))}

@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from pedsimkit.cli.common import atomic_write
+from pedsimkit._atomic import atomic_write
 from pedsimkit.policies.ppo_policy import ExportedPolicy, load_policy
 
 __all__ = ["ExportReport", "export_policy"]

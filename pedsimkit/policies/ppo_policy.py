@@ -19,7 +19,7 @@ from numpy.typing import NDArray
 from tensordict import TensorDict
 from torch import nn
 
-from pedsimkit.cli.common import atomic_write
+from pedsimkit._atomic import atomic_write
 from pedsimkit.envs.actions import DISCRETE_ACTIONS
 from pedsimkit.errors import ConfigError, DataError
 from pedsimkit.policies.config import TrainConfig

@@ -23,7 +23,7 @@ import numpy as np
 import torch
 import yaml
 
-from pedsimkit.cli.common import atomic_write_text
+from pedsimkit._atomic import atomic_write_text
 from pedsimkit.envs.config import DEFAULT_SENSORS
 from pedsimkit.errors import ConfigError, DataError
 from pedsimkit.policies.config import TrainConfig

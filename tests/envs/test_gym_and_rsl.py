@@ -19,7 +19,10 @@ def test_gymnasium_checker(action):
 
 
 def test_gym_episode_ends_and_needs_reset():
-    env = gymnasium.make("pedsimkit/CrowdNav-v0", scenario="empty", max_episode_steps=5).unwrapped
+    from pedsimkit.envs.gym_env import CrowdNavEnv
+
+    # (gymnasium.make takes max_episode_steps for its own TimeLimit wrapper; the env's own limit is a config field.)
+    env = CrowdNavEnv(scenario="empty", max_episode_steps=5)
     env.reset(seed=0)
     for _ in range(5):
         *_, terminated, truncated, info = env.step(3)
