@@ -35,7 +35,8 @@ def demo(
     policy: Path | None = typer.Option(None, help="policy file (default: the shipped pretrained PPO-PSD)"),
 ) -> None:
     """The main job on its defaults: the pretrained PPO-PSD policy against ORCA on the four training scenarios."""
-    from pedsimkit.eval.reproduce import SHIPPED_POLICY, demo as run
+    from pedsimkit.eval.reproduce import SHIPPED_POLICY
+    from pedsimkit.eval.reproduce import demo as run
 
     chosen = policy or SHIPPED_POLICY
     if not chosen.is_file():
