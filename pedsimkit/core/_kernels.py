@@ -9,7 +9,7 @@ from numpy.typing import NDArray
 __all__ = ["count_overlapping_pairs"]
 
 
-@numba.njit(cache=True)  # type: ignore[misc]  # numba ships no type information
+@numba.njit(cache=True)  # type: ignore[untyped-decorator,unused-ignore]  # numba ships no type information
 def count_overlapping_pairs(
     position: NDArray[np.float64], radius: NDArray[np.float64], valid: NDArray[np.bool_]
 ) -> NDArray[np.int64]:

@@ -190,7 +190,8 @@ def _check_class(kind: PluginKind, obj: Any) -> str | None:
     base = _KIND_BASE[kind]
     if not (inspect.isclass(obj) and issubclass(obj, base)):
         return f"{obj!r} is not a subclass of pedsimkit {base.__name__}"
-    if not isinstance(getattr(obj, "name", None), str) or not obj.name:
+    name = getattr(obj, "name", None)
+    if not isinstance(name, str) or not name:
         return f"{obj.__name__} sets no `name`"
     if inspect.isabstract(obj):
         missing = ", ".join(sorted(getattr(obj, "__abstractmethods__", ())))

@@ -225,4 +225,5 @@ class WorldState:
         if name not in self.strategy_names:
             return np.zeros(self.pedestrians.valid.shape, dtype=bool)
         index = self.strategy_names.index(name)
-        return self.pedestrians.valid & (self.pedestrians.strategy == index)
+        mask: BoolArray = self.pedestrians.valid & (self.pedestrians.strategy == index)
+        return mask

@@ -442,11 +442,11 @@ class World:
             v = np.clip(commands[..., 0], 0.0, cfg.max_linear_speed)
             w = np.clip(commands[..., 1], -cfg.max_angular_speed, cfg.max_angular_speed)
             if cfg.max_linear_acceleration is not None:
-                dv = cfg.max_linear_acceleration * dt
-                v = np.clip(v, r.linear - dv, r.linear + dv)
+                dv_max = cfg.max_linear_acceleration * dt
+                v = np.clip(v, r.linear - dv_max, r.linear + dv_max)
             if cfg.max_angular_acceleration is not None:
-                dw = cfg.max_angular_acceleration * dt
-                w = np.clip(w, r.angular - dw, r.angular + dw)
+                dw_max = cfg.max_angular_acceleration * dt
+                w = np.clip(w, r.angular - dw_max, r.angular + dw_max)
             v = np.where(moving, v, 0.0)
             w = np.where(moving, w, 0.0)
             # Exact unicycle arc: straight when w ~ 0, otherwise a circle of radius v / w.
@@ -466,8 +466,9 @@ class World:
             if cfg.max_linear_acceleration is not None:
                 dv = vel - r.velocity
                 dv_norm = np.linalg.norm(dv, axis=-1)
-                limit = cfg.max_linear_acceleration * dt
-                vel = r.velocity + dv * np.where(dv_norm > limit, limit / np.maximum(dv_norm, 1e-12), 1.0)[..., None]
+                step_limit = cfg.max_linear_acceleration * dt
+                scale = np.where(dv_norm > step_limit, step_limit / np.maximum(dv_norm, 1e-12), 1.0)
+                vel = r.velocity + dv * scale[..., None]
             turning = np.linalg.norm(vel, axis=-1) > 1e-6
             new_heading = np.where(turning, np.arctan2(vel[..., 1], vel[..., 0]), r.heading)
             r.angular = wrap_angle(new_heading - r.heading) / dt
@@ -490,7 +491,8 @@ class World:
         for e, i in zip(*np.nonzero(fresh), strict=True):
             p.start[e, i] = p.goal[e, i]
             p.goal[e, i] = self.sample_free_point(int(e), float(p.radius[e, i]), near=p.position[e, i])
-        return arrived
+        result: BoolArray = arrived
+        return result
 
     def sample_free_point(
         self, env: int, radius: float, near: FloatArray | None = None, tries: int = 200
