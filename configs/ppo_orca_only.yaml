@@ -15,7 +15,7 @@ policy:
   variant: psd
   network: {channels: [16, 32, 32], kernel_sizes: [3, 3, 3], feature_dim: 512, hidden_dims: [512, 512]}
 algorithm:
-  learning_rate: 5.0e-5           # paper, Table I (policy)
+  learning_rate: 2.5e-4           # paper, Table I: 5e-5; raised 5x because a 2-core CPU affords a tiny fraction of the paper's training (docs/training.md)
   critic_learning_rate: 1.0e-3    # paper, Table I (value)
   gamma: 0.99                     # paper, Table I
   lam: 0.95
@@ -26,3 +26,4 @@ runner:
   iterations: 600
   transitions_per_update: 2048    # paper, Table I: buffer size
   save_interval: 10
+  learn_threads: 1                # 2-core machine shared with other work: one thread each is faster
