@@ -20,6 +20,7 @@ from numpy.typing import NDArray
 __all__ = ["ColumnStore"]
 
 _Kind = Literal["instances", "strips", "rows", "bar"]
+Transform = Callable[[dict[str, NDArray[Any]], NDArray[np.int64]], tuple[dict[str, NDArray[Any]], NDArray[np.int64]]]
 
 
 @dataclass
@@ -34,19 +35,21 @@ class _Entity:
     rows: list[tuple[NDArray[Any], ...]] = field(default_factory=list)
     strip_points: list[NDArray[np.float32]] = field(default_factory=list)
     strip_lengths: list[NDArray[np.int64]] = field(default_factory=list)
+    nbytes: int = 0
 
     def append(self, path: str, frame: int, components: dict[str, NDArray[Any]]) -> None:
         keys = tuple(components)
         if not self.keys:
             self.keys = keys
         elif keys != self.keys:
-            raise ValueError(
-                f"{path}: components {sorted(keys)} differ from earlier rows {sorted(self.keys)}"
-            )
+            raise ValueError(f"{path}: components {sorted(keys)} differ from earlier rows {sorted(self.keys)}")
         self.frames.append(frame)
-        self.rows.append(tuple(components.values()))
+        values = tuple(components.values())
+        self.rows.append(values)
+        self.nbytes += sum(v.nbytes for v in values)
 
     def clear(self) -> None:
+        self.nbytes = 0
         self.frames.clear()
         self.lengths.clear()
         self.rows.clear()
@@ -59,10 +62,33 @@ class ColumnStore:
 
     def __init__(self) -> None:
         self._entities: dict[str, _Entity] = {}
+        self._heights: dict[str, dict[str, float]] = {}
+        self._transforms: dict[str, Transform] = {}
+
+    def transform(self, path: str, fn: Transform) -> None:
+        """Compute ``path``'s components at flush time: ``fn(parts, lengths) -> (parts, lengths)``.
+
+        The rows then hold the inputs (for example pedestrian states) and ``fn`` turns all buffered
+        rows into the drawn components at once (for example leg positions), one vectorised call
+        per flush instead of one per frame.
+        """
+        self._transforms[path] = fn
+
+    def lift(self, path: str, **heights: float) -> None:
+        """Components of ``path`` that are logged as (n, 2) and sent as (n, 3) at these heights z.
+
+        Adding the z column once per flush instead of once per frame saves an array per row.
+        """
+        self._heights[path] = heights
 
     def __len__(self) -> int:
         """Entities with buffered rows."""
         return sum(1 for e in self._entities.values() if e.frames)
+
+    @property
+    def nbytes(self) -> int:
+        """Bytes of array data buffered (strip points included)."""
+        return sum(e.nbytes + sum(p.nbytes for p in e.strip_points) for e in self._entities.values())
 
     def _entity(self, path: str, kind: _Kind, archetype: Any) -> _Entity:
         entity = self._entities.get(path)
@@ -117,26 +143,33 @@ class ColumnStore:
             if not entity.frames:
                 continue
             frames = np.asarray(entity.frames, dtype=np.int64)
-            stream.send_columns(path, indexes=indexes(frames), columns=_columns(entity))
+            columns = _columns(entity, self._heights.get(path, {}), self._transforms.get(path))
+            stream.send_columns(path, indexes=indexes(frames), columns=columns)
             entity.clear()
 
 
-def _columns(entity: _Entity) -> Any:
-    """The rerun component columns of an entity's buffered rows."""
+def _columns(entity: _Entity, heights: dict[str, float], transform: Transform | None) -> Any:
+    """The rerun component columns of an entity's buffered rows (2-D components lifted to ``heights``)."""
     join = np.stack if entity.kind in ("rows", "bar") else np.concatenate
     parts = {key: join([row[i] for row in entity.rows]) for i, key in enumerate(entity.keys)}
+    lengths = np.asarray(entity.lengths, dtype=np.int64)
+    if transform is not None:
+        parts, lengths = transform(parts, lengths)
+    for key, z in heights.items():
+        flat = parts[key].reshape(-1, 2)
+        lifted = np.empty((len(flat), 3), dtype=np.float32)
+        lifted[:, :2] = flat
+        lifted[:, 2] = z
+        parts[key] = lifted
     if entity.kind == "rows":
         return entity.archetype.columns(**parts)
     if entity.kind == "bar":
-        descriptor = (
-            rr.BarChart(values=np.zeros(1, np.float32)).as_component_batches()[0].component_descriptor()
-        )
+        descriptor = rr.BarChart(values=np.zeros(1, np.float32)).as_component_batches()[0].component_descriptor()
         return [
             rr.ComponentColumn(
                 descriptor, rr.components.TensorDataBatch(_tensor_rows(parts["values"], len(entity.frames)))
             )
         ]
-    lengths = np.asarray(entity.lengths, dtype=np.int64)
     if entity.kind == "strips":
         parts["strips"] = _strip_array(
             np.concatenate(entity.strip_points), np.concatenate(entity.strip_lengths), entity.archetype
@@ -146,9 +179,7 @@ def _columns(entity: _Entity) -> Any:
 
 def _strip_array(points: NDArray[np.float32], lengths: NDArray[np.int64], archetype: Any) -> pa.Array:
     """An arrow ``list<fixed_size_list<float32, D>>`` of strips, built without a Python loop per strip."""
-    batch_type = (
-        rr.components.LineStrip3DBatch if archetype is rr.LineStrips3D else rr.components.LineStrip2DBatch
-    )
+    batch_type = rr.components.LineStrip3DBatch if archetype is rr.LineStrips3D else rr.components.LineStrip2DBatch
     list_type = batch_type._ARROW_DATATYPE
     flat = pa.array(np.ascontiguousarray(points, dtype=np.float32).reshape(-1))
     inner = pa.FixedSizeListArray.from_arrays(flat, type=list_type.value_type)

@@ -85,13 +85,18 @@ _KINDS = ("pedestrian", "robot", "obstacle")
 def world_events(track: EnvTrack, state: WorldState, env: int, events: StepEvents) -> list[Event]:
     """Events of a bare world step: the start of each contact (as ``simulate`` counts them) and arrivals."""
     r = state.robots
-    contact = np.stack(
-        [events.robot_pedestrian[env], events.robot_robot[env], events.robot_obstacle[env]], axis=-1
-    )  # (R, 3)
+    rp, rr_, ro, arrived = (
+        events.robot_pedestrian[env],
+        events.robot_robot[env],
+        events.robot_obstacle[env],
+        events.robot_arrived[env],
+    )
+    if not (rp.any() or rr_.any() or ro.any() or arrived.any() or track.prev_contact.any() or track.prev_arrived.any()):
+        return []  # the common case: nothing touches, nothing arrives
+    contact = np.stack([rp, rr_, ro], axis=-1)  # (R, 3)
     prev = track.prev_contact if track.prev_contact.shape == contact.shape else np.zeros_like(contact)
     onset = contact & ~prev
     track.prev_contact = contact.copy()
-    arrived = events.robot_arrived[env]
     prev_arrived = track.prev_arrived if track.prev_arrived.shape == arrived.shape else np.zeros_like(arrived)
     new_arrival = arrived & ~prev_arrived
     track.prev_arrived = arrived.copy()
@@ -115,9 +120,7 @@ def world_events(track: EnvTrack, state: WorldState, env: int, events: StepEvent
             )
         )
     for slot in np.nonzero(new_arrival)[0]:
-        out.append(
-            Event(int(slot), "arrival", f"robot {slot}: arrived", "INFO", r.position[env, slot].copy())
-        )
+        out.append(Event(int(slot), "arrival", f"robot {slot}: arrived", "INFO", r.position[env, slot].copy()))
     return out
 
 

@@ -150,9 +150,12 @@ class Trails:
             (points (P, 3) float32, lengths (S,) int64, agent index of each strip (S,)) of the
             strips with at least two points, in agent order; None when nothing changed.
         """
+        sample = frame % self.stride == 0
+        if not sample and np.array_equal(moving, self._moving):
+            return None  # most frames: no sample, nobody entered or left
         entered = moving & ~self._moving
         left = self._moving & ~moving
-        add = entered | left | (moving if frame % self.stride == 0 else False)
+        add = entered | left | (moving if sample else False)
         self._moving = moving.copy()
         if not np.any(add):
             return None
@@ -170,7 +173,7 @@ class Trails:
 
 def debug_arrows(
     behaviors: Mapping[str, Behavior], state: WorldState, env: int, force_scale: float
-) -> dict[str, tuple[F32, F32]]:
+) -> dict[str, tuple[FloatArray, FloatArray]]:
     """Arrows from every behaviour's ``debug_info()`` vectors of environment ``env``.
 
     Every (E, N, 2) entry becomes arrows at the positions of the pedestrians that behaviour drives;
@@ -178,22 +181,22 @@ def debug_arrows(
     m/s, all others (forces, accelerations) at ``force_scale`` m per unit.
 
     Returns:
-        {key: (origins (n, 3), vectors (n, 3))} float32, m, world frame.
+        {key: (origins (n, 2), vectors (n, 2))} float64, m, world frame.
     """
     p = state.pedestrians
-    out: dict[str, tuple[F32, F32]] = {}
+    out: dict[str, tuple[FloatArray, FloatArray]] = {}
     for name, behavior in behaviors.items():
         info = behavior.debug_info()
         if not info:
             continue
         mine = state.strategy_mask(name)[env]
-        origins = xyz(p.position[env, mine], Z["arrow"])
+        origins = p.position[env, mine]
         for key, value in info.items():
             arr = np.asarray(value)
             if arr.ndim != 3 or arr.shape[-1] != 2 or arr.shape[:2] != p.valid.shape:
                 continue
             scale = 1.0 if "velocity" in key else force_scale
-            out[key] = (origins, xyz(arr[env, mine] * scale, 0.0))
+            out[key] = (origins, arr[env, mine] * scale)
     return out
 
 

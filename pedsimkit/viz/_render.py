@@ -48,6 +48,7 @@ class EnvTrack:
         self.styled: set[str] = set()  # entities whose static styling (series names, image format) is logged
         self.debug_keys: set[str] = set()
         self.new_scene = False
+        self.layout_changed = True  # panels, maps or policy appeared: the recorder re-sends its layout
 
     def fits(self, state: WorldState) -> bool:
         """Whether the batch still has the slot counts this track was built for."""
@@ -104,64 +105,51 @@ def _world_layer(
 ) -> None:
     st, e, base = f.state, f.env, f"{track.root}/world"
     p, r = st.pedestrians, st.robots
+    if not track.styled:
+        _declare(store, track, direct, base, cfg)
     ped = np.nonzero(p.valid[e])[0]
-    cls = f.class_ids[p.strategy[e, ped]] if len(ped) else np.zeros(0, np.uint16)
+    cls = f.class_ids[p.strategy[e, ped]]
     rgba = f.class_rgba[cls]
+    position = p.position[e, ped]
     # Pedestrian discs, translucent so their legs show; class ids carry the strategy's label.
-    path = f"{base}/pedestrians"
-    _once(track, direct, path, lambda: rr.Cylinders3D.from_fields(lengths=[Z["pedestrian"]]))
     store.instances(
-        path,
+        f"{base}/pedestrians",
         rr.Cylinders3D,
         frame,
-        centers=xyz(p.position[e, ped], Z["pedestrian"] / 2),
-        radii=p.radius[e, ped].astype(np.float32),
+        centers=position,
+        radii=p.radius[e, ped],
         colors=(rgba & 0xFFFFFF00) | 110,
         class_ids=cls,
     )
     if cfg.legs:
-        path = f"{base}/pedestrians/legs"
-        legs_params = _leg_params()
-        _once(
-            track,
-            direct,
-            path,
-            lambda: rr.Cylinders3D.from_fields(lengths=[Z["leg"]], radii=[legs_params.radius]),
-        )
+        # The walking state now; the leg positions follow at flush time for all frames at once.
         store.instances(
-            path,
+            f"{base}/pedestrians/legs",
             rr.Cylinders3D,
             frame,
-            centers=xyz(_legs(st, e, ped), Z["leg"] / 2),
-            colors=np.repeat(rgba, 2),
+            position=position,
+            velocity=p.velocity[e, ped],
+            goal=p.goal[e, ped],
+            gait_phase=p.gait_phase[e, ped],
+            colors=rgba,
         )
     rob = np.nonzero(r.present[e])[0]
-    position = r.position[e, rob]
-    path = f"{base}/robots"
-    _once(track, direct, path, lambda: rr.Cylinders3D.from_fields(lengths=[Z["robot"]], class_ids=[0]))
+    robot_xy = r.position[e, rob]
+    radius = r.radius[e, rob]
+    store.instances(f"{base}/robots", rr.Cylinders3D, frame, centers=robot_xy, radii=radius)
+    # Heading arrows (2 radii long) and goal arrows (0.4 m along the goal heading), one array op each.
+    angles = np.concatenate([r.heading[e, rob], r.goal_heading[e, rob]])
+    unit = np.stack([np.cos(angles), np.sin(angles)], axis=-1)
+    k = len(rob)
     store.instances(
-        path,
-        rr.Cylinders3D,
-        frame,
-        centers=xyz(position, Z["robot"] / 2),
-        radii=r.radius[e, rob].astype(np.float32),
+        f"{base}/robots/heading", rr.Arrows3D, frame, origins=robot_xy, vectors=2.0 * radius[:, None] * unit[:k]
     )
-    heading = r.heading[e, rob]
-    arrow = 2.0 * r.radius[e, rob][:, None] * np.stack([np.cos(heading), np.sin(heading)], axis=-1)
-    path = f"{base}/robots/heading"
-    _once(track, direct, path, lambda: rr.Arrows3D.from_fields(radii=[0.025], colors=[_HEADING_COLOR]))
     store.instances(
-        path, rr.Arrows3D, frame, origins=xyz(position, Z["robot"] + 0.01), vectors=xyz(arrow, 0.0)
-    )
-    goal_heading = r.goal_heading[e, rob]
-    path = f"{base}/goals"
-    _once(track, direct, path, lambda: rr.Arrows3D.from_fields(radii=[0.03], class_ids=[0]))
-    store.instances(
-        path,
+        f"{base}/goals",
         rr.Arrows3D,
         frame,
-        origins=xyz(r.goal[e, rob], Z["goal"]),
-        vectors=xyz(0.4 * np.stack([np.cos(goal_heading), np.sin(goal_heading)], axis=-1), 0.0),
+        origins=r.goal[e, rob],
+        vectors=0.4 * unit[k:],
         labels=np.array([f"goal {s}" for s in rob], dtype=object),
     )
     if cfg.trails:
@@ -169,44 +157,79 @@ def _world_layer(
     if cfg.scans:
         for name, (points, returned) in f.scans.items():
             path = f"{base}/scans/{name}"
-            _once(track, direct, path, lambda: rr.Points3D.from_fields(radii=[0.03], colors=[_SCAN_COLOR]))
-            store.instances(path, rr.Points3D, frame, positions=xyz(points[returned], Z["scan"]))
+            if path not in track.styled:
+                _once(track, direct, path, lambda: rr.Points3D.from_fields(radii=[0.03], colors=[_SCAN_COLOR]))
+                store.lift(path, positions=Z["scan"])
+            store.instances(path, rr.Points3D, frame, positions=points[returned])
     if cfg.debug:
-        arrows = debug_arrows(f.behaviors, st, e, cfg.force_scale)
-        for key in track.debug_keys - arrows.keys():  # a strategy gone quiet: clear its arrows
-            arrows[key] = (np.zeros((0, 3), np.float32), np.zeros((0, 3), np.float32))
-        for key, (origins, vectors) in arrows.items():
+        _debug(store, frame, track, f, cfg, base, direct)
+
+
+def _declare(store: ColumnStore, track: EnvTrack, direct: Direct, base: str, cfg: RecorderConfig) -> None:
+    """Once per environment: the static components and drawing heights of the world entities.
+
+    rerun joins components by entity, and a component with one value applies to every instance
+    (clamp-to-edge), so constant radii, lengths and colours are sent once, not every frame.
+    """
+    statics = {
+        f"{base}/pedestrians": rr.Cylinders3D.from_fields(lengths=[Z["pedestrian"]]),
+        f"{base}/pedestrians/legs": rr.Cylinders3D.from_fields(lengths=[Z["leg"]], radii=[_leg_params().radius]),
+        f"{base}/robots": rr.Cylinders3D.from_fields(lengths=[Z["robot"]], class_ids=[0]),
+        f"{base}/robots/heading": rr.Arrows3D.from_fields(radii=[0.025], colors=[_HEADING_COLOR]),
+        f"{base}/goals": rr.Arrows3D.from_fields(radii=[0.03], class_ids=[0]),
+    }
+    for path, archetype in statics.items():
+        track.styled.add(path)
+        direct.append((path, archetype, True))
+    store.lift(f"{base}/pedestrians", centers=Z["pedestrian"] / 2)
+    store.transform(f"{base}/pedestrians/legs", _legs_at_flush)
+    store.lift(f"{base}/pedestrians/legs", centers=Z["leg"] / 2)
+    store.lift(f"{base}/robots", centers=Z["robot"] / 2)
+    store.lift(f"{base}/robots/heading", origins=Z["robot"] + 0.01, vectors=0.0)
+    store.lift(f"{base}/goals", origins=Z["goal"], vectors=0.0)
+
+
+def _debug(
+    store: ColumnStore, frame: int, track: EnvTrack, f: EnvFrame, cfg: RecorderConfig, base: str, direct: Direct
+) -> None:
+    arrows = debug_arrows(f.behaviors, f.state, f.env, cfg.force_scale)
+    for key in track.debug_keys - arrows.keys():  # a strategy gone quiet: clear its arrows
+        arrows[key] = (np.zeros((0, 2)), np.zeros((0, 2)))
+    for key, (origins, vectors) in arrows.items():
+        path = f"{base}/debug/{key}"
+        if key not in track.debug_keys:
             track.debug_keys.add(key)
-            path = f"{base}/debug/{key}"
-            _once(
-                track,
-                direct,
-                path,
-                lambda k=key: rr.Arrows3D.from_fields(radii=[0.02], colors=[pack_rgba(strategy_color(k))]),
-            )
-            store.instances(path, rr.Arrows3D, frame, origins=origins, vectors=vectors)
+            color = pack_rgba(strategy_color(key))
+            direct.append((path, rr.Arrows3D.from_fields(radii=[0.02], colors=[color]), True))
+            store.lift(path, origins=Z["arrow"], vectors=0.0)
+        store.instances(path, rr.Arrows3D, frame, origins=origins, vectors=vectors)
 
 
-def _legs(st: WorldState, e: int, ped: NDArray[np.int64]) -> NDArray[np.float64]:
-    """(2 n, 2) leg centres of environment ``e``'s pedestrians ``ped`` (left, right, left, ...)."""
+def _legs_at_flush(
+    parts: dict[str, NDArray[Any]], lengths: NDArray[np.int64]
+) -> tuple[dict[str, NDArray[Any]], NDArray[np.int64]]:
+    """Buffered pedestrian states (P rows) -> leg centres (2 P, 2) with the laser's leg model."""
     from pedsimkit.core.state import PedestrianState
     from pedsimkit.sensors import leg_centers  # lazily: the sensors pull in numba kernels
 
-    p = st.pedestrians
-    # leg_centers reads position, velocity, goal and gait_phase (its docstring): slice only those.
-    one = PedestrianState(
-        position=p.position[e : e + 1, ped],
-        velocity=p.velocity[e : e + 1, ped],
-        goal=p.goal[e : e + 1, ped],
-        start=p.start,
-        radius=p.radius,
-        max_speed=p.max_speed,
-        valid=p.valid,
-        strategy=p.strategy,
-        goal_mode=p.goal_mode,
-        gait_phase=p.gait_phase[e : e + 1, ped],
+    count = len(parts["position"])
+    unused = np.zeros((1, count))
+    # All buffered pedestrians as one environment of P slots; leg_centers reads position,
+    # velocity, goal and gait_phase (its docstring), the other fields only fill the record.
+    walkers = PedestrianState(
+        position=parts["position"][None],
+        velocity=parts["velocity"][None],
+        goal=parts["goal"][None],
+        start=parts["position"][None],
+        radius=unused,
+        max_speed=unused,
+        valid=np.ones((1, count), bool),
+        strategy=np.zeros((1, count), np.int64),
+        goal_mode=np.zeros((1, count), np.int64),
+        gait_phase=parts["gait_phase"][None],
     )
-    return leg_centers(one, _leg_params())[0].reshape(-1, 2)
+    centers = leg_centers(walkers, _leg_params())[0].reshape(-1, 2)  # left, right, left, ...
+    return {"centers": centers, "colors": np.repeat(parts["colors"], 2)}, 2 * lengths
 
 
 @functools.cache
@@ -255,9 +278,7 @@ def _markers(store: ColumnStore, frame: int, track: EnvTrack) -> None:
         frame,
         positions=xyz(np.array([ev.xy for ev in m], dtype=np.float64).reshape(-1, 2), Z["event"]),
         radii=np.full(len(m), 0.25, np.float32),
-        colors=np.array(
-            [pack_rgba(EVENT_COLORS.get(ev.kind, (200, 200, 200)), 170) for ev in m], dtype=np.uint32
-        ),
+        colors=np.array([pack_rgba(EVENT_COLORS.get(ev.kind, (200, 200, 200)), 170) for ev in m], dtype=np.uint32),
         labels=np.array([ev.kind for ev in m], dtype=object),
     )
 
@@ -275,16 +296,14 @@ def _robot_panels(
     for i, slot in enumerate(rows.slots):  # one entity per robot: a loop over the few recorded robots
         slot = int(slot)
         base = f"{track.root}/robot{slot}"
-        track.panels.add(slot)
+        if slot not in track.panels:
+            track.panels.add(slot)
+            track.layout_changed = True
         _series(track, direct, f"{base}/action", ["v (m/s)", "w (rad/s)"])
-        store.row(
-            f"{base}/action", rr.Scalars, frame, scalars=np.array([r.linear[e, slot], r.angular[e, slot]])
-        )
+        store.row(f"{base}/action", rr.Scalars, frame, scalars=np.array([r.linear[e, slot], r.angular[e, slot]]))
         if rows.actions is not None and rows.actions.ndim == 1:
             _series(track, direct, f"{base}/policy/action_index", ["action index"])
-            store.row(
-                f"{base}/policy/action_index", rr.Scalars, frame, scalars=np.array([float(rows.actions[i])])
-            )
+            store.row(f"{base}/policy/action_index", rr.Scalars, frame, scalars=np.array([float(rows.actions[i])]))
         if rows.rewards is not None:
             store.row(f"{base}/reward", rr.Scalars, frame, scalars=np.array([rows.rewards[i]]))
         if rows.reward_terms:
@@ -298,7 +317,8 @@ def _robot_panels(
         for key, value in rows.policy.items():
             v = np.asarray(value[i], dtype=np.float64)
             if key == "action_probs":
-                track.has_policy = True
+                if not track.has_policy:
+                    track.has_policy = track.layout_changed = True
                 store.bar(f"{base}/policy/action_probs", frame, v.astype(np.float32).reshape(-1))
             elif v.size == 1:
                 store.row(f"{base}/policy/{key}", rr.Scalars, frame, scalars=v.reshape(1))
@@ -328,11 +348,10 @@ def _maps(store: ColumnStore, frame: int, track: EnvTrack, rows: RobotRows, dire
                     track.styled.add(path)
                     h, w = image.shape[:2]
                     model = "L" if image.ndim == 2 else "RGB"
-                    fmt = rr.components.ImageFormat(
-                        width=w, height=h, color_model=model, channel_datatype="U8"
-                    )
+                    fmt = rr.components.ImageFormat(width=w, height=h, color_model=model, channel_datatype="U8")
                     direct.append((path, rr.Image.from_fields(format=fmt), True))
                 store.row(path, rr.Image, frame, buffer=image.reshape(-1))
             entities.append(suffix)
     if entities and not track.map_entities:
         track.map_entities = tuple(entities)
+        track.layout_changed = True

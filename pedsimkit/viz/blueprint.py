@@ -43,9 +43,7 @@ def _world_view(root: str, bounds: tuple[float, float, float, float]) -> rrb.Spa
         origin=f"/{root}/world",
         name=f"{root} world",
         # Straight down on the scene, +y up on screen, +x to the right.
-        eye_controls=rrb.EyeControls3D(
-            position=(cx, cy, height), look_target=(cx, cy, 0.0), eye_up=(0.0, 1.0, 0.0)
-        ),
+        eye_controls=rrb.EyeControls3D(position=(cx, cy, height), look_target=(cx, cy, 0.0), eye_up=(0.0, 1.0, 0.0)),
         line_grid=rrb.LineGrid3D(visible=True, spacing=1.0),
     )
 
@@ -78,9 +76,7 @@ def default_blueprint(layout: Layout) -> rrb.Blueprint:
     tabs: list[rrb.Container | rrb.View] = []
     maps = layout.maps or tuple(() for _ in layout.roots)
     for root, bounds, robots, root_maps in zip(layout.roots, layout.bounds, layout.robots, maps, strict=True):
-        panels: list[rrb.Container | rrb.View] = [
-            _robot_panel(root, r, root_maps, layout.policy) for r in robots
-        ]
+        panels: list[rrb.Container | rrb.View] = [_robot_panel(root, r, root_maps, layout.policy) for r in robots]
         side = rrb.Vertical(
             rrb.Tabs(*panels)
             if len(panels) > 1

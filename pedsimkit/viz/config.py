@@ -19,9 +19,7 @@ class RecorderConfig(BaseModel):
     envs: list[int] = Field(
         default_factory=lambda: [0], min_length=1, description="environments of the batch to record"
     )
-    maps: bool = Field(
-        True, description="each robot's map observations as images (when observations are given)"
-    )
+    maps: bool = Field(True, description="each robot's map observations as images (when observations are given)")
     scans: bool = Field(True, description="laser returns as points (from sensors that keep a laser scanner)")
     legs: bool = Field(True, description="each pedestrian's two legs (the laser's leg model)")
     debug: bool = Field(True, description="the strategies' internals from Behavior.debug_info() as arrows")
@@ -29,11 +27,8 @@ class RecorderConfig(BaseModel):
     trail_stride: int = Field(
         5, ge=1, description="keep one trail point every this many frames (the tip is always live)"
     )
-    trail_max_points: int = Field(
-        200, ge=2, description="trail points kept per agent; older halves are dropped"
-    )
-    force_scale: float = Field(
-        0.25, gt=0, description="m drawn per unit of non-velocity debug vectors (forces)"
-    )
-    flush_every: int = Field(256, ge=1, description="frames buffered before sending; 1 for a live viewer")
+    trail_max_points: int = Field(200, ge=2, description="trail points kept per agent; older halves are dropped")
+    force_scale: float = Field(0.25, gt=0, description="m drawn per unit of non-velocity debug vectors (forces)")
+    flush_every: int = Field(1000, ge=1, description="frames buffered before sending; 1 for a live viewer")
+    flush_mb: float = Field(32.0, gt=0, description="also send once this many MB of frames are buffered")
     blueprint: bool = Field(True, description="send the default layout (world view, maps, plots, events)")

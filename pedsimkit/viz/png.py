@@ -143,9 +143,7 @@ def draw_trajectories(ax: Axes, trace: EpisodeTrace, *, dot_every: int = 1, titl
         _dots(ax, peds[:, i], color, alpha, size=9.0)
         start = _first_finite(trace.pedestrian_xy[:, i])
         if start is not None:
-            ax.plot(
-                *start, marker="^", color=color, markersize=6, markeredgecolor="black", markeredgewidth=0.5
-            )
+            ax.plot(*start, marker="^", color=color, markersize=6, markeredgecolor="black", markeredgewidth=0.5)
         ax.plot(*trace.pedestrian_goal[i], marker="x", color=color, markersize=6)
     blue = _rgb(ROBOT_COLOR)
     for k in range(robots.shape[1]):
@@ -215,9 +213,7 @@ def publish(tmp: Path, path: Path) -> None:
     os.replace(tmp, path)
 
 
-def _dots(
-    ax: Axes, xy: FloatArray, color: tuple[float, float, float], alpha: FloatArray, size: float
-) -> None:
+def _dots(ax: Axes, xy: FloatArray, color: tuple[float, float, float], alpha: FloatArray, size: float) -> None:
     ok = np.all(np.isfinite(xy), axis=-1)
     if not ok.any():
         return

@@ -120,9 +120,7 @@ class BaseRecorder:
             scene_names: one name per environment, for the event log.
         """
 
-    def log_scalars(
-        self, values: Mapping[str, float], *, iteration: int | None = None, prefix: str = "train"
-    ) -> None:
+    def log_scalars(self, values: Mapping[str, float], *, iteration: int | None = None, prefix: str = "train") -> None:
         """Log scalar curves ``<prefix>/<name>`` on the ``iteration`` timeline (the current one when None)."""
 
     def log_text(self, text: str, *, level: str = "INFO", entity: str = "log") -> None:
@@ -249,16 +247,18 @@ class Recorder(BaseRecorder):
         return columns
 
     def _end_frame(self) -> None:
-        if self.frames - self._frame_base >= self.config.flush_every:
+        pending = self.frames - self._frame_base
+        # Every 64 frames, also check the buffered size (summing it costs a little).
+        if pending >= self.config.flush_every or (
+            pending % 64 == 0 and self._store.nbytes >= self.config.flush_mb * 1e6
+        ):
             self.flush()
 
     # --- strategies -----------------------------------------------------------------------------
 
     def _log_annotation(self) -> None:
         """Class 0 is the robot, class k >= 1 the k-th strategy seen; static at the root, so everywhere."""
-        infos = [(0, "robot", ROBOT_COLOR)] + [
-            (k, name, strategy_color(name)) for name, k in self._classes.items()
-        ]
+        infos = [(0, "robot", ROBOT_COLOR)] + [(k, name, strategy_color(name)) for name, k in self._classes.items()]
         self.stream.log("/", rr.AnnotationContext(infos), static=True)
 
     def _class_ids(self, names: Sequence[str]) -> NDArray[np.uint16]:
@@ -349,11 +349,7 @@ class Recorder(BaseRecorder):
         per_env_events: dict[int, list[Event]] = {}
         for e in self.config.envs:
             slots = np.nonzero(state.robots.valid[e])[0]
-            obs = (
-                {k: np.asarray(v)[e, slots] for k, v in (observations or {}).items()}
-                if self.config.maps
-                else {}
-            )
+            obs = {k: np.asarray(v)[e, slots] for k, v in (observations or {}).items()} if self.config.maps else {}
             rows[e] = RobotRows(slots=slots, observations=obs, specs=specs)
             track = self._tracks.get(e)
             if events is not None and track is not None:
@@ -391,13 +387,9 @@ class Recorder(BaseRecorder):
                 observations=obs_rows,
                 specs=specs,
                 rewards=None if rewards is None else np.asarray(rewards, dtype=np.float64)[agents],
-                reward_terms={}
-                if info is None
-                else {k: np.asarray(v)[agents] for k, v in info.reward_terms.items()},
+                reward_terms={} if info is None else {k: np.asarray(v)[agents] for k, v in info.reward_terms.items()},
                 actions=None if actions is None else np.asarray(actions)[agents],
-                policy={}
-                if policy_info is None
-                else {k: np.asarray(v)[agents] for k, v in policy_info.items()},
+                policy={} if policy_info is None else {k: np.asarray(v)[agents] for k, v in policy_info.items()},
                 done=None if info is None else np.asarray(info.done, dtype=bool)[agents],
             )
             track = self._tracks.get(e)
@@ -421,6 +413,10 @@ class Recorder(BaseRecorder):
         if not self.config.blueprint:
             return
         tracks = [self._tracks[e] for e in self.config.envs]
+        if self._layout_key is not None and not any(t.layout_changed for t in tracks):
+            return
+        for t in tracks:
+            t.layout_changed = False
         key = (
             tuple(tuple(sorted(t.panels)) for t in tracks),
             tuple(t.map_entities for t in tracks),
@@ -430,16 +426,12 @@ class Recorder(BaseRecorder):
         if key == self._layout_key:
             return
         self._layout_key = key
-        self._layout = Layout(
-            tuple(t.root for t in tracks), tuple(_scene_bounds(state, t.env) for t in tracks), *key
-        )
+        self._layout = Layout(tuple(t.root for t in tracks), tuple(_scene_bounds(state, t.env) for t in tracks), *key)
         self.stream.send_blueprint(default_blueprint(self._layout))
 
     # --- scalars, text, control -----------------------------------------------------------------
 
-    def log_scalars(
-        self, values: Mapping[str, float], *, iteration: int | None = None, prefix: str = "train"
-    ) -> None:
+    def log_scalars(self, values: Mapping[str, float], *, iteration: int | None = None, prefix: str = "train") -> None:
         if self._closed:
             raise ConfigError("recorder: already closed")
         it = self._iteration if iteration is None else iteration
@@ -454,9 +446,7 @@ class Recorder(BaseRecorder):
             self._training = True
             if self.config.blueprint:
                 layout = self._layout or Layout((), (), ())
-                self._layout = Layout(
-                    layout.roots, layout.bounds, layout.robots, layout.maps, layout.policy, True
-                )
+                self._layout = Layout(layout.roots, layout.bounds, layout.robots, layout.maps, layout.policy, True)
                 if self._layout_key is not None:
                     self._layout_key = (*self._layout_key[:3], True)
                 self.stream.send_blueprint(default_blueprint(self._layout))
@@ -503,9 +493,7 @@ class Recorder(BaseRecorder):
             self.stream.disconnect()  # writes the file's footer
 
 
-def open_recorder(
-    path: str | Path | None, config: RecorderConfig | None = None, **kwargs: Any
-) -> BaseRecorder:
+def open_recorder(path: str | Path | None, config: RecorderConfig | None = None, **kwargs: Any) -> BaseRecorder:
     """A :class:`Recorder` writing ``path``, or a :class:`NullRecorder` when ``path`` is None."""
     if path is None:
         return NullRecorder()
@@ -530,9 +518,7 @@ def _scans(sensors: Sequence[Any], state: WorldState, envs: Sequence[int]) -> di
             ranges = scanner.last_ranges[e : e + 1]
             local = scanner.points_robot_frame(ranges)[0]  # (R, B, 2) robot frame, at the pose of the scan
             c, s = np.cos(r.heading[e])[:, None], np.sin(r.heading[e])[:, None]
-            points = np.stack(
-                [c * local[..., 0] - s * local[..., 1], s * local[..., 0] + c * local[..., 1]], axis=-1
-            )
+            points = np.stack([c * local[..., 0] - s * local[..., 1], s * local[..., 0] + c * local[..., 1]], axis=-1)
             points += r.position[e][:, None, :]
             out[e][sensor.name] = (points, (ranges[0] < scanner.max_range) & r.present[e][:, None])
     return out

@@ -79,9 +79,7 @@ def web_url(port: int, web_port: int) -> str:
     return f"http://{LOOPBACK}:{web_port}/?url={stream}"
 
 
-def viewer_command(
-    path: str | Path, *, web: bool = False, port: int = 9876, web_port: int = 9090
-) -> list[str]:
+def viewer_command(path: str | Path, *, web: bool = False, port: int = 9876, web_port: int = 9090) -> list[str]:
     """The command line that opens ``path``: the native viewer, or the web viewer on the loopback interface.
 
     Raises:
@@ -89,12 +87,8 @@ def viewer_command(
     """
     binary = rerun_binary()
     if not web:
-        if sys.platform.startswith("linux") and not (
-            os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")
-        ):
-            raise ConfigError(
-                "no display here for the native viewer: use --web (and forward the ports over SSH)"
-            )
+        if sys.platform.startswith("linux") and not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
+            raise ConfigError("no display here for the native viewer: use --web (and forward the ports over SSH)")
         return [binary, str(path)]
     for name, value in (("--port", port), ("--web-port", web_port)):
         if not 1 <= value <= 65535:
