@@ -127,11 +127,14 @@ class Scene:
         """
         for i, poly in enumerate(self.polygons):
             self.polygons[i] = _checked_polygon(poly, f"{source}: obstacles[{i}]")
-        for i, (_, _, r) in enumerate(self.circles):
-            if not (np.isfinite(r) and r > 0):
+        for i, (x, y, r) in enumerate(self.circles):
+            _check_point((x, y), f"{source}: circles[{i}].center")
+            if not (np.isfinite(r) and 0 < r < MAX_COORDINATE):
                 raise ScenarioError(f"{source}: circles[{i}]: radius must be positive, got {r}")
         if self.bounds is not None:
             x0, y0, x1, y1 = self.bounds
+            _check_point((x0, y0), f"{source}: bounds")
+            _check_point((x1, y1), f"{source}: bounds")
             if not (x1 > x0 and y1 > y0):
                 raise ScenarioError(f"{source}: bounds: need x_min < x_max and y_min < y_max, got {self.bounds}")
         discs: list[tuple[str, NDArray[np.float64], float]] = []
@@ -195,14 +198,20 @@ class Scene:
 
 
 def _check_positive(value: float, where: str) -> None:
-    if not (np.isfinite(value) and value > 0):
+    if not (np.isfinite(value) and 0 < value < MAX_COORDINATE):
         raise ScenarioError(f"{where}: must be a positive number, got {value!r}")
+
+
+MAX_COORDINATE = 1e6
+"""m: coordinates beyond this are surely a mistake (and would overflow the geometry)."""
 
 
 def _check_point(value: tuple[float, float], where: str) -> None:
     arr = np.asarray(value, dtype=np.float64)
     if arr.shape != (2,) or not np.all(np.isfinite(arr)):
         raise ScenarioError(f"{where}: must be two finite numbers [x, y], got {value!r}")
+    if np.any(np.abs(arr) > MAX_COORDINATE):
+        raise ScenarioError(f"{where}: coordinates beyond ±{MAX_COORDINATE:g} m, got {value!r}")
 
 
 def _checked_polygon(poly: NDArray[np.float64] | list[Any], where: str) -> NDArray[np.float64]:
