@@ -3,6 +3,8 @@
 Importing pedsimkit registers the Gymnasium environment ``pedsimkit/CrowdNav-v0``.
 """
 
+import contextlib
+
 from pedsimkit.core import (
     Behavior,
     Policy,
@@ -36,7 +38,6 @@ __all__ = [
     "make_scene",
 ]
 
-try:  # The environments need torch and gymnasium; the core does not.
+# Registers pedsimkit/CrowdNav-v0 with Gymnasium (a core-only install without gymnasium still imports).
+with contextlib.suppress(ImportError):
     from pedsimkit.envs import registration as _registration  # noqa: F401
-except ImportError:  # pragma: no cover - envs not built yet or optional deps missing
-    pass

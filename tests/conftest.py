@@ -17,7 +17,10 @@ def run_cli(*args: str, cwd: Path | None = None, timeout: float = 300) -> subpro
     """Run the real ``pedsimkit`` command in a subprocess."""
     return subprocess.run(
         [sys.executable, "-m", "pedsimkit.cli.main", *args],
-        capture_output=True, text=True, cwd=cwd, timeout=timeout,
+        capture_output=True,
+        text=True,
+        cwd=cwd,
+        timeout=timeout,
         env={**os.environ, "PYTHONWARNINGS": "ignore"},
     )
 

@@ -17,8 +17,12 @@ __all__ = ["register"]
 
 def evaluate(
     policy: str = typer.Argument(..., help="a checkpoint / policy file (.pt), or a policy plug-in name such as orca"),
-    scenario: str = typer.Option("random-orca", help="evaluation scenario (random-orca, circular-sfm, ...) or a generated one"),
-    behavior: str = typer.Option("", help="pedestrian strategy or mixture 'orca:0.5,sfm:0.5' (overrides the scenario's)"),
+    scenario: str = typer.Option(
+        "random-orca", help="evaluation scenario (random-orca, circular-sfm, ...) or a generated one"
+    ),
+    behavior: str = typer.Option(
+        "", help="pedestrian strategy or mixture 'orca:0.5,sfm:0.5' (overrides the scenario's)"
+    ),
     episodes: int = typer.Option(500, help="robot episodes (the paper: 500)"),
     seed: int = typer.Option(0, help="base seed of the fixed scene list"),
     batch: int = typer.Option(64, min=1, help="environments stepped together"),
@@ -40,8 +44,13 @@ def evaluate(
     summary = summarize(records)
     typer.echo(summary_table(summary, f"{policy} on {chosen.name} ({episodes} episodes, seed {seed}, {elapsed:.1f} s)"))
     if json_out is not None:
-        data = {"policy": policy, "scenario": chosen.name, "seed": seed, "wall_time_s": round(elapsed, 3),
-                **summary.to_json()}
+        data = {
+            "policy": policy,
+            "scenario": chosen.name,
+            "seed": seed,
+            "wall_time_s": round(elapsed, 3),
+            **summary.to_json(),
+        }
         atomic_write_text(json_out, json.dumps(data, indent=2, sort_keys=True) + "\n")
         typer.echo(f"wrote {json_out}")
     if jsonl is not None:

@@ -16,15 +16,19 @@ def reproduce(
     episodes: int = typer.Option(500, min=1, help="episodes per scenario (the paper: 500)"),
     seed: int = typer.Option(0, help="base seed of the scene lists"),
     runs_dir: Path = typer.Option(Path("runs"), help="where trained runs live (runs/<config name>/policy.pt)"),
-    train_missing: bool = typer.Option(False, "--train", help="train the variants that have no policy yet (hours on a CPU)"),
+    train_missing: bool = typer.Option(
+        False, "--train", help="train the variants that have no policy yet (hours on a CPU)"
+    ),
 ) -> None:
     """Evaluate ORCA and every PPO variant and write Table 2 (beside the paper's) and Fig. 5."""
     from pedsimkit.eval.reproduce import reproduce as run
 
     result = run(out, episodes=episodes, seed=seed, runs_dir=runs_dir, train_missing=train_missing, log=typer.echo)
     if result.missing:
-        typer.echo(f"missing variants (train them with `pedsimkit train configs/<name>.yaml` or pass --train): "
-                   f"{', '.join(result.missing)}")
+        typer.echo(
+            f"missing variants (train them with `pedsimkit train configs/<name>.yaml` or pass --train): "
+            f"{', '.join(result.missing)}"
+        )
     typer.echo(f"wrote {out}/report.md, table2.md, table2.csv, fig5.png, episodes.jsonl")
 
 

@@ -132,9 +132,7 @@ class PluginRegistry:
         try:
             return info.cls(params)
         except ValidationError as exc:
-            raise ConfigError(
-                f"{kind} {name!r} ({info.origin}): {format_validation_error(exc)}"
-            ) from None
+            raise ConfigError(f"{kind} {name!r} ({info.origin}): {format_validation_error(exc)}") from None
         except (ConfigError, PluginError):
             raise
         except Exception as exc:
@@ -297,4 +295,3 @@ def get_registry(refresh: bool = False) -> PluginRegistry:
     if _REGISTRY is None or refresh:
         _REGISTRY = load_registry()
     return _REGISTRY
-

@@ -48,9 +48,7 @@ class Policy(ABC):
         """Forget internal state (recurrent memory) of the environments in ``env_mask`` (E,)."""
 
     @abstractmethod
-    def act(
-        self, observation: Mapping[str, NDArray[np.float32]], world: WorldState
-    ) -> NDArray[np.float64]:
+    def act(self, observation: Mapping[str, NDArray[np.float32]], world: WorldState) -> NDArray[np.float64]:
         """Return one command per robot slot: (E, R, 2) float64, in the units of ``kinematics``.
 
         ``observation[key]`` has shape ``(E, R, *shape)`` for every sensor key of the environment.

@@ -95,7 +95,9 @@ def parse_scenario(data: Any, source: str) -> tuple[Scene, float]:
         ScenarioError: ``"<source>: <field>: <problem>"``.
     """
     if not isinstance(data, dict):
-        raise ScenarioError(f"{source}: a scenario file is a mapping with at least `pedestrians`, got {type(data).__name__}")
+        raise ScenarioError(
+            f"{source}: a scenario file is a mapping with at least `pedestrians`, got {type(data).__name__}"
+        )
     try:
         parsed = ScenarioFile.model_validate(data)
     except ValidationError as exc:
@@ -107,8 +109,17 @@ def parse_scenario(data: Any, source: str) -> tuple[Scene, float]:
     scene = Scene(
         name=Path(source).stem,
         pedestrians=[
-            PedestrianSpec(p.position, p.goal, p.behavior, p.radius, p.max_speed, p.velocity, GoalMode[p.on_goal.upper()],
-                           p.appear_time, p.leave_time)
+            PedestrianSpec(
+                p.position,
+                p.goal,
+                p.behavior,
+                p.radius,
+                p.max_speed,
+                p.velocity,
+                GoalMode[p.on_goal.upper()],
+                p.appear_time,
+                p.leave_time,
+            )
             for p in parsed.pedestrians
         ],
         robots=[RobotSpec(r.position, r.goal, r.heading, r.radius, r.goal_heading) for r in parsed.robots],

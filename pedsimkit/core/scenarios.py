@@ -52,7 +52,9 @@ class ScenarioParams(BaseModel):
     robots: int | None = Field(None, ge=0, description="robot count (scenario default when None)")
     pedestrians: int | None = Field(None, ge=0, description="pedestrian count (scenario default when None)")
     obstacles: int | None = Field(None, ge=0, description="static obstacle count (scenario default when None)")
-    start_margin: float = Field(2.5, ge=0.0, description="robot/pedestrian starts and goals keep this far from the walls, m")
+    start_margin: float = Field(
+        2.5, ge=0.0, description="robot/pedestrian starts and goals keep this far from the walls, m"
+    )
     obstacle_margin: float = Field(1.5, ge=0.0, description="obstacle centres keep this far from the walls, m")
     min_start_goal_distance: float = Field(3.0, ge=0.0, description="start-goal distance at least, m")
     circle_radius: tuple[float, float] = Field((1.8, 3.2), description="circle radius range, m")
@@ -126,7 +128,9 @@ def _draw_free(
             continue
         if scene.is_free(point, radius, others):
             return point
-    raise ScenarioError(f"scenario {scene.name!r}: could not place {what} after {tries} tries; the scene is too crowded")
+    raise ScenarioError(
+        f"scenario {scene.name!r}: could not place {what} after {tries} tries; the scene is too crowded"
+    )
 
 
 def _random_obstacles(rng: np.random.Generator, scene: Scene, params: ScenarioParams, count: int) -> None:
@@ -158,17 +162,34 @@ def random_scenario(rng: np.random.Generator, behavior: BehaviorChoice, params: 
         goal = _draw_free(rng, scene, lo, hi, radius, goals, f"robot {i} goal", start, params.min_start_goal_distance)
         starts.append((start, radius))
         goals.append((goal, radius))
-        scene.robots.append(RobotSpec(tuple(start), tuple(goal), heading=float(rng.uniform(-np.pi, np.pi)),
-                                      radius=params.robot_radius))
+        scene.robots.append(
+            RobotSpec(tuple(start), tuple(goal), heading=float(rng.uniform(-np.pi, np.pi)), radius=params.robot_radius)
+        )
     for i in range(4 if params.pedestrians is None else params.pedestrians):
         radius = params.pedestrian_radius + gap
         start = _draw_free(rng, scene, lo, hi, radius, starts, f"pedestrian {i}")
-        goal = _draw_free(rng, scene, lo, hi, params.pedestrian_radius, [], f"pedestrian {i} goal", start,
-                          params.min_start_goal_distance)
+        goal = _draw_free(
+            rng,
+            scene,
+            lo,
+            hi,
+            params.pedestrian_radius,
+            [],
+            f"pedestrian {i} goal",
+            start,
+            params.min_start_goal_distance,
+        )
         starts.append((start, radius))
-        scene.pedestrians.append(PedestrianSpec(tuple(start), tuple(goal), mixture.draw(rng),
-                                                radius=params.pedestrian_radius,
-                                                max_speed=params.pedestrian_max_speed, on_goal=params.on_goal))
+        scene.pedestrians.append(
+            PedestrianSpec(
+                tuple(start),
+                tuple(goal),
+                mixture.draw(rng),
+                radius=params.pedestrian_radius,
+                max_speed=params.pedestrian_max_speed,
+                on_goal=params.on_goal,
+            )
+        )
     return scene
 
 
@@ -219,12 +240,20 @@ def _circle_scene(
         direction = np.array([np.cos(angle), np.sin(angle)])
         start, goal = centre + radius * direction, centre - radius * direction
         if is_robot:
-            scene.robots.append(RobotSpec(tuple(start), tuple(goal), heading=float(angle + np.pi),
-                                          radius=params.robot_radius))
+            scene.robots.append(
+                RobotSpec(tuple(start), tuple(goal), heading=float(angle + np.pi), radius=params.robot_radius)
+            )
         else:
-            scene.pedestrians.append(PedestrianSpec(tuple(start), tuple(goal), mixture.draw(rng),
-                                                    radius=params.pedestrian_radius,
-                                                    max_speed=params.pedestrian_max_speed, on_goal=params.on_goal))
+            scene.pedestrians.append(
+                PedestrianSpec(
+                    tuple(start),
+                    tuple(goal),
+                    mixture.draw(rng),
+                    radius=params.pedestrian_radius,
+                    max_speed=params.pedestrian_max_speed,
+                    on_goal=params.on_goal,
+                )
+            )
     return scene
 
 
@@ -251,8 +280,16 @@ def corridor_scenario(rng: np.random.Generator, behavior: BehaviorChoice, params
             raise ScenarioError(f"scenario 'corridor': could not place pedestrian {i}; the corridor is too crowded")
         goal = np.array([rng.uniform(0.5, 1.5), rng.uniform(pr + 0.05, width - pr - 0.05)])
         others.append((start, pr + params.clearance))
-        scene.pedestrians.append(PedestrianSpec(tuple(start), tuple(goal), mixture.draw(rng), radius=pr,
-                                                max_speed=params.pedestrian_max_speed, on_goal=params.on_goal))
+        scene.pedestrians.append(
+            PedestrianSpec(
+                tuple(start),
+                tuple(goal),
+                mixture.draw(rng),
+                radius=pr,
+                max_speed=params.pedestrian_max_speed,
+                on_goal=params.on_goal,
+            )
+        )
     return scene
 
 
@@ -267,16 +304,24 @@ def empty_scenario(rng: np.random.Generator, behavior: BehaviorChoice, params: S
         angle = rng.uniform(-np.pi, np.pi)
         goal = start + rng.uniform(*params.goal_distance) * np.array([np.cos(angle), np.sin(angle)])
         goal = np.clip(goal, lo, hi)
-        scene.robots.append(RobotSpec(tuple(start), tuple(goal), heading=float(rng.uniform(-np.pi, np.pi)),
-                                      radius=params.robot_radius))
+        scene.robots.append(
+            RobotSpec(tuple(start), tuple(goal), heading=float(rng.uniform(-np.pi, np.pi)), radius=params.robot_radius)
+        )
     others = [(np.asarray(r.position), r.radius + 0.5) for r in scene.robots]
     for i in range(0 if params.pedestrians is None else params.pedestrians):
         start = _draw_free(rng, scene, lo, hi, params.pedestrian_radius + params.clearance, others, f"pedestrian {i}")
         goal = _draw_free(rng, scene, lo, hi, params.pedestrian_radius, [], "goal", start, 1.5)
         others.append((start, params.pedestrian_radius + params.clearance))
-        scene.pedestrians.append(PedestrianSpec(tuple(start), tuple(goal), mixture.draw(rng),
-                                                radius=params.pedestrian_radius,
-                                                max_speed=params.pedestrian_max_speed, on_goal=params.on_goal))
+        scene.pedestrians.append(
+            PedestrianSpec(
+                tuple(start),
+                tuple(goal),
+                mixture.draw(rng),
+                radius=params.pedestrian_radius,
+                max_speed=params.pedestrian_max_speed,
+                on_goal=params.on_goal,
+            )
+        )
     return scene
 
 

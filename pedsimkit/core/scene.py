@@ -146,7 +146,9 @@ class Scene:
             _check_point(ped.goal, f"{where}.goal")
             _check_point(ped.velocity, f"{where}.velocity")
             if not (ped.appear_time >= 0 and ped.leave_time > ped.appear_time):
-                raise ScenarioError(f"{where}: need 0 <= appear_time < leave_time, got {ped.appear_time}, {ped.leave_time}")
+                raise ScenarioError(
+                    f"{where}: need 0 <= appear_time < leave_time, got {ped.appear_time}, {ped.leave_time}"
+                )
             if ped.appear_time == 0:  # a later arrival may start where someone stands now
                 discs.append((f"{where}.position", np.asarray(ped.position, dtype=np.float64), ped.radius))
         for i, robot in enumerate(self.robots):
@@ -181,16 +183,13 @@ class Scene:
                 return f"circles[{i}]"
         if self.bounds is not None:
             x0, y0, x1, y1 = self.bounds
-            if (
-                centre[0] - radius < x0
-                or centre[0] + radius > x1
-                or centre[1] - radius < y0
-                or centre[1] + radius > y1
-            ):
+            if centre[0] - radius < x0 or centre[0] + radius > x1 or centre[1] - radius < y0 or centre[1] + radius > y1:
                 return "the bounds"
         return ""
 
-    def is_free(self, centre: NDArray[np.float64], radius: float, others: list[tuple[NDArray[np.float64], float]]) -> bool:
+    def is_free(
+        self, centre: NDArray[np.float64], radius: float, others: list[tuple[NDArray[np.float64], float]]
+    ) -> bool:
         """True when a disc overlaps no obstacle and none of ``others`` (centre, radius)."""
         if self.obstacle_overlap(centre, radius):
             return False

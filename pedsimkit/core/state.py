@@ -180,9 +180,7 @@ class ObstacleState:
         starts = self.vertices
         ends = self.vertices[e_idx, self.next_index]
         b = np.nan_to_num(self.bounds)
-        corners = np.stack(
-            [b[:, [0, 1]], b[:, [2, 1]], b[:, [2, 3]], b[:, [0, 3]]], axis=1
-        )  # (E, 4, 2)
+        corners = np.stack([b[:, [0, 1]], b[:, [2, 1]], b[:, [2, 3]], b[:, [0, 3]]], axis=1)  # (E, 4, 2)
         wall_starts = corners
         wall_ends = np.roll(corners, -1, axis=1)
         wall_valid = np.repeat(self.has_bounds[:, None], 4, axis=1)

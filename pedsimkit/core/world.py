@@ -49,7 +49,9 @@ class WorldConfig(BaseModel):
     max_angular_speed: float = Field(0.9, gt=0, description="robot |w| limit, rad/s")
     max_linear_acceleration: float | None = Field(None, gt=0, description="robot |dv/dt| limit, m/s^2; None: none")
     max_angular_acceleration: float | None = Field(None, gt=0, description="robot |dw/dt| limit, rad/s^2; None: none")
-    robot_goal_tolerance: float = Field(0.2, gt=0, description="robot arrives when its centre is this close to the goal, m")
+    robot_goal_tolerance: float = Field(
+        0.2, gt=0, description="robot arrives when its centre is this close to the goal, m"
+    )
     pedestrian_goal_tolerance: float = Field(0.3, gt=0, description="a pedestrian reaches its goal this close, m")
     gait_stride: float = Field(0.6, gt=0, description="distance walked per gait cycle (two steps), m")
 
@@ -149,24 +151,43 @@ class World:
     def _empty_state(self, num_envs: int) -> WorldState:
         e = num_envs
         peds = PedestrianState(
-            position=np.zeros((e, 0, 2)), velocity=np.zeros((e, 0, 2)), goal=np.zeros((e, 0, 2)),
-            start=np.zeros((e, 0, 2)), radius=np.zeros((e, 0)), max_speed=np.zeros((e, 0)),
-            valid=np.zeros((e, 0), bool), strategy=np.full((e, 0), -1, np.int64),
-            goal_mode=np.zeros((e, 0), np.int64), gait_phase=np.zeros((e, 0)),
-            exists=np.zeros((e, 0), bool), appear_time=np.zeros((e, 0)), leave_time=np.full((e, 0), np.inf),
+            position=np.zeros((e, 0, 2)),
+            velocity=np.zeros((e, 0, 2)),
+            goal=np.zeros((e, 0, 2)),
+            start=np.zeros((e, 0, 2)),
+            radius=np.zeros((e, 0)),
+            max_speed=np.zeros((e, 0)),
+            valid=np.zeros((e, 0), bool),
+            strategy=np.full((e, 0), -1, np.int64),
+            goal_mode=np.zeros((e, 0), np.int64),
+            gait_phase=np.zeros((e, 0)),
+            exists=np.zeros((e, 0), bool),
+            appear_time=np.zeros((e, 0)),
+            leave_time=np.full((e, 0), np.inf),
         )
         robots = RobotState(
-            position=np.zeros((e, 0, 2)), heading=np.zeros((e, 0)), velocity=np.zeros((e, 0, 2)),
-            linear=np.zeros((e, 0)), angular=np.zeros((e, 0)), radius=np.zeros((e, 0)),
-            goal=np.zeros((e, 0, 2)), goal_heading=np.zeros((e, 0)), valid=np.zeros((e, 0), bool),
+            position=np.zeros((e, 0, 2)),
+            heading=np.zeros((e, 0)),
+            velocity=np.zeros((e, 0, 2)),
+            linear=np.zeros((e, 0)),
+            angular=np.zeros((e, 0)),
+            radius=np.zeros((e, 0)),
+            goal=np.zeros((e, 0, 2)),
+            goal_heading=np.zeros((e, 0)),
+            valid=np.zeros((e, 0), bool),
             active=np.zeros((e, 0), bool),
         )
         obstacles = ObstacleState(
-            vertices=np.zeros((e, 0, 2)), next_index=np.zeros((e, 0), np.int64),
-            prev_index=np.zeros((e, 0), np.int64), edge_direction=np.zeros((e, 0, 2)),
-            is_convex=np.zeros((e, 0), bool), polygon_id=np.zeros((e, 0), np.int64),
-            vertex_valid=np.zeros((e, 0), bool), circles=np.zeros((e, 0, 3)),
-            circle_valid=np.zeros((e, 0), bool), bounds=np.full((e, 4), np.nan),
+            vertices=np.zeros((e, 0, 2)),
+            next_index=np.zeros((e, 0), np.int64),
+            prev_index=np.zeros((e, 0), np.int64),
+            edge_direction=np.zeros((e, 0, 2)),
+            is_convex=np.zeros((e, 0), bool),
+            polygon_id=np.zeros((e, 0), np.int64),
+            vertex_valid=np.zeros((e, 0), bool),
+            circles=np.zeros((e, 0, 3)),
+            circle_valid=np.zeros((e, 0), bool),
+            bounds=np.full((e, 4), np.nan),
         )
         return WorldState(peds, robots, obstacles, self.config.dt, np.zeros(e), np.zeros(e, np.int64), [])
 
@@ -183,8 +204,19 @@ class World:
         if need.pedestrians > cap.pedestrians:
             extra = need.pedestrians - cap.pedestrians
             p = st.pedestrians
-            for name in ("position", "velocity", "goal", "start", "radius", "max_speed", "valid",
-                         "goal_mode", "gait_phase", "exists", "appear_time"):
+            for name in (
+                "position",
+                "velocity",
+                "goal",
+                "start",
+                "radius",
+                "max_speed",
+                "valid",
+                "goal_mode",
+                "gait_phase",
+                "exists",
+                "appear_time",
+            ):
                 setattr(p, name, _pad_axis1(getattr(p, name), extra, 0))
             p.leave_time = _pad_axis1(p.leave_time, extra, np.inf)
             p.strategy = _pad_axis1(p.strategy, extra, -1)
@@ -192,8 +224,18 @@ class World:
         if need.robots > cap.robots:
             extra = need.robots - cap.robots
             r = st.robots
-            for name in ("position", "heading", "velocity", "linear", "angular", "radius", "goal",
-                         "goal_heading", "valid", "active"):
+            for name in (
+                "position",
+                "heading",
+                "velocity",
+                "linear",
+                "angular",
+                "radius",
+                "goal",
+                "goal_heading",
+                "valid",
+                "active",
+            ):
                 setattr(r, name, _pad_axis1(getattr(r, name), extra, 0))
             cap.robots = need.robots
         if need.vertices > cap.vertices:
@@ -394,20 +436,23 @@ class World:
             except Exception as exc:
                 raise PluginError(
                     f"behavior {name!r} ({origin}) raised {type(exc).__name__}: {exc}",
-                    plugin=name, distribution=origin,
+                    plugin=name,
+                    distribution=origin,
                 ) from exc
             out = np.asarray(out)
             if out.shape != p.velocity.shape:
                 raise PluginError(
                     f"behavior {name!r} ({origin}) returned shape {out.shape}, expected {p.velocity.shape} (E, N, 2)",
-                    plugin=name, distribution=origin,
+                    plugin=name,
+                    distribution=origin,
                 )
             chosen = out[controlled]
             if not np.all(np.isfinite(chosen)):
                 bad = int(np.sum(~np.all(np.isfinite(chosen), axis=-1)))
                 raise PluginError(
                     f"behavior {name!r} ({origin}) returned non-finite velocities for {bad} pedestrian(s)",
-                    plugin=name, distribution=origin,
+                    plugin=name,
+                    distribution=origin,
                 )
             new_velocity[controlled] = chosen
         # Enforce the speed limit: a plug-in may not make a pedestrian faster than its max speed.
@@ -462,7 +507,9 @@ class World:
         else:
             vel = np.where(moving[..., None], commands, 0.0)
             speed = np.linalg.norm(vel, axis=-1)
-            vel *= np.where(speed > cfg.max_linear_speed, cfg.max_linear_speed / np.maximum(speed, 1e-12), 1.0)[..., None]
+            vel *= np.where(speed > cfg.max_linear_speed, cfg.max_linear_speed / np.maximum(speed, 1e-12), 1.0)[
+                ..., None
+            ]
             if cfg.max_linear_acceleration is not None:
                 dv = vel - r.velocity
                 dv_norm = np.linalg.norm(dv, axis=-1)
@@ -518,7 +565,7 @@ class World:
 
     def _detect_events(self, pedestrian_arrived: BoolArray) -> StepEvents:
         st = self.state
-        p, r, o = st.pedestrians, st.robots, st.obstacles
+        p, r = st.pedestrians, st.robots
         present = r.present
         e_count, r_count = present.shape
         # Robot-pedestrian: surface distance of every pair (E, R, N).

@@ -135,7 +135,10 @@ class CrowdNavVecEnv:
         world_rngs = [np.random.default_rng(s[1]) for s in streams]
         scenes = [self._sample_scene(e) for e in range(num_envs)]
         self.world = World(
-            scenes, self.config.world, rngs=world_rngs, registry=self.registry,
+            scenes,
+            self.config.world,
+            rngs=world_rngs,
+            registry=self.registry,
             behavior_params=self.config.behavior_params,
         )
         robots_per_env = np.array([len(s.robots) for s in scenes])
@@ -194,7 +197,9 @@ class CrowdNavVecEnv:
         counts = [len(s.robots) for s in scenes]
         for e, count in zip(envs, counts, strict=True):
             if count != int(np.sum(self.agent_env == e)):
-                raise ConfigError(f"scene for env {e} has {count} robots; the environment has {np.sum(self.agent_env == e)}")
+                raise ConfigError(
+                    f"scene for env {e} has {count} robots; the environment has {np.sum(self.agent_env == e)}"
+                )
         self.world.reset_envs(envs, scenes)
         self._scenes_changed(envs)
         self.goal_distance = self._goal_distance()
@@ -208,10 +213,15 @@ class CrowdNavVecEnv:
         rng = self.scene_rngs[e]
         radius = float(st.robots.radius[e, r])
         clearance = self.config.spawn_clearance
-        others = [(st.pedestrians.position[e, i], float(st.pedestrians.radius[e, i]))
-                  for i in np.nonzero(st.pedestrians.valid[e])[0]]
-        others += [(st.robots.position[e, j], float(st.robots.radius[e, j]))
-                   for j in np.nonzero(st.robots.present[e])[0] if j != r]
+        others = [
+            (st.pedestrians.position[e, i], float(st.pedestrians.radius[e, i]))
+            for i in np.nonzero(st.pedestrians.valid[e])[0]
+        ]
+        others += [
+            (st.robots.position[e, j], float(st.robots.radius[e, j]))
+            for j in np.nonzero(st.robots.present[e])[0]
+            if j != r
+        ]
         x0, y0, x1, y1 = scene.region()
         for _ in range(100):
             if scene.start_circle is not None:
@@ -250,13 +260,16 @@ class CrowdNavVecEnv:
         else:
             per_agent = continuous_to_commands(
                 arr.reshape(self.num_agents, -1) if arr.size == 2 * self.num_agents else arr,
-                cfg.world.max_linear_speed, cfg.world.max_angular_speed,
+                cfg.world.max_linear_speed,
+                cfg.world.max_angular_speed,
             )
         commands = np.zeros((self.config.num_envs, self.world.state.robots.count, 2))
         commands[self.agent_env, self.agent_robot] = per_agent
         return commands
 
-    def step(self, actions: NDArray[np.generic]) -> tuple[dict[str, NDArray[np.float32]], FloatArray, BoolArray, BoolArray, StepInfo]:
+    def step(
+        self, actions: NDArray[np.generic]
+    ) -> tuple[dict[str, NDArray[np.float32]], FloatArray, BoolArray, BoolArray, StepInfo]:
         """Advance all environments by one step.
 
         Args:
@@ -401,7 +414,9 @@ class CrowdNavVecEnv:
         return merged
 
 
-def _strategy_of(strategy: NDArray[np.int64], agent_env: NDArray[np.int64], index: NDArray[np.int64]) -> NDArray[np.int64]:
+def _strategy_of(
+    strategy: NDArray[np.int64], agent_env: NDArray[np.int64], index: NDArray[np.int64]
+) -> NDArray[np.int64]:
     """Strategy index of pedestrian ``index[a]`` of each agent's environment; -1 where index is -1."""
     if strategy.shape[1] == 0:
         return np.full(index.shape, -1, np.int64)

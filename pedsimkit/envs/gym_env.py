@@ -88,7 +88,9 @@ class CrowdNavEnv(gym.Env[dict[str, np.ndarray], Any]):
     def _single(self, observation: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
         return {key: value[0].copy() for key, value in observation.items()}
 
-    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
         super().reset(seed=seed)
         # Gymnasium seeds only here: a seed restarts the scene stream, no seed continues it.
         scene_seed = int(self.np_random.integers(0, 2**63 - 1))

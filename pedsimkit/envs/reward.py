@@ -60,7 +60,9 @@ def compute_reward(
     """
     goal = np.where(arrived & ~collided, config.arrival, 0.0)
     close = nearest_pedestrian < config.safety_distance
-    proximity = np.where(close, -config.eps1 * (config.safety_distance - np.minimum(nearest_pedestrian, config.safety_distance)), 0.0)
+    proximity = np.where(
+        close, -config.eps1 * (config.safety_distance - np.minimum(nearest_pedestrian, config.safety_distance)), 0.0
+    )
     safe = np.where(collided, config.collision, proximity)
     step = np.full(goal.shape, config.step)
     shaping = config.eps2 * (previous_goal_distance - goal_distance)

@@ -37,7 +37,9 @@ class RslRlNavEnv(VecEnv):
             (``init_at_random_ep_len``), and the next step honours that.
     """
 
-    def __init__(self, config: EnvConfig, device: str | torch.device = "cpu", env: CrowdNavVecEnv | None = None) -> None:
+    def __init__(
+        self, config: EnvConfig, device: str | torch.device = "cpu", env: CrowdNavVecEnv | None = None
+    ) -> None:
         self.env = env or CrowdNavVecEnv(config)
         self.cfg = config.model_dump(mode="json")
         self.device = torch.device(device)

@@ -83,32 +83,91 @@ def table2(results: Mapping[tuple[str, str], MetricSummary]) -> tuple[str, str]:
 
     ``results[(scenario, method)]`` holds our summary; missing methods show "-" in our columns.
     """
-    header = ["Environment", "Method", "success (ours)", "success (paper)", "extra time s (ours)",
-              "extra time s (paper)", "∇ω rad/s (ours)", "∇ω rad/s (paper)", "episodes"]
+    header = [
+        "Environment",
+        "Method",
+        "success (ours)",
+        "success (paper)",
+        "extra time s (ours)",
+        "extra time s (paper)",
+        "∇ω rad/s (ours)",
+        "∇ω rad/s (paper)",
+        "episodes",
+    ]
     md = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
     buffer = io.StringIO()
     writer = csv.writer(buffer)
-    writer.writerow(["environment", "method", "success", "success_low", "success_high", "paper_success",
-                     "extra_time", "extra_time_low", "extra_time_high", "paper_extra_time",
-                     "angular_velocity_change", "paper_angular_velocity_change", "episodes"])
+    writer.writerow(
+        [
+            "environment",
+            "method",
+            "success",
+            "success_low",
+            "success_high",
+            "paper_success",
+            "extra_time",
+            "extra_time_low",
+            "extra_time_high",
+            "paper_extra_time",
+            "angular_velocity_change",
+            "paper_angular_velocity_change",
+            "episodes",
+        ]
+    )
     for label, scenario in TABLE2_ROWS:
         for method in METHODS:
             paper = PAPER_TABLE2[(scenario, method)]
             ours = results.get((scenario, method))
-            md.append("| " + " | ".join([
-                label, method,
-                _ci(ours, "success_rate") if ours else "-", _fmt(paper[0]),
-                _ci(ours, "extra_time", 2) if ours else "-", _fmt(paper[1], 2),
-                _ci(ours, "angular_velocity_change", 2) if ours else "-", _fmt(paper[2], 2),
-                str(ours.episodes) if ours else "0",
-            ]) + " |")
+            md.append(
+                "| "
+                + " | ".join(
+                    [
+                        label,
+                        method,
+                        _ci(ours, "success_rate") if ours else "-",
+                        _fmt(paper[0]),
+                        _ci(ours, "extra_time", 2) if ours else "-",
+                        _fmt(paper[1], 2),
+                        _ci(ours, "angular_velocity_change", 2) if ours else "-",
+                        _fmt(paper[2], 2),
+                        str(ours.episodes) if ours else "0",
+                    ]
+                )
+                + " |"
+            )
             if ours:
                 s, t, w = ours.values["success_rate"], ours.values["extra_time"], ours.values["angular_velocity_change"]
-                writer.writerow([label, method, *(f"{x:.4f}" for x in s), paper[0], *(f"{x:.4f}" for x in t), paper[1],
-                                 f"{w[0]:.4f}", "" if paper[2] is None else paper[2], ours.episodes])
+                writer.writerow(
+                    [
+                        label,
+                        method,
+                        *(f"{x:.4f}" for x in s),
+                        paper[0],
+                        *(f"{x:.4f}" for x in t),
+                        paper[1],
+                        f"{w[0]:.4f}",
+                        "" if paper[2] is None else paper[2],
+                        ours.episodes,
+                    ]
+                )
             else:
-                writer.writerow([label, method, "", "", "", paper[0], "", "", "", paper[1], "",
-                                 "" if paper[2] is None else paper[2], 0])
+                writer.writerow(
+                    [
+                        label,
+                        method,
+                        "",
+                        "",
+                        "",
+                        paper[0],
+                        "",
+                        "",
+                        "",
+                        paper[1],
+                        "",
+                        "" if paper[2] is None else paper[2],
+                        0,
+                    ]
+                )
     return "\n".join(md) + "\n", buffer.getvalue()
 
 
@@ -144,8 +203,14 @@ def fig5_chart(success: Mapping[str, Mapping[str, float]], path: str | Path, tit
         xs = [k + (i - (len(policies) - 1) / 2) * width for k in range(len(labels))]
         bars = ax.bar(xs, [0 if math.isnan(v) else v for v in values], width, label=policy)
         for bar, value in zip(bars, values, strict=True):
-            ax.text(bar.get_x() + bar.get_width() / 2, bar.get_height() + 0.01, _fmt(value, 2),
-                    ha="center", va="bottom", fontsize=7)
+            ax.text(
+                bar.get_x() + bar.get_width() / 2,
+                bar.get_height() + 0.01,
+                _fmt(value, 2),
+                ha="center",
+                va="bottom",
+                fontsize=7,
+            )
     ax.set_xticks(range(len(labels)), labels)
     ax.set_ylim(0, 1.1)
     ax.set_ylabel("success rate")
@@ -163,6 +228,8 @@ def write_jsonl(records: Iterable[EpisodeRecord], path: str | Path) -> Path:
     return atomic_write_text(path, text)
 
 
-def scenario_success(results: Mapping[tuple[str, str], MetricSummary], methods: Sequence[str]) -> dict[str, dict[str, float]]:
+def scenario_success(
+    results: Mapping[tuple[str, str], MetricSummary], methods: Sequence[str]
+) -> dict[str, dict[str, float]]:
     """``{method: {scenario: success}}`` for :func:`fig5_chart`."""
     return {m: {s: v.mean("success_rate") for (s, mm), v in results.items() if mm == m} for m in methods}

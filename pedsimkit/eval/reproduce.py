@@ -60,8 +60,15 @@ class ReproduceResult:
     timings: dict[tuple[str, str], float] = field(default_factory=dict)
 
 
-def _run(result: ReproduceResult, method: str, policy_ref: str, scenario: str, episodes: int, seed: int,
-         log: Callable[[str], None]) -> None:
+def _run(
+    result: ReproduceResult,
+    method: str,
+    policy_ref: str,
+    scenario: str,
+    episodes: int,
+    seed: int,
+    log: Callable[[str], None],
+) -> None:
     if (scenario, method) in result.results:
         return
     policy = resolve_policy(policy_ref)
@@ -72,7 +79,10 @@ def _run(result: ReproduceResult, method: str, policy_ref: str, scenario: str, e
     result.results[(scenario, method)] = summary
     result.records.extend(records)
     result.timings[(scenario, method)] = elapsed
-    log(f"{method:>9} on {scenario:<16} success {summary.mean('success_rate'):.3f} ({episodes} episodes, {elapsed:.1f} s)")
+    log(
+        f"{method:>9} on {scenario:<16} success {summary.mean('success_rate'):.3f} "
+        f"({episodes} episodes, {elapsed:.1f} s)"
+    )
 
 
 def reproduce(
@@ -141,8 +151,9 @@ def _report_text(result: ReproduceResult, episodes: int, seed: int, table: str) 
     return "\n".join(lines) + "\n"
 
 
-def demo(out_dir: Path, episodes: int = 100, seed: int = 0, policy: Path | None = None,
-         log: Callable[[str], None] = print) -> ReproduceResult:
+def demo(
+    out_dir: Path, episodes: int = 100, seed: int = 0, policy: Path | None = None, log: Callable[[str], None] = print
+) -> ReproduceResult:
     """The README's main job: the shipped PPO-PSD policy and the ORCA baseline on the four training
     scenarios; writes ``report.md``, ``table2.md``/``.csv`` and ``episodes.jsonl`` to ``out_dir``."""
     result = ReproduceResult()
@@ -158,6 +169,10 @@ def demo(out_dir: Path, episodes: int = 100, seed: int = 0, policy: Path | None 
     atomic_write_text(out_dir / "table2.md", md)
     atomic_write_text(out_dir / "table2.csv", csv_text)
     write_jsonl(result.records, out_dir / "episodes.jsonl")
-    atomic_write_text(out_dir / "report.md", _report_text(result, episodes, seed, md).replace(
-        "# Reproduction of Table 2 and Fig. 5", "# pedsimkit demo: pretrained PPO-PSD against the ORCA baseline"))
+    atomic_write_text(
+        out_dir / "report.md",
+        _report_text(result, episodes, seed, md).replace(
+            "# Reproduction of Table 2 and Fig. 5", "# pedsimkit demo: pretrained PPO-PSD against the ORCA baseline"
+        ),
+    )
     return result

@@ -46,9 +46,15 @@ EVAL_SCENARIOS: dict[str, EvalScenario] = {
         EvalScenario("circular-orca", "circular", "orca", "paper: circular scenario with ORCA pedestrians"),
         EvalScenario("circular-sfm", "circular", "sfm", "paper: circular scenario with SFM pedestrians"),
         EvalScenario("robots-circular", "robots-circular", "orca", "paper: PPO-circular, 5 robots, no pedestrians"),
-        EvalScenario("random-mixed", "random", {"orca": 0.5, "sfm": 0.5}, "random scenario, each pedestrian ORCA or SFM"),
-        EvalScenario("random-constant-velocity", "random", "constant-velocity",
-                     "random scenario, pedestrians walk straight and ignore the robot"),
+        EvalScenario(
+            "random-mixed", "random", {"orca": 0.5, "sfm": 0.5}, "random scenario, each pedestrian ORCA or SFM"
+        ),
+        EvalScenario(
+            "random-constant-velocity",
+            "random",
+            "constant-velocity",
+            "random scenario, pedestrians walk straight and ignore the robot",
+        ),
     ]
 }
 """The fixed evaluation scenarios (``pedsimkit evaluate --scenario NAME``)."""
@@ -84,13 +90,17 @@ def resolve_policy(text: str) -> Policy:
     return registry.policy(text)
 
 
-def _env_config(policy: Policy, scenario: EvalScenario, batch: int, max_steps: int,
-                scenario_params: dict[str, Any] | None) -> EnvConfig:
+def _env_config(
+    policy: Policy, scenario: EvalScenario, batch: int, max_steps: int, scenario_params: dict[str, Any] | None
+) -> EnvConfig:
     loaded = getattr(policy, "loaded", None)
     if loaded is not None:
         base = loaded.config.env
-        sensors = base.sensors if base.sensors != DEFAULT_SENSORS or "ped_map" in loaded.groups else {
-            k: v for k, v in base.sensors.items() if k != "ped-map"}
+        sensors = (
+            base.sensors
+            if base.sensors != DEFAULT_SENSORS or "ped_map" in loaded.groups
+            else {k: v for k, v in base.sensors.items() if k != "ped-map"}
+        )
         world = base.world
         reward = base.reward
     else:
@@ -99,10 +109,20 @@ def _env_config(policy: Policy, scenario: EvalScenario, batch: int, max_steps: i
         reward = EnvConfig().reward
     world = world.model_copy(update={"kinematics": policy.kinematics})
     return EnvConfig(
-        groups=[EnvGroup(scenario=scenario.scenario, behavior=scenario.behavior, count=batch,
-                         scenario_params=dict(scenario_params or {}))],
-        world=world, sensors=sensors, reward=reward, max_episode_steps=max_steps,
-        robot_reset="park", scene_max_steps=None,
+        groups=[
+            EnvGroup(
+                scenario=scenario.scenario,
+                behavior=scenario.behavior,
+                count=batch,
+                scenario_params=dict(scenario_params or {}),
+            )
+        ],
+        world=world,
+        sensors=sensors,
+        reward=reward,
+        max_episode_steps=max_steps,
+        robot_reset="park",
+        scene_max_steps=None,
     )
 
 
@@ -165,9 +185,14 @@ def evaluate(
         reset_trackers(np.isin(env.agent_env, envs))
 
     trackers = {
-        "path": np.zeros(num_agents), "dw_sum": np.zeros(num_agents), "dw_count": np.zeros(num_agents),
-        "prev_w": np.zeros(num_agents), "min_dist": np.full(num_agents, np.inf),
-        "min_strategy": np.full(num_agents, -1), "intimate": np.zeros(num_agents), "personal": np.zeros(num_agents),
+        "path": np.zeros(num_agents),
+        "dw_sum": np.zeros(num_agents),
+        "dw_count": np.zeros(num_agents),
+        "prev_w": np.zeros(num_agents),
+        "min_dist": np.full(num_agents, np.inf),
+        "min_strategy": np.full(num_agents, -1),
+        "intimate": np.zeros(num_agents),
+        "personal": np.zeros(num_agents),
         "straight": np.zeros(num_agents),
     }
 
@@ -195,7 +220,7 @@ def evaluate(
         commands = np.asarray(policy.act(per_env, world.state), dtype=np.float64)
         r = world.state.robots
         before = r.position[env.agent_env, env.agent_robot].copy()
-        _, _, terminated, truncated, info = env.step_commands(commands)
+        _, _, _terminated, _truncated, info = env.step_commands(commands)
         after = r.position[env.agent_env, env.agent_robot]
         active = info.active
         trackers["path"] += np.where(active, np.linalg.norm(after - before, axis=-1), 0.0)
@@ -231,18 +256,31 @@ def evaluate(
             hit = int(info.collided_strategy[agent])
             involved = hit if hit >= 0 else int(trackers["min_strategy"][agent])
             length = int(info.episode_length[agent])
-            records.append(EpisodeRecord(
-                scenario=scenario.name, seed=int(scene_of_env[e]), robot=robot, outcome=outcome, steps=length,
-                time=length * dt, straight_line_time=float(trackers["straight"][agent]),
-                path_length=float(trackers["path"][agent]),
-                angular_velocity_change=math.nan if holonomic else (
-                    float(trackers["dw_sum"][agent] / trackers["dw_count"][agent]) if trackers["dw_count"][agent] else 0.0),
-                min_pedestrian_distance=float(trackers["min_dist"][agent]),
-                intimate_fraction=float(trackers["intimate"][agent] / max(length, 1)),
-                personal_fraction=float(trackers["personal"][agent] / max(length, 1)),
-                involved_strategy=names[involved] if involved >= 0 else "",
-                episode_return=float(info.episode_return[agent]), policy=policy_label,
-            ))
+            records.append(
+                EpisodeRecord(
+                    scenario=scenario.name,
+                    seed=int(scene_of_env[e]),
+                    robot=robot,
+                    outcome=outcome,
+                    steps=length,
+                    time=length * dt,
+                    straight_line_time=float(trackers["straight"][agent]),
+                    path_length=float(trackers["path"][agent]),
+                    angular_velocity_change=math.nan
+                    if holonomic
+                    else (
+                        float(trackers["dw_sum"][agent] / trackers["dw_count"][agent])
+                        if trackers["dw_count"][agent]
+                        else 0.0
+                    ),
+                    min_pedestrian_distance=float(trackers["min_dist"][agent]),
+                    intimate_fraction=float(trackers["intimate"][agent] / max(length, 1)),
+                    personal_fraction=float(trackers["personal"][agent] / max(length, 1)),
+                    involved_strategy=names[involved] if involved >= 0 else "",
+                    episode_return=float(info.episode_return[agent]),
+                    policy=policy_label,
+                )
+            )
         finished = [e for e in range(num_envs) if scene_of_env[e] >= 0 and not world.state.robots.present[e].any()]
         if finished:
             more = [e for e in finished if next_scene < scenes_needed][: max(0, scenes_needed - next_scene)]

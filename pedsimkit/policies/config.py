@@ -46,7 +46,9 @@ class AlgorithmConfig(BaseModel):
     model_config = ConfigDict(extra="forbid")
 
     learning_rate: float = Field(5e-5, gt=0, description="policy learning rate (paper: 5e-5)")
-    critic_learning_rate: float | None = Field(1e-3, gt=0, description="value learning rate (paper: 1e-3); None: one rate")
+    critic_learning_rate: float | None = Field(
+        1e-3, gt=0, description="value learning rate (paper: 1e-3); None: one rate"
+    )
     gamma: float = Field(0.99, gt=0, le=1, description="discount (paper: 0.99)")
     lam: float = Field(0.95, ge=0, le=1, description="GAE lambda")
     clip_param: float = Field(0.2, gt=0)
@@ -78,10 +80,14 @@ class RunnerConfig(BaseModel):
     save_interval: int = Field(25, ge=1, description="checkpoint every this many iterations (and at the end)")
     keep_checkpoints: int = Field(5, ge=1, description="older checkpoints are deleted beyond this many")
     rollout_threads: int | None = Field(
-        1, ge=1, description="torch threads while collecting (small batches: 1 thread is fastest, and much faster "
+        1,
+        ge=1,
+        description="torch threads while collecting (small batches: 1 thread is fastest, and much faster "
         "on a busy machine); None: torch's default",
     )
-    learn_threads: int | None = Field(None, ge=1, description="torch threads during the PPO update; None: torch's default")
+    learn_threads: int | None = Field(
+        None, ge=1, description="torch threads during the PPO update; None: torch's default"
+    )
 
 
 class LoggingConfig(BaseModel):
@@ -112,7 +118,8 @@ class TrainConfig(BaseModel):
         variant = VARIANTS[self.policy.variant]
         if self.env.action != variant["action"]:
             raise ValueError(
-                f"policy.variant {self.policy.variant!r} needs env.action {variant['action']!r}, got {self.env.action!r}"
+                f"policy.variant {self.policy.variant!r} needs env.action {variant['action']!r}, "
+                f"got {self.env.action!r}"
             )
         return self
 

@@ -54,7 +54,10 @@ def _check_inputs(shapes: dict[str, tuple[int, ...]], samples: int, seed: int = 
     ped = torch.zeros((samples, *ped_shape))
     ped[:, 0] = (torch.rand((samples, *ped_shape[1:]), generator=gen) < 0.03).float()
     ped[:, 1:] = ped[:, :1] * (torch.rand((samples, 2, *ped_shape[1:]), generator=gen) * 2 - 1)
-    goal = torch.cat([torch.rand((samples, 2), generator=gen) * 20 - 10, torch.rand((samples, 1), generator=gen) * 6.28 - 3.14], dim=1)
+    goal = torch.cat(
+        [torch.rand((samples, 2), generator=gen) * 20 - 10, torch.rand((samples, 1), generator=gen) * 6.28 - 3.14],
+        dim=1,
+    )
     return [sensor, ped, goal]
 
 
@@ -82,9 +85,14 @@ def export_policy(checkpoint: str | Path, out_dir: str | Path, samples: int = 25
 
         def write_onnx(tmp: Path) -> None:
             torch.onnx.export(
-                module, example, str(tmp), input_names=INPUT_NAMES, output_names=["commands"],
+                module,
+                example,
+                str(tmp),
+                input_names=INPUT_NAMES,
+                output_names=["commands"],
                 dynamic_axes={name: {0: "batch"} for name in [*INPUT_NAMES, "commands"]},
-                opset_version=17, dynamo=False,
+                opset_version=17,
+                dynamo=False,
             )
 
         atomic_write(onnx_path, write_onnx)

@@ -75,9 +75,7 @@ class LoadedPolicy:
         self.device = torch.device(device)
         self.groups = self.config.observation_groups
         self.discrete = self.config.policy.variant in ("psd", "sd")
-        dummy = TensorDict(
-            {k: torch.zeros((1, *self.shapes[k])) for k in self.groups}, batch_size=[1]
-        )
+        dummy = TensorDict({k: torch.zeros((1, *self.shapes[k])) for k in self.groups}, batch_size=[1])
         rsl = build_rsl_config(self.config, num_agents=1)
         obs_groups = rsl["obs_groups"]
         actor_cfg = {k: v for k, v in rsl["actor"].items() if k != "class_name"}
@@ -94,17 +92,24 @@ class LoadedPolicy:
         try:
             model.load_state_dict({k: v.float() if v.is_floating_point() else v for k, v in state.items()})
         except (RuntimeError, KeyError) as exc:
-            raise DataError(f"{path}: {what} weights do not match the config's network ({str(exc).splitlines()[0][:160]})") from None
+            raise DataError(
+                f"{path}: {what} weights do not match the config's network ({str(exc).splitlines()[0][:160]})"
+            ) from None
         model.to(self.device).eval()
 
     def tensors(self, observation: Mapping[str, NDArray[np.float32]]) -> TensorDict:
         """(B, *shape) numpy observations -> a TensorDict of the groups the networks read."""
         missing = [k for k in self.groups if k not in observation]
         if missing:
-            raise ConfigError(f"{self.path}: the policy needs observations {missing} that the environment does not produce")
+            raise ConfigError(
+                f"{self.path}: the policy needs observations {missing} that the environment does not produce"
+            )
         batch = len(observation[self.groups[0]])
         return TensorDict(
-            {k: torch.as_tensor(np.asarray(observation[k]), dtype=torch.float32, device=self.device) for k in self.groups},
+            {
+                k: torch.as_tensor(np.asarray(observation[k]), dtype=torch.float32, device=self.device)
+                for k in self.groups
+            },
             batch_size=[batch],
         )
 
@@ -135,8 +140,13 @@ class LoadedPolicy:
         if self.discrete:
             return DISCRETE_ACTIONS[np.asarray(actions, dtype=np.int64)]
         w = self.config.env.world
-        return np.stack([np.clip(actions[:, 0], 0.0, w.max_linear_speed),
-                         np.clip(actions[:, 1], -w.max_angular_speed, w.max_angular_speed)], axis=-1)
+        return np.stack(
+            [
+                np.clip(actions[:, 0], 0.0, w.max_linear_speed),
+                np.clip(actions[:, 1], -w.max_angular_speed, w.max_angular_speed),
+            ],
+            axis=-1,
+        )
 
 
 def load_policy(path: str | Path, device: str = "cpu") -> LoadedPolicy:

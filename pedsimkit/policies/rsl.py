@@ -104,7 +104,8 @@ class CategoricalDistribution(Distribution):
 
     def kl_divergence(self, old_params: tuple[torch.Tensor, ...], new_params: tuple[torch.Tensor, ...]) -> torch.Tensor:
         return torch.distributions.kl_divergence(
-            Categorical(logits=old_params[0], validate_args=False), Categorical(logits=new_params[0], validate_args=False)
+            Categorical(logits=old_params[0], validate_args=False),
+            Categorical(logits=new_params[0], validate_args=False),
         )
 
     def init_mlp_weights(self, mlp: nn.Module) -> None:
@@ -142,9 +143,14 @@ class MapNavModel(MLPModel):
         net = NetworkConfig.model_validate(network or {})
         object.__setattr__(self, "_net_config", net)
         super().__init__(
-            obs, obs_groups, obs_set, output_dim,
+            obs,
+            obs_groups,
+            obs_set,
+            output_dim,
             hidden_dims=tuple(hidden_dims) if hidden_dims is not None else net.hidden_dims,
-            activation=activation, obs_normalization=obs_normalization, distribution_cfg=distribution_cfg,
+            activation=activation,
+            obs_normalization=obs_normalization,
+            distribution_cfg=distribution_cfg,
         )
 
     def _get_obs_dim(self, obs: TensorDict, obs_groups: dict[str, list[str]], obs_set: str) -> tuple[list[str], int]:
@@ -237,8 +243,14 @@ class NavRunner(OnPolicyRunner):
         checkpoint_extra: JSON-able data stored in every checkpoint (the resolved config).
     """
 
-    def __init__(self, env: Any, train_cfg: dict[str, Any], log_dir: str | None, device: str = "cpu",
-                 checkpoint_extra: dict[str, Any] | None = None) -> None:
+    def __init__(
+        self,
+        env: Any,
+        train_cfg: dict[str, Any],
+        log_dir: str | None,
+        device: str = "cpu",
+        checkpoint_extra: dict[str, Any] | None = None,
+    ) -> None:
         self.checkpoint_extra = checkpoint_extra or {}
         self.next_iteration = 0
         # rsl-rl prints the model summaries; keep them out of the user's terminal.
@@ -258,8 +270,9 @@ class NavRunner(OnPolicyRunner):
             os.fsync(handle.fileno())
         os.replace(tmp, target)
 
-    def load(self, path: str, load_cfg: dict[str, Any] | None = None, strict: bool = True,
-             map_location: str | None = None) -> dict[str, Any]:
+    def load(
+        self, path: str, load_cfg: dict[str, Any] | None = None, strict: bool = True, map_location: str | None = None
+    ) -> dict[str, Any]:
         """Restore models, optimiser and iteration from ``path``, loaded with ``weights_only=True``."""
         loaded = load_checkpoint_dict(path, map_location or self.device)
         if self.alg.load(loaded, load_cfg, strict):
@@ -325,12 +338,23 @@ class NavRunner(OnPolicyRunner):
             success = sum(successes) / len(successes) if successes else float("nan")
             with contextlib.redirect_stdout(io.StringIO()):
                 self.logger.log(
-                    it=it, start_it=start_it, total_it=total_it, collect_time=collect_time, learn_time=learn_time,
-                    loss_dict=loss_dict, learning_rate=self.alg.learning_rate,
-                    action_std=self.alg.get_policy().output_std, rnd_weight=None,
+                    it=it,
+                    start_it=start_it,
+                    total_it=total_it,
+                    collect_time=collect_time,
+                    learn_time=learn_time,
+                    loss_dict=loss_dict,
+                    learning_rate=self.alg.learning_rate,
+                    action_std=self.alg.get_policy().output_std,
+                    rnd_weight=None,
                 )
-            stats = {"reward": mean_reward, "success": success, "collect_s": collect_time, "learn_s": learn_time,
-                     "episodes": float(len(successes))}
+            stats = {
+                "reward": mean_reward,
+                "success": success,
+                "collect_s": collect_time,
+                "learn_s": learn_time,
+                "episodes": float(len(successes)),
+            }
             bar.set_postfix(reward=f"{mean_reward:.1f}", success=f"{success:.2f}")
             if on_iteration is not None and is_main:
                 on_iteration(it, stats)

@@ -19,7 +19,6 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import numpy as np
 import torch
 import yaml
 
@@ -48,7 +47,10 @@ def build_rsl_config(config: TrainConfig, num_agents: int) -> dict[str, Any]:
     policy = config.policy
     groups = config.observation_groups
     if policy.variant in ("psd", "sd"):
-        distribution: dict[str, Any] = {"class_name": "pedsimkit.policies.rsl:CategoricalDistribution", "num_categories": 28}
+        distribution: dict[str, Any] = {
+            "class_name": "pedsimkit.policies.rsl:CategoricalDistribution",
+            "num_categories": 28,
+        }
     else:
         distribution = {"class_name": "GaussianDistribution", "init_std": policy.init_std, "std_type": "log"}
     model = {
@@ -159,16 +161,20 @@ def train(
         atomic_write_text(saved_config, yaml.safe_dump(resolved, sort_keys=False))
     seed = config.seed + rank
     torch.manual_seed(seed)
-    np.random.seed(seed)  # only for third-party code that still reads the global stream
     env_config = env_config_for(config)
     env_config.seed = seed
     env = RslRlNavEnv(env_config, device=device)
     rsl_cfg = build_rsl_config(config, env.num_envs)
-    runner = NavRunner(env, rsl_cfg, log_dir=str(run_dir / "tensorboard") if config.logging.tensorboard else None,
-                       device=device, checkpoint_extra={
-                           "pedsimkit_config": resolved,
-                           "observation_shapes": {k: list(v.shape[1:]) for k, v in env.get_observations().items()},
-                       })
+    runner = NavRunner(
+        env,
+        rsl_cfg,
+        log_dir=str(run_dir / "tensorboard") if config.logging.tensorboard else None,
+        device=device,
+        checkpoint_extra={
+            "pedsimkit_config": resolved,
+            "observation_shapes": {k: list(v.shape[1:]) for k, v in env.get_observations().items()},
+        },
+    )
     if resume and existing is not None:
         runner.load(str(existing))
     metrics_path = run_dir / "metrics.csv"
@@ -180,14 +186,28 @@ def train(
     def on_iteration(it: int, stats: dict[str, float]) -> None:
         last.update(stats)
         with open(metrics_path, "a", newline="") as handle:
-            csv.writer(handle).writerow([it, f"{stats['reward']:.4f}", f"{stats['success']:.4f}",
-                                        int(stats["episodes"]), f"{stats['collect_s']:.3f}", f"{stats['learn_s']:.3f}"])
+            csv.writer(handle).writerow(
+                [
+                    it,
+                    f"{stats['reward']:.4f}",
+                    f"{stats['success']:.4f}",
+                    int(stats["episodes"]),
+                    f"{stats['collect_s']:.3f}",
+                    f"{stats['learn_s']:.3f}",
+                ]
+            )
         if it % config.runner.save_interval == 0:
             _prune(checkpoint_dir, config.runner.keep_checkpoints)
 
-    runner.learn_with_progress(config.runner.iterations, checkpoint_dir, config.runner.save_interval,
-                               on_iteration=on_iteration, show_progress=show_progress and config.logging.progress_bar,
-                               rollout_threads=config.runner.rollout_threads, learn_threads=config.runner.learn_threads)
+    runner.learn_with_progress(
+        config.runner.iterations,
+        checkpoint_dir,
+        config.runner.save_interval,
+        on_iteration=on_iteration,
+        show_progress=show_progress and config.logging.progress_bar,
+        rollout_threads=config.runner.rollout_threads,
+        learn_threads=config.runner.learn_threads,
+    )
     final = latest_checkpoint(checkpoint_dir)
     if final is None:
         raise DataError(f"{checkpoint_dir}: training wrote no checkpoint")
@@ -197,4 +217,6 @@ def train(
         from pedsimkit.policies.ppo_policy import write_policy_file
 
         write_policy_file(final, policy_path)
-    return TrainResult(run_dir, policy_path, final, config.runner.iterations, float(last["success"]), float(last["reward"]))
+    return TrainResult(
+        run_dir, policy_path, final, config.runner.iterations, float(last["success"]), float(last["reward"])
+    )

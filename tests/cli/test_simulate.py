@@ -29,7 +29,7 @@ def test_csv_contract(tmp_path, cli):
     first = rows[1:4]
     assert [r[0] for r in first] == ["0", "0", "0"]
     assert [(r[2], r[3]) for r in first] == [("0", "pedestrian"), ("1", "pedestrian"), ("2", "robot")]
-    assert [float(v) for v in first[0][4:]] == [-4.0, 0.0, 0.0, 0.0]   # starts at rest
+    assert [float(v) for v in first[0][4:]] == [-4.0, 0.0, 0.0, 0.0]  # starts at rest
     last = rows[-3:]
     assert last[0][0] == "30" and float(last[0][1]) == pytest.approx(3.0)
     assert float(last[0][4]) > -4.0  # the ORCA pedestrian walked toward its goal
@@ -41,8 +41,19 @@ def test_generated_scenario_is_reproducible(tmp_path, cli):
     outs = []
     for name in ("a.csv", "b.csv"):
         out = tmp_path / name
-        result = cli("simulate", "--scenario", "random", "--behavior", "orca:0.5,sfm:0.5", "--steps", "40",
-                     "--seed", "4", "--out", str(out))
+        result = cli(
+            "simulate",
+            "--scenario",
+            "random",
+            "--behavior",
+            "orca:0.5,sfm:0.5",
+            "--steps",
+            "40",
+            "--seed",
+            "4",
+            "--out",
+            str(out),
+        )
         assert result.returncode == 0, result.stderr
         outs.append(out.read_text())
     assert outs[0] == outs[1]
@@ -54,10 +65,18 @@ def test_generated_scenario_is_reproducible(tmp_path, cli):
         ("pedestrians: [{position: [0, 0]}]\n", "pedestrians[0].goal: Field required"),
         ("pedestrians: [{position: [0, 0], goal: [1, x]}]\n", "pedestrians[0].goal"),
         ("pedestrians: [{position: [0, 0], goal: [1, 1], behavior: nope}]\n", "unknown behavior 'nope'"),
-        ("obstacles: [[[0, 0], [2, 0], [1, 0.5], [2, 2], [0, 2]]]\npedestrians: []\n", "obstacles[0]: polygon is not convex"),
-        ("obstacles: [[[0, 0], [1, 0], [1, 1]]]\npedestrians: [{position: [0.7, 0.3], goal: [5, 5]}]\n",
-         "pedestrians[0].position: the start (0.7, 0.3) overlaps obstacles[0]"),
-        ("pedestrians: [{position: [0, 0], goal: [5, 5]}, {position: [0.1, 0], goal: [5, 0]}]\n", "overlaps pedestrians[0]"),
+        (
+            "obstacles: [[[0, 0], [2, 0], [1, 0.5], [2, 2], [0, 2]]]\npedestrians: []\n",
+            "obstacles[0]: polygon is not convex",
+        ),
+        (
+            "obstacles: [[[0, 0], [1, 0], [1, 1]]]\npedestrians: [{position: [0.7, 0.3], goal: [5, 5]}]\n",
+            "pedestrians[0].position: the start (0.7, 0.3) overlaps obstacles[0]",
+        ),
+        (
+            "pedestrians: [{position: [0, 0], goal: [5, 5]}, {position: [0.1, 0], goal: [5, 0]}]\n",
+            "overlaps pedestrians[0]",
+        ),
         ("dt: -1\npedestrians: []\n", "dt: Input should be greater than 0"),
         ("pedestrians: [\n", "invalid YAML"),
     ],
@@ -91,7 +110,9 @@ def test_output_is_not_left_half_written(tmp_path, cli):
 
 def test_mean_speed_of_free_walkers(tmp_path, cli):
     scene = tmp_path / "free.yaml"
-    scene.write_text("pedestrians:\n  - {position: [0, 0], goal: [30, 0], behavior: constant-velocity, max_speed: 0.5}\n")
+    scene.write_text(
+        "pedestrians:\n  - {position: [0, 0], goal: [30, 0], behavior: constant-velocity, max_speed: 0.5}\n"
+    )
     out = tmp_path / "t.csv"
     result = cli("simulate", str(scene), "--steps", "20", "--out", str(out))
     assert result.returncode == 0

@@ -36,7 +36,9 @@ def test_bad_polygons_name_the_obstacle(poly, message):
 
 def test_start_inside_obstacle_is_rejected():
     scene = Scene(polygons=[square()], pedestrians=[PedestrianSpec((1.5, 1.5), (5, 5), "static")])
-    with pytest.raises(ScenarioError, match=re.escape("s.yaml: pedestrians[0].position: the start (1.5, 1.5) overlaps obstacles[0]")):
+    with pytest.raises(
+        ScenarioError, match=re.escape("s.yaml: pedestrians[0].position: the start (1.5, 1.5) overlaps obstacles[0]")
+    ):
         scene.validate("s.yaml")
 
 

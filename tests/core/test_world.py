@@ -52,7 +52,11 @@ def test_nan_command_is_an_error():
 
 def test_collision_classification():
     scene = Scene(
-        robots=[RobotSpec((0.0, 0.0), (5, 0)), RobotSpec((0.0, 3.0), (5, 3)), RobotSpec((3.0, -3.0), (3, 3), heading=np.pi / 2)],
+        robots=[
+            RobotSpec((0.0, 0.0), (5, 0)),
+            RobotSpec((0.0, 3.0), (5, 3)),
+            RobotSpec((3.0, -3.0), (3, 3), heading=np.pi / 2),
+        ],
         pedestrians=[PedestrianSpec((0.6, 0.0), (0.6, 0.0), "static")],
         polygons=[np.array([[0.3, 3.0], [1.0, 3.0], [1.0, 4.0], [0.3, 4.0]])],
         circles=[(3.0, -2.55, 0.2)],
@@ -65,8 +69,8 @@ def test_collision_classification():
     for _ in range(2):
         events = world.step(drive)
     assert events.robot_pedestrian[0, 0] and events.robot_pedestrian_index[0, 0] == 0
-    assert events.robot_obstacle[0, 1]          # touches the polygon edge
-    assert events.robot_obstacle[0, 2]          # drove into the circle
+    assert events.robot_obstacle[0, 1]  # touches the polygon edge
+    assert events.robot_obstacle[0, 2]  # drove into the circle
     assert not events.robot_robot.any()
 
 
@@ -96,7 +100,7 @@ def test_goal_modes():
         arrivals += world.step().pedestrian_arrived[0]
     p = world.state.pedestrians
     assert np.linalg.norm(p.position[0, 0] - [6.0, 2.0]) < 0.3
-    np.testing.assert_allclose(p.goal[0, 1], [2.0, 5.0])   # walking back to its start
+    np.testing.assert_allclose(p.goal[0, 1], [2.0, 5.0])  # walking back to its start
     assert np.linalg.norm(p.goal[0, 2] - [6.0, 8.0]) > 1.0  # took a new goal
     assert np.linalg.norm(p.goal[0, 2] - p.start[0, 2]) >= 3.0
     assert arrivals[1] == 1 and arrivals[2] == 1
@@ -115,7 +119,10 @@ def test_mixed_counts_are_padded_and_batched_equals_single():
     batch = World(copy.deepcopy(scenes), seed=1)
     assert batch.state.pedestrians.position.shape == (2, 2, 2)
     assert not batch.state.pedestrians.valid[0, 1]
-    singles = [World([copy.deepcopy(s)], rngs=[r]) for s, r in zip(scenes, World(copy.deepcopy(scenes), seed=1).rngs, strict=True)]
+    singles = [
+        World([copy.deepcopy(s)], rngs=[r])
+        for s, r in zip(scenes, World(copy.deepcopy(scenes), seed=1).rngs, strict=True)
+    ]
     for _ in range(20):
         batch.step(np.tile([0.4, 0.1], (2, 2, 1)))
         for single in singles:

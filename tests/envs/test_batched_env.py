@@ -71,7 +71,7 @@ def test_park_mode_restarts_a_scene_when_all_its_robots_are_done():
     env = make(robot_reset="park", max_episode_steps=5)
     first_goal = env.world.state.robots.goal.copy()
     for _ in range(5):
-        _, _, _, truncated, info = env.step(np.full(env.num_agents, 3))  # stand still -> time-out
+        _, _, _, truncated, _info = env.step(np.full(env.num_agents, 3))  # stand still -> time-out
     assert truncated.all()
     assert not np.array_equal(env.world.state.robots.goal, first_goal)  # new scenes
     assert env.world.state.robots.present[env.agent_env, env.agent_robot].all()
@@ -90,7 +90,7 @@ def test_continuous_actions_and_bad_actions():
 def test_bad_config_names_the_field():
     from pydantic import ValidationError
 
-    with pytest.raises(ValidationError, match="groups.0.count"):
+    with pytest.raises(ValidationError, match=r"groups\.0\.count"):
         EnvConfig.model_validate({"groups": [{"scenario": "random", "count": 0}]})
     with pytest.raises(ConfigError, match="unknown scenario 'randum'"):
         make(groups=[{"scenario": "randum"}])

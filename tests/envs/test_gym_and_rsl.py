@@ -25,7 +25,7 @@ def test_gym_episode_ends_and_needs_reset():
     env = CrowdNavEnv(scenario="empty", max_episode_steps=5)
     env.reset(seed=0)
     for _ in range(5):
-        *_, terminated, truncated, info = env.step(3)
+        *_, terminated, truncated, _info = env.step(3)
     assert truncated and not terminated
     with pytest.raises(gymnasium.error.ResetNeeded):
         env.step(3)
@@ -46,7 +46,9 @@ def test_gym_same_seed_same_observation():
 def test_rsl_vecenv_contract():
     from rsl_rl.env import VecEnv
 
-    cfg = EnvConfig.model_validate({"groups": [{"scenario": "random", "behavior": "orca", "count": 2}], "max_episode_steps": 20})
+    cfg = EnvConfig.model_validate(
+        {"groups": [{"scenario": "random", "behavior": "orca", "count": 2}], "max_episode_steps": 20}
+    )
     env = RslRlNavEnv(cfg)
     assert isinstance(env, VecEnv)
     assert env.num_envs == 4 and env.num_actions == 1 and env.max_episode_length == 20

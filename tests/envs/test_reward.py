@@ -24,7 +24,7 @@ def test_step_term_alone():
 
 
 def test_shaping_is_progress_times_eps2():
-    total, terms = reward_of(prev=3.0, now=2.94)
+    _total, terms = reward_of(prev=3.0, now=2.94)
     assert terms["shaping"] == pytest.approx(200 * 0.06)
     _, away = reward_of(prev=2.94, now=3.0)
     assert away["shaping"] == pytest.approx(-200 * 0.06)

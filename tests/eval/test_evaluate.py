@@ -55,7 +55,9 @@ def test_table2_and_fig5(tmp_path):
 
 def test_cli_contract(tmp_path, cli):
     out = tmp_path / "out.json"
-    result = cli("evaluate", "orca", "--scenario", "circular-orca", "--episodes", "12", "--seed", "1", "--json", str(out))
+    result = cli(
+        "evaluate", "orca", "--scenario", "circular-orca", "--episodes", "12", "--seed", "1", "--json", str(out)
+    )
     assert result.returncode == 0, result.stderr
     data = json.loads(out.read_text())
     for key in ["success_rate", "collision_rate", "timeout_rate", "extra_time", "angular_velocity_change", "episodes"]:

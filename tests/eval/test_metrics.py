@@ -6,18 +6,30 @@ from pedsimkit.eval.metrics import EpisodeRecord, mean_interval, summarize, wils
 
 
 def episode(outcome="success", time=10.0, straight=8.0, dw=0.5, strategy="orca", min_dist=0.8, **kw):
-    base = dict(scenario="s", seed=0, robot=0, outcome=outcome, steps=int(time * 10), time=time,
-                straight_line_time=straight, path_length=5.0, angular_velocity_change=dw,
-                min_pedestrian_distance=min_dist, intimate_fraction=0.0, personal_fraction=0.2,
-                involved_strategy=strategy, episode_return=100.0)
+    base = dict(
+        scenario="s",
+        seed=0,
+        robot=0,
+        outcome=outcome,
+        steps=int(time * 10),
+        time=time,
+        straight_line_time=straight,
+        path_length=5.0,
+        angular_velocity_change=dw,
+        min_pedestrian_distance=min_dist,
+        intimate_fraction=0.0,
+        personal_fraction=0.2,
+        involved_strategy=strategy,
+        episode_return=100.0,
+    )
     base.update(kw)
     return EpisodeRecord(**base)
 
 
 def test_hand_computed_episodes():
     eps = [
-        episode(time=10.0, straight=8.0, dw=0.4),          # extra 2.0
-        episode(time=9.0, straight=8.0, dw=0.6),           # extra 1.0
+        episode(time=10.0, straight=8.0, dw=0.4),  # extra 2.0
+        episode(time=9.0, straight=8.0, dw=0.6),  # extra 1.0
         episode("collision_pedestrian", strategy="sfm"),
         episode("timeout"),
     ]
@@ -34,8 +46,12 @@ def test_hand_computed_episodes():
 
 
 def test_breakdown_by_involved_strategy():
-    eps = [episode(strategy="orca"), episode(strategy="orca", outcome="timeout"),
-           episode("collision_pedestrian", strategy="sfm"), episode(strategy="sfm")]
+    eps = [
+        episode(strategy="orca"),
+        episode(strategy="orca", outcome="timeout"),
+        episode("collision_pedestrian", strategy="sfm"),
+        episode(strategy="sfm"),
+    ]
     s = summarize(eps)
     assert set(s.by_strategy) == {"orca", "sfm"}
     assert s.by_strategy["orca"].mean("success_rate") == 0.5

@@ -37,8 +37,14 @@ VALID_SCENARIO = {
 }
 
 JUNK = st.one_of(
-    st.none(), st.booleans(), st.integers(-10**6, 10**6), st.floats(allow_nan=True, allow_infinity=True),
-    st.text(max_size=8), st.lists(st.floats(-20, 20), max_size=4), st.just({}), st.just([[0, 0], [1, 1]]),
+    st.none(),
+    st.booleans(),
+    st.integers(-(10**6), 10**6),
+    st.floats(allow_nan=True, allow_infinity=True),
+    st.text(max_size=8),
+    st.lists(st.floats(-20, 20), max_size=4),
+    st.just({}),
+    st.just([[0, 0], [1, 1]]),
 )
 
 
@@ -121,12 +127,49 @@ def test_training_configs(tmp_path_factory, data):
         assert str(exc).startswith(str(path)) and "\n" not in str(exc)
 
 
-COMMANDS = ["simulate", "evaluate", "train", "export", "plugins", "import-bag", "convert-trajectories", "validate", "view"]
-ARGS = st.lists(st.one_of(
-    st.sampled_from(["--steps", "--scenario", "--behavior", "--episodes", "--seed", "--out", "--json", "-x", "--kind",
-                     "orca", "random", "nope", "-1", "0", "1e9", "nan", "/nonexistent/x.yaml", "configs/smoke.yaml",
-                     "--iterations", "--batch", "--rate", "--list"]),
-    st.text(alphabet="abc-_./0123", max_size=6)), max_size=6)
+COMMANDS = [
+    "simulate",
+    "evaluate",
+    "train",
+    "export",
+    "plugins",
+    "import-bag",
+    "convert-trajectories",
+    "validate",
+    "view",
+]
+ARGS = st.lists(
+    st.one_of(
+        st.sampled_from(
+            [
+                "--steps",
+                "--scenario",
+                "--behavior",
+                "--episodes",
+                "--seed",
+                "--out",
+                "--json",
+                "-x",
+                "--kind",
+                "orca",
+                "random",
+                "nope",
+                "-1",
+                "0",
+                "1e9",
+                "nan",
+                "/nonexistent/x.yaml",
+                "configs/smoke.yaml",
+                "--iterations",
+                "--batch",
+                "--rate",
+                "--list",
+            ]
+        ),
+        st.text(alphabet="abc-_./0123", max_size=6),
+    ),
+    max_size=6,
+)
 
 
 @settings(max_examples=EXAMPLES["cli"], deadline=None, derandomize=True, suppress_health_check=list(HealthCheck))
@@ -164,9 +207,16 @@ def checkpoint(tmp_path_factory) -> bytes:
     from pedsimkit.policies.trainer import train
 
     run = tmp_path_factory.mktemp("run")
-    cfg = load_train_config(REPO / "configs" / "smoke.yaml", {
-        "runner.iterations": 1, "runner.transitions_per_update": 64, "logging.progress_bar": False,
-        "logging.tensorboard": False, "env.groups": [{"scenario": "empty", "behavior": "static", "count": 2}]})
+    cfg = load_train_config(
+        REPO / "configs" / "smoke.yaml",
+        {
+            "runner.iterations": 1,
+            "runner.transitions_per_update": 64,
+            "logging.progress_bar": False,
+            "logging.tensorboard": False,
+            "env.groups": [{"scenario": "empty", "behavior": "static", "count": 2}],
+        },
+    )
     train(cfg, run / "r")
     return (run / "r" / "policy.pt").read_bytes()
 

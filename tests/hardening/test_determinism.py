@@ -19,7 +19,8 @@ strategy = sys.argv[1]
 cfg = EnvConfig.model_validate({"groups": [
     {"scenario": "random", "behavior": strategy, "count": 3},
     {"scenario": "circular", "behavior": strategy, "count": 2}], "max_episode_steps": 40, "seed": 17,
-    "sensors": {"sensor-map": {"laser": {"noise_std": 0.02}}, "ped-map": {"tracker": {"position_noise_std": 0.05, "drop_probability": 0.1}}, "goal": {}}})
+    "sensors": {"sensor-map": {"laser": {"noise_std": 0.02}},
+                "ped-map": {"tracker": {"position_noise_std": 0.05, "drop_probability": 0.1}}, "goal": {}}})
 env = CrowdNavVecEnv(cfg)
 rng = np.random.default_rng(3)
 digest = hashlib.sha256()
@@ -52,8 +53,9 @@ def test_mixture_within_process_and_different_seed_differs():
     from pedsimkit.envs import CrowdNavVecEnv, EnvConfig
 
     def trace(seed: int) -> str:
-        cfg = EnvConfig.model_validate({"groups": [{"scenario": "random", "behavior": {"orca": 0.5, "sfm": 0.5}, "count": 4}],
-                                        "seed": seed})
+        cfg = EnvConfig.model_validate(
+            {"groups": [{"scenario": "random", "behavior": {"orca": 0.5, "sfm": 0.5}, "count": 4}], "seed": seed}
+        )
         env = CrowdNavVecEnv(cfg)
         rng = np.random.default_rng(0)
         digest = hashlib.sha256()

@@ -47,7 +47,9 @@ def site(tmp_path_factory) -> Path:
     info = site / "faulty_strategies-0.3.dist-info"
     info.mkdir()
     (info / "METADATA").write_text("Metadata-Version: 2.1\nName: faulty-strategies\nVersion: 0.3\n")
-    (info / "entry_points.txt").write_text("[pedsimkit]\nfaulty = tmp_faulty_plugin\nbroken-import = tmp_broken_import\n")
+    (info / "entry_points.txt").write_text(
+        "[pedsimkit]\nfaulty = tmp_faulty_plugin\nbroken-import = tmp_broken_import\n"
+    )
     (site / "tmp_faulty_plugin.py").write_text(MODULE.format(faults=FAULTS))
     (site / "tmp_broken_import.py").write_text("import a_module_that_does_not_exist\n")
     return site
@@ -55,17 +57,20 @@ def site(tmp_path_factory) -> Path:
 
 def run(site: Path, *args: str) -> subprocess.CompletedProcess[str]:
     env = {**os.environ, "PYTHONPATH": f"{site}{os.pathsep}{os.environ.get('PYTHONPATH', '')}"}
-    return subprocess.run([sys.executable, "-m", "pedsimkit.cli.main", *args], capture_output=True, text=True,
-                          env=env, timeout=300)
+    return subprocess.run(
+        [sys.executable, "-m", "pedsimkit.cli.main", *args], capture_output=True, text=True, env=env, timeout=300
+    )
 
 
 def scene(tmp_path: Path, behavior: str) -> Path:
     path = tmp_path / f"{behavior}.yaml"
-    path.write_text(textwrap.dedent(f"""\
+    path.write_text(
+        textwrap.dedent(f"""\
         pedestrians:
           - {{position: [0, 0], goal: [5, 0], behavior: {behavior}}}
           - {{position: [0, 3], goal: [5, 3], behavior: orca}}
-        """))
+        """)
+    )
     return path
 
 

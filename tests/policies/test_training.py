@@ -109,7 +109,10 @@ def test_export_matches_torch(tmp_path, variant, cli):
         ({"runner.iteration": 3}, "runner.iteration: Extra inputs are not permitted"),
         ({"env.action": "continuous"}, "policy.variant 'psd' needs env.action 'discrete'"),
         ({"algorithm.schedule": "adaptive"}, "set critic_learning_rate to null"),
-        ({"env.groups": [{"scenario": "random", "count": 0}]}, "env.groups.0.count: Input should be greater than or equal to 1"),
+        (
+            {"env.groups": [{"scenario": "random", "count": 0}]},
+            "env.groups.0.count: Input should be greater than or equal to 1",
+        ),
     ],
 )
 def test_config_errors_name_the_field(overrides, message):
