@@ -32,9 +32,7 @@ def simulated(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, str]:
     name = registered_strategies("sfm", "orca", "constant-velocity")[0]
     tmp = tmp_path_factory.mktemp("sim")
     args = ["simulate", "--scenario", "random", "--behavior", name, "--steps", "40", "--seed", "1"]
-    done = run_cli(
-        *args, "--out", str(tmp / "a.csv"), "--rrd", str(tmp / "run.rrd"), "--png", str(tmp / "run.png")
-    )
+    done = run_cli(*args, "--out", str(tmp / "a.csv"), "--rrd", str(tmp / "run.rrd"), "--png", str(tmp / "run.png"))
     assert done.returncode == 0, done.stderr
     plain = run_cli(*args, "--out", str(tmp / "b.csv"))
     assert plain.returncode == 0, plain.stderr
@@ -153,9 +151,7 @@ def test_view_web_serves_on_loopback(simulated):
         if status is None:
             proc.kill()
             output = proc.communicate(timeout=10)[0]
-            pytest.skip(
-                f"the web viewer did not start here: {output.strip().splitlines()[-1:] or proc.returncode}"
-            )
+            pytest.skip(f"the web viewer did not start here: {output.strip().splitlines()[-1:] or proc.returncode}")
         assert status == 200
         # Bound to the loopback interface only (no wildcard listener).
         if shutil.which("ss"):
@@ -175,3 +171,28 @@ def test_view_web_serves_on_loopback(simulated):
     # The viewer was the process itself (exec), so nothing is left listening.
     with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
         s.bind(("127.0.0.1", web_port))
+
+
+def test_same_seed_gives_the_same_recording(simulated, tmp_path):
+    tmp, name = simulated
+    from pedsimkit.viz.viewer import rerun_binary
+
+    args = ["simulate", "--scenario", "random", "--behavior", name, "--steps", "40", "--seed", "1"]
+    assert run_cli(*args, "--rrd", str(tmp_path / "again.rrd")).returncode == 0
+    # rerun's own comparison (ignores nothing relevant: wall-clock timelines are off, ids are fixed).
+    same = subprocess.run(
+        [rerun_binary(), "rrd", "compare", "--unordered", str(tmp / "run.rrd"), str(tmp_path / "again.rrd")],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert same.returncode == 0, same.stdout + same.stderr
+    other = ["simulate", "--scenario", "random", "--behavior", name, "--steps", "40", "--seed", "2"]
+    assert run_cli(*other, "--rrd", str(tmp_path / "other.rrd")).returncode == 0
+    differ = subprocess.run(
+        [rerun_binary(), "rrd", "compare", "--unordered", str(tmp / "run.rrd"), str(tmp_path / "other.rrd")],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert differ.returncode != 0

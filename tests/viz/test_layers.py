@@ -12,9 +12,7 @@ from pedsimkit.viz._panels import MAP_CHANNELS, map_channels, render_channel
 from pedsimkit.viz.colors import ROBOT_COLOR, diverging_rgb, grey_u8, pack_rgba, strategy_color
 
 
-def _reference_trail(
-    history: list[np.ndarray], moving: list[np.ndarray], stride: int, agent: int
-) -> np.ndarray:
+def _reference_trail(history: list[np.ndarray], moving: list[np.ndarray], stride: int, agent: int) -> np.ndarray:
     """One agent's strip, naively: its points on sample frames, its first frame and the frame it left."""
     kept = []
     for t, m in enumerate(moving):
@@ -89,9 +87,7 @@ def test_column_store_rejects_inconsistent_rows(tmp_path):
     store = ColumnStore()
     store.instances("a", rr.Points3D, 0, positions=np.zeros((2, 3), np.float32), radii=np.ones(2, np.float32))
     with pytest.raises(ValueError, match="different instance counts"):
-        store.instances(
-            "a", rr.Points3D, 1, positions=np.zeros((2, 3), np.float32), radii=np.ones(3, np.float32)
-        )
+        store.instances("a", rr.Points3D, 1, positions=np.zeros((2, 3), np.float32), radii=np.ones(3, np.float32))
     with pytest.raises(ValueError, match="differ from earlier rows"):
         store.instances("a", rr.Points3D, 1, positions=np.zeros((2, 3), np.float32))
     with pytest.raises(ValueError, match="logged as Points3D"):

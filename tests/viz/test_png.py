@@ -51,9 +51,7 @@ def test_png_decodes_with_the_requested_size_and_colours(tmp_path):
 def test_trace_from_recorded_positions(tmp_path):
     trace = _episode(10)
     again = EpisodeTrace.from_positions(
-        World(
-            [make_scene("random", np.random.default_rng(2), trace.strategies[0] or "static")], seed=2
-        ).state,
+        World([make_scene("random", np.random.default_rng(2), trace.strategies[0] or "static")], seed=2).state,
         trace.pedestrian_xy,
         trace.robot_xy,
     )

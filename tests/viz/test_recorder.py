@@ -59,9 +59,7 @@ def test_world_entities_have_one_row_per_frame(world_recording):
     assert entities["/env0/world/trails/pedestrians"].steps == list(range(0, STEPS + 1, stride))
     assert set(range(0, STEPS + 1, stride)) <= set(entities["/env0/world/trails/robots"].steps)
     # sim_time: exact multiples of dt, in nanoseconds.
-    assert entities["/env0/world/pedestrians"].column("sim_time") == [
-        t * 100_000_000 for t in range(STEPS + 1)
-    ]
+    assert entities["/env0/world/pedestrians"].column("sim_time") == [t * 100_000_000 for t in range(STEPS + 1)]
     # Static scene geometry is logged once, at the first frame.
     for path in ["/env0/world/bounds", "/env0/world/obstacles/polygons", "/env0/world/obstacles/circles"]:
         assert entities[path].steps == [0], path
@@ -119,12 +117,8 @@ def test_debug_layer_draws_the_strategy_internals(tmp_path, strategy, keys):
         assert entities[path].steps == [1, 2, 3, 4, 5], path
         row = entities[path].rows[-1]
         scale = 1.0 if "velocity" in key else RecorderConfig().force_scale
-        np.testing.assert_allclose(
-            xy(row["Arrows3D:vectors"]), info[key][0, mine] * scale, rtol=1e-5, atol=1e-6
-        )
-        np.testing.assert_allclose(
-            xy(row["Arrows3D:origins"]), world.state.pedestrians.position[0, mine], atol=1e-5
-        )
+        np.testing.assert_allclose(xy(row["Arrows3D:vectors"]), info[key][0, mine] * scale, rtol=1e-5, atol=1e-6)
+        np.testing.assert_allclose(xy(row["Arrows3D:origins"]), world.state.pedestrians.position[0, mine], atol=1e-5)
 
 
 def test_collision_and_arrival_become_text_and_markers(tmp_path):
@@ -212,9 +206,7 @@ def test_env_step_records_maps_rewards_and_policy(tmp_path):
         bars = entities[f"{base}/policy/action_probs"].rows[-1]["BarChart:values"][0]
         assert bars["shape"] == [28]
         np.testing.assert_allclose(bars["buffer"], probs[a], rtol=1e-6)
-        np.testing.assert_allclose(
-            entities[f"{base}/policy/value"].rows[-1]["Scalars:scalars"], [2 * reward[a]]
-        )
+        np.testing.assert_allclose(entities[f"{base}/policy/value"].rows[-1]["Scalars:scalars"], [2 * reward[a]])
     scans = [p for p in entities if p.startswith("/env1/world/scans/")]
     assert scans, "the sensor map's laser returns are drawn"
 
@@ -261,9 +253,7 @@ def test_bad_settings_are_one_line_errors(tmp_path):
     world = World([make_scene("empty", np.random.default_rng(0), registered_strategies("static")[0])])
     with (
         Recorder(tmp_path / "x.rrd", RecorderConfig(envs=[0, 3])) as rec,
-        pytest.raises(
-            ConfigError, match=re.escape("recorder: envs [3] are not in the batch of 1 environments")
-        ),
+        pytest.raises(ConfigError, match=re.escape("recorder: envs [3] are not in the batch of 1 environments")),
     ):
         rec.log_world(world)
     with pytest.raises(ConfigError, match=re.escape("the directory")):

@@ -45,9 +45,7 @@ def read_rrd(path: Path) -> dict[str, Entity]:
         columns = {}
         for n in names:
             col = batch.column(n)
-            columns[n] = (
-                col.cast(pa.int64()).to_pylist() if pa.types.is_duration(col.type) else col.to_pylist()
-            )
+            columns[n] = col.cast(pa.int64()).to_pylist() if pa.types.is_duration(col.type) else col.to_pylist()
         entity = out[chunk.entity_path]
         for i in range(chunk.num_rows):
             row = {n: columns[n][i] for n in names}
