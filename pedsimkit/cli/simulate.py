@@ -117,9 +117,7 @@ def trajectories_csv(rows: np.ndarray, dt: float, num_pedestrians: int) -> str:
 
 
 def simulate(
-    scenario_file: Annotated[
-        Path | None, typer.Argument(help="a scenario file (.yaml); or use --scenario")
-    ] = None,
+    scenario_file: Annotated[Path | None, typer.Argument(help="a scenario file (.yaml); or use --scenario")] = None,
     scenario: Annotated[
         str, typer.Option(help="a generated scenario: random, circular, robots-circular, corridor, empty")
     ] = "",
@@ -130,9 +128,7 @@ def simulate(
     steps: Annotated[int, typer.Option(min=1, help="number of steps")] = 200,
     seed: Annotated[int, typer.Option(help="random seed (same seed, same run)")] = 0,
     dt: Annotated[float, typer.Option(help="time step in s (default: the file's dt, else 0.1)")] = 0.0,
-    out: Annotated[
-        Path | None, typer.Option(help="write trajectories as CSV (step,time,id,kind,x,y,vx,vy)")
-    ] = None,
+    out: Annotated[Path | None, typer.Option(help="write trajectories as CSV (step,time,id,kind,x,y,vx,vy)")] = None,
     policy: Annotated[str, typer.Option(help="robot policy plug-in")] = "straight",
     rrd: Annotated[Path | None, typer.Option(help="record the run for `pedsimkit view` (rerun .rrd)")] = None,
     png: Annotated[Path | None, typer.Option(help="draw the trajectories as a PNG picture")] = None,
