@@ -15,7 +15,7 @@ appears, after it ends) the pedestrian stands. Once any robot's centre comes wit
 (until the environment is reset): the base sees a view of the world in which that pedestrian's goal
 is its track's last position in the window and its ``max_speed`` its preferred (median walking)
 speed. Pedestrians of this strategy beyond the window's track count have no recording and are the
-base's from the start, with their own goal and speed.
+base's from the start, with their own goal and speed (without a ``dataset``, all of them are).
 
 :func:`pedsimkit.eval.validate.replay_scene` builds scenes whose pedestrians start on their tracks
 and enter and leave the scene at their recorded times (``appear_time`` / ``leave_time``).
@@ -89,6 +89,10 @@ def recorded_tracks(path: str | Path) -> RecordedTracks:
     except OSError:
         raise DataError(f"{p}: no such dataset file") from None
     return _load_tracks(str(p.resolve()), stat.st_mtime_ns, stat.st_size)
+
+
+_NO_TRACKS = RecordedTracks("", np.zeros(0), np.zeros((0, 0), np.int64), np.zeros((0, 0, 2)))
+"""A recording without frames: every window is empty."""
 
 
 @dataclass(frozen=True)
@@ -234,7 +238,9 @@ class ReplayParams(BaseModel):
 
     model_config = ConfigDict(extra="forbid")
 
-    dataset: str | None = Field(None, description="replay dataset (.npz from pedsimkit import-bag); required")
+    dataset: str | None = Field(
+        None, description="replay dataset (.npz from pedsimkit import-bag); None: no tracks, all pedestrians the base's"
+    )
     windows: list[float] = Field(
         default_factory=lambda: [0.0],
         description="t0 of each environment's window, s of dataset time (one per environment, or one for all)",
@@ -275,12 +281,8 @@ class Replay(Behavior):
 
     def __init__(self, params: Mapping[str, Any] | None = None) -> None:
         super().__init__(params)
-        if not self.params.dataset:
-            raise ConfigError(
-                "behavior 'replay': params.dataset is required: the path of a replay dataset "
-                "(.npz written by pedsimkit import-bag)"
-            )
-        self.tracks = recorded_tracks(self.params.dataset)
+        # Without a recording every pedestrian is beyond the (zero) tracks of its window: the base's.
+        self.tracks = recorded_tracks(self.params.dataset) if self.params.dataset else _NO_TRACKS
         self._base = get_registry().behavior(self.params.base, self.params.base_params)
         self._windows: dict[float, TrackWindow] = {}
         self._packed: _Packed | None = None

@@ -31,6 +31,7 @@ COMMAND_MODULES = [
     "pedsimkit.cli.bags",
     "pedsimkit.cli.train",
     "pedsimkit.cli.evaluate",
+    "pedsimkit.cli.validate",
     "pedsimkit.cli.reproduce",
     "pedsimkit.cli.view",
 ]
