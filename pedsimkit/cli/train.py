@@ -19,6 +19,7 @@ def train(
     seed: int | None = typer.Option(None, help="override seed"),
     device: str | None = typer.Option(None, help="override device (cpu, cuda, cuda:1)"),
     quiet: bool = typer.Option(False, "--quiet", help="no progress bar"),
+    rrd: Path | None = typer.Option(None, help="rerun recording of the training curves and evaluation episodes"),
 ) -> None:
     """Train a map-based PPO policy (progress bar, TensorBoard, atomic checkpoints, --resume)."""
     from pedsimkit.policies.config import load_train_config
@@ -31,6 +32,9 @@ def train(
         overrides["seed"] = seed
     if device is not None:
         overrides["device"] = device
+    if rrd is not None:
+        overrides["logging.rrd"] = str(rrd)
+        overrides.setdefault("logging.rrd_episode_every", 1)
     cfg = load_train_config(config, overrides)
     if cfg.device.startswith("cuda"):
         import torch

@@ -97,6 +97,10 @@ class LoggingConfig(BaseModel):
 
     tensorboard: bool = True
     progress_bar: bool = True
+    rrd: str | None = Field(None, description="rerun recording of the training curves (and evaluation episodes)")
+    rrd_episode_every: int = Field(
+        0, ge=0, description="record one evaluation episode (random-orca) at every n-th checkpoint; 0: none"
+    )
 
 
 class TrainConfig(BaseModel):

@@ -114,6 +114,43 @@ class TrainResult:
     final_reward: float
 
 
+def _training_recorder(config: TrainConfig, resume: bool) -> Any:
+    """The rerun recorder of ``logging.rrd`` (a resumed run writes ``<name>.resumed-<n>.rrd`` beside it)."""
+    if not config.logging.rrd:
+        return None
+    from pedsimkit.viz import RecorderConfig, open_recorder
+
+    path = Path(config.logging.rrd)
+    if resume and path.exists():
+        n = 1
+        while (candidate := path.with_name(f"{path.stem}.resumed-{n}{path.suffix}")).exists():
+            n += 1
+        path = candidate
+    return open_recorder(path, RecorderConfig(envs=[0]), recording_id=f"train-{config.name}")
+
+
+def _record_episode(recorder: Any, runner: Any, iteration: int, checkpoint_dir: Path) -> None:
+    """One random-orca episode of the current policy, on the recording's ``iteration`` timeline."""
+    from pedsimkit.eval.runner import EVAL_SCENARIOS, evaluate
+    from pedsimkit.policies.ppo_plugin import PPOPolicy
+
+    checkpoint = checkpoint_dir / f"model_{iteration}.pt"
+    if not checkpoint.exists():
+        runner.save(str(checkpoint))
+    policy = PPOPolicy({"checkpoint": str(checkpoint)})
+    recorder.set_iteration(iteration)
+    recorder.begin_episode(f"evaluation episode after iteration {iteration}")
+    evaluate(
+        policy,
+        EVAL_SCENARIOS["random-orca"],
+        episodes=2,
+        seed=iteration,
+        batch=1,
+        on_step=lambda env, obs, commands, info: recorder.log_env_step(env, obs, None, info),
+    )
+    recorder.set_iteration(None)
+
+
 def _rank() -> tuple[int, int, int]:
     return int(os.getenv("WORLD_SIZE", "1")), int(os.getenv("RANK", "0")), int(os.getenv("LOCAL_RANK", "0"))
 
@@ -153,9 +190,12 @@ def train(
     if rank == 0:
         checkpoint_dir.mkdir(parents=True, exist_ok=True)
         if resume and saved_config.is_file():
+            # What may change on resume: the total iterations and where the logs go.
             previous = yaml.safe_load(saved_config.read_text())
             previous.get("runner", {}).pop("iterations", None)
-            current = {**resolved, "runner": {k: v for k, v in resolved["runner"].items() if k != "iterations"}}
+            previous.pop("logging", None)
+            current = {k: v for k, v in resolved.items() if k != "logging"}
+            current["runner"] = {k: v for k, v in resolved["runner"].items() if k != "iterations"}
             if previous != current:
                 raise ConfigError(f"{saved_config}: the config differs from the one this run started with")
         atomic_write_text(saved_config, yaml.safe_dump(resolved, sort_keys=False))
@@ -182,9 +222,15 @@ def train(
     if rank == 0 and fresh_metrics:
         metrics_path.write_text("iteration,mean_reward,success_rate,episodes,collect_s,learn_s\n")
     last = {"success": math.nan, "reward": math.nan}
+    recorder = _training_recorder(config, resume) if rank == 0 else None
 
     def on_iteration(it: int, stats: dict[str, float]) -> None:
         last.update(stats)
+        if recorder is not None:
+            recorder.log_scalars({k: v for k, v in stats.items() if math.isfinite(v)}, iteration=it)
+            every = config.logging.rrd_episode_every
+            if every and it % (config.runner.save_interval * every) == 0 and it > 0:
+                _record_episode(recorder, runner, it, checkpoint_dir)
         with open(metrics_path, "a", newline="") as handle:
             csv.writer(handle).writerow(
                 [
@@ -208,6 +254,8 @@ def train(
         rollout_threads=config.runner.rollout_threads,
         learn_threads=config.runner.learn_threads,
     )
+    if recorder is not None:
+        recorder.close()
     final = latest_checkpoint(checkpoint_dir)
     if final is None:
         raise DataError(f"{checkpoint_dir}: training wrote no checkpoint")

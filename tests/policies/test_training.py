@@ -138,3 +138,18 @@ def test_cli_train_and_bad_config(tmp_path, cli):
     assert result.returncode == 2
     assert result.stderr.strip().startswith(f"error: {bad}: runner.iterations")
     assert "Traceback" not in result.stderr
+
+
+def test_training_curves_and_evaluation_episode_in_rerun(tmp_path):
+    from rerun.chunk import RrdReader
+
+    rrd = tmp_path / "train.rrd"
+    config = tiny(tmp_path, iterations=5, **{"logging.rrd": str(rrd), "logging.rrd_episode_every": 1})
+    train(config, tmp_path / "run")
+    entities, timelines = set(), set()
+    for chunk in RrdReader(str(rrd)).stream().to_chunks():
+        entities.add(chunk.entity_path)
+        timelines |= set(chunk.timeline_names)
+    assert any(e.startswith("/train/") for e in entities), entities
+    assert "iteration" in timelines
+    assert any("/world/" in e for e in entities)  # the evaluation episode after iteration 2 and 4
