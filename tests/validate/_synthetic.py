@@ -54,6 +54,10 @@ def make_dataset(
                     span = (min(k + 1, t_count - 1) - max(k - 1, 0)) / rate_hz
                     velocities[k, slot] = (ahead - behind) / span
                 slot += 1
+    if robot_velocity is None and t_count == 0:
+        robot_velocity = np.zeros((0, 2))
+    if goal is None and t_count == 0:
+        goal = np.zeros((0, 3))
     if robot_velocity is None:
         step = np.diff(pose[:, :2], axis=0, append=pose[-1:, :2]) * rate_hz
         forward = np.sum(step * np.stack([np.cos(pose[:, 2]), np.sin(pose[:, 2])], axis=-1), axis=-1)
