@@ -132,3 +132,21 @@ def test_config_errors() -> None:
         ReplayConfig(window=-1.0)
     with pytest.raises(ConfigError, match=re.escape("--trigger-radius: must be >= 0 m")):
         ReplayConfig(trigger_radius=float("nan"))
+
+
+def test_bounds_delay_entries_and_reject_a_robot_outside(tmp_path: Path) -> None:
+    from pedsimkit.errors import ScenarioError
+
+    tracks = {1: line_track(60, (-2.05, 1.0), (1.0, 0.0)), 2: line_track(60, (20.0, 1.0), (0.0, 0.0))}
+    path = _save(tmp_path, "b.npz", straight_robot(60, 0.0, start=(1.0, 2.0)), tracks)
+    window = window_tracks(recorded_tracks(path), 0.0, 5.0, 0.1)
+    bounds = (0.0, 0.0, 6.0, 4.0)
+    scene = replay_scene(window, RobotSpec((1.0, 2.0), (5.0, 2.0)), bounds=bounds)
+    scene.validate()
+    # Track 1 walks in from x = -2.05: it enters once its disc is inside (x >= 0.3: 0.35 m after 2.4 s);
+    # track 2 never is, and stays out of the scene.
+    first, never = scene.pedestrians
+    assert first.appear_time == pytest.approx(2.4) and first.position == pytest.approx((0.35, 1.0))
+    assert never.appear_time > never.leave_time - 0.1 and never.appear_time < never.leave_time
+    with pytest.raises(ScenarioError, match=re.escape("robots[0].position: the start (1, 2) overlaps the bounds")):
+        replay_scene(window, RobotSpec((1.0, 2.0), (5.0, 2.0)), bounds=(2.0, 0.0, 6.0, 4.0)).validate("w")
