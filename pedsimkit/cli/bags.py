@@ -30,9 +30,7 @@ def _print_topics(bags: list[Path]) -> None:
     from pedsimkit.io import list_topics
 
     topics, warnings = list_topics(bags)
-    rows = [
-        (t.name, t.msgtype, str(t.count), t.source if not t.decodable else f"ok ({t.source})") for t in topics
-    ]
+    rows = [(t.name, t.msgtype, str(t.count), t.source if not t.decodable else f"ok ({t.source})") for t in topics]
     heads = ("topic", "type", "messages", "decoding")
     widths = [max([len(h)] + [len(r[i]) for r in rows]) for i, h in enumerate(heads)]
     typer.echo("  ".join(f"{h:<{w}}" for h, w in zip(heads, widths, strict=True)).rstrip())
@@ -46,9 +44,7 @@ def _print_summary(result: ImportResult) -> None:
     """What an import made, one line per part."""
     d, sel = result.dataset, result.selection
     typer.echo(f"frames      {len(d)} ({d.time[-1]:.1f} s, clock {d.meta['clock']})")
-    typer.echo(
-        f"tracks      {sel.tracks[0] if sel.tracks else 'none'} ({int(d.track_mask.sum())} track samples)"
-    )
+    typer.echo(f"tracks      {sel.tracks[0] if sel.tracks else 'none'} ({int(d.track_mask.sum())} track samples)")
     typer.echo(f"lasers      {', '.join(sel.lasers) or 'none'} ({int(d.has_laser.sum())} frames with a scan)")
     typer.echo(f"robot pose  {d.meta['robot_pose_source']}; velocity: {d.meta['robot_velocity_source']}")
     typer.echo(f"cmd_vel     {sel.cmd_vel[0] if sel.cmd_vel else 'none'}")
@@ -56,13 +52,9 @@ def _print_summary(result: ImportResult) -> None:
 
 
 def import_bag_cmd(
-    bags: Annotated[
-        list[Path], typer.Argument(help="ROS1 .bag files, or one ROS2 bag (directory, .db3 or .mcap)")
-    ],
+    bags: Annotated[list[Path], typer.Argument(help="ROS1 .bag files, or one ROS2 bag (directory, .db3 or .mcap)")],
     out: Annotated[Path | None, typer.Option("--out", help="dataset to write (.npz)")] = None,
-    list_only: Annotated[
-        bool, typer.Option("--list", help="only list the topics (name, type, count)")
-    ] = False,
+    list_only: Annotated[bool, typer.Option("--list", help="only list the topics (name, type, count)")] = False,
     tracks_topic: Annotated[
         str | None,
         typer.Option(help="track topic (SPENCER TrackedPersons, pedsim AgentStates, people_msgs/People)"),
@@ -71,9 +63,7 @@ def import_bag_cmd(
         list[str] | None,
         typer.Option(help="LaserScan topic; repeat for several (default: all but echo1/echo2)"),
     ] = None,
-    no_laser: Annotated[
-        bool, typer.Option("--no-laser", help="ignore laser scans (sensor maps stay zero)")
-    ] = False,
+    no_laser: Annotated[bool, typer.Option("--no-laser", help="ignore laser scans (sensor maps stay zero)")] = False,
     odom_topic: Annotated[
         str | None, typer.Option(help="nav_msgs/Odometry topic (pose if tf lacks it; velocity)")
     ] = None,
@@ -85,32 +75,21 @@ def import_bag_cmd(
     base_frame: Annotated[str, typer.Option(help="robot frame id")] = "base_footprint",
     rate: Annotated[float, typer.Option(help="frames per second (0: one frame per track message)")] = 10.0,
     goal_horizon: Annotated[float, typer.Option(help="local target: the robot pose this many s ahead")] = 2.0,
-    max_age: Annotated[
-        float, typer.Option(help="ignore tracks, scans, commands older than this at a frame, s")
-    ] = 0.5,
-    tf_tolerance: Annotated[
-        float, typer.Option(help="clamp transforms this far outside their range, s")
-    ] = 0.1,
-    keep_occluded: Annotated[
-        bool, typer.Option(help="draw tracks flagged occluded in the pedestrian map")
-    ] = False,
-    relative_velocity: Annotated[
-        bool, typer.Option(help="pedestrian-map velocities relative to the robot")
-    ] = False,
+    max_age: Annotated[float, typer.Option(help="ignore tracks, scans, commands older than this at a frame, s")] = 0.5,
+    tf_tolerance: Annotated[float, typer.Option(help="clamp transforms this far outside their range, s")] = 0.1,
+    keep_occluded: Annotated[bool, typer.Option(help="draw tracks flagged occluded in the pedestrian map")] = False,
+    relative_velocity: Annotated[bool, typer.Option(help="pedestrian-map velocities relative to the robot")] = False,
     pedestrian_radius: Annotated[float, typer.Option(help="pedestrian disc radius in the map, m")] = 0.3,
     velocity_scale: Annotated[
         float | None, typer.Option(help="m/s mapped to 1 in the pedestrian map (default 0.5; relative 1.1)")
     ] = None,
-    footprint_radius: Annotated[
-        float, typer.Option(help="robot footprint in the sensor map, m (0: none)")
-    ] = 0.17,
-    inflation_radius: Annotated[
-        float, typer.Option(help="also mark sensor-map cells this close to a hit, m")
-    ] = 0.0,
+    footprint_radius: Annotated[float, typer.Option(help="robot footprint in the sensor map, m (0: none)")] = 0.17,
+    inflation_radius: Annotated[float, typer.Option(help="also mark sensor-map cells this close to a hit, m")] = 0.0,
     map_size: Annotated[int, typer.Option(help="map cells per side")] = 48,
     map_resolution: Annotated[float, typer.Option(help="map cell side, m")] = 0.125,
-    laser_mount: Annotated[
-        str | None, typer.Option(help="X,Y,YAW_DEG of laser frames without a transform")
+    laser_mount: Annotated[str | None, typer.Option(help="X,Y,YAW_DEG of laser frames without a transform")] = None,
+    rrd: Annotated[
+        Path | None, typer.Option(help="also write the dataset as a rerun recording (pedsimkit view)")
     ] = None,
 ) -> None:
     """Import a people-tracking recording into a replay dataset (per-frame ego maps, robot motion, tracks)."""
@@ -122,9 +101,7 @@ def import_bag_cmd(
     if out is None:
         raise ConfigError("--out: give the dataset file to write (or --list to only list the topics)")
     if out.is_dir() or not out.parent.is_dir():  # checked before a long import, not after
-        raise ConfigError(
-            f"--out: {out} is a directory" if out.is_dir() else f"--out: {out.parent} does not exist"
-        )
+        raise ConfigError(f"--out: {out} is a directory" if out.is_dir() else f"--out: {out.parent} does not exist")
     mount = _floats(laser_mount, 3, "--laser-mount") if laser_mount else None
     options = ImportOptions(
         tracks_topic=tracks_topic,
@@ -154,37 +131,26 @@ def import_bag_cmd(
     result.dataset.save(out)
     _print_summary(result)
     typer.echo(f"wrote {out}")
+    if rrd is not None:
+        from pedsimkit.viz.dataset import record_dataset
+
+        record_dataset(result.dataset, rrd)
+        typer.echo(f"wrote {rrd}")
 
 
 def convert_trajectories_cmd(
-    trajectories: Annotated[
-        Path, typer.Argument(help="ETH/UCY obsmat.txt (8 columns) or a 'frame id x y' file")
-    ],
-    out: Annotated[
-        Path, typer.Option("--out", help="bag to write: .bag (ROS1); a directory, .db3 or .mcap (ROS2)")
-    ],
+    trajectories: Annotated[Path, typer.Argument(help="ETH/UCY obsmat.txt (8 columns) or a 'frame id x y' file")],
+    out: Annotated[Path, typer.Option("--out", help="bag to write: .bag (ROS1); a directory, .db3 or .mcap (ROS2)")],
     fmt: Annotated[
         str | None, typer.Option("--format", help="ros1, sqlite3 or mcap (default: by --out suffix)")
     ] = None,
-    ego_id: Annotated[
-        int | None, typer.Option(help="this pedestrian is the robot (it leaves the tracks)")
-    ] = None,
-    virtual_robot: Annotated[
-        str | None, typer.Option(help="X0,Y0,X1,Y1: a robot driving from start to goal")
-    ] = None,
-    follow_id: Annotated[
-        int | None, typer.Option(help="a robot driving along this pedestrian's path")
-    ] = None,
+    ego_id: Annotated[int | None, typer.Option(help="this pedestrian is the robot (it leaves the tracks)")] = None,
+    virtual_robot: Annotated[str | None, typer.Option(help="X0,Y0,X1,Y1: a robot driving from start to goal")] = None,
+    follow_id: Annotated[int | None, typer.Option(help="a robot driving along this pedestrian's path")] = None,
     robot_speed: Annotated[float, typer.Option(help="virtual robot speed, m/s")] = 0.5,
-    start_time: Annotated[
-        float, typer.Option(help="virtual robot start, s after the first annotation")
-    ] = 0.0,
-    frame_rate: Annotated[
-        float | None, typer.Option(help="frame numbers per second (default: from 2.5 Hz)")
-    ] = None,
-    annotation_rate: Annotated[
-        float, typer.Option(help="annotations per second without --frame-rate, Hz")
-    ] = 2.5,
+    start_time: Annotated[float, typer.Option(help="virtual robot start, s after the first annotation")] = 0.0,
+    frame_rate: Annotated[float | None, typer.Option(help="frame numbers per second (default: from 2.5 Hz)")] = None,
+    annotation_rate: Annotated[float, typer.Option(help="annotations per second without --frame-rate, Hz")] = 2.5,
     start_stamp: Annotated[float, typer.Option(help="ROS time of the first annotation, s")] = 1.0e9,
     overwrite: Annotated[bool, typer.Option(help="replace an existing output")] = False,
 ) -> None:
