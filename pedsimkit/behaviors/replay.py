@@ -214,7 +214,7 @@ def window_tracks(
         exclude_ids: track ids to leave out (e.g. a pedestrian the recording's robot follows).
     """
     steps = int(np.floor(length / dt + 1e-9)) + 1
-    grid = start + dt * np.arange(steps)
+    grid: FloatArray = start + dt * np.arange(steps, dtype=np.float64)
     t = tracks.time
     lo = max(int(np.searchsorted(t, grid[0] + _GRID_TOLERANCE, side="right")) - 1, 0)
     hi = min(int(np.searchsorted(t, grid[-1] - _GRID_TOLERANCE, side="left")) + 1, t.size)

@@ -23,7 +23,7 @@ def _bounds(text: str) -> tuple[float, float, float, float] | None:
         raise ConfigError(f"--bounds: expected X_MIN,Y_MIN,X_MAX,Y_MAX, got {text!r}") from None
     if len(values) != 4 or not (values[0] < values[2] and values[1] < values[3]):
         raise ConfigError(f"--bounds: expected X_MIN,Y_MIN,X_MAX,Y_MAX with min < max, got {text!r}")
-    return values  # type: ignore[return-value]
+    return (values[0], values[1], values[2], values[3])
 
 
 def validate(
@@ -36,10 +36,12 @@ def validate(
     window: float = typer.Option(20.0, help="replay: window length and episode time limit, s"),
     stride: float | None = typer.Option(None, help="replay: s between window starts (default: window / 2)"),
     goal_horizon: float | None = typer.Option(
-        None, help="replay: the goal is the recorded robot position this many s after the window start "
-        "(default: window / 2)"),
-    bounds: str = typer.Option("", help="replay: walls X_MIN,Y_MIN,X_MAX,Y_MAX in the dataset's world frame "
-                               "(default: open space)"),
+        None,
+        help="replay: the goal is the recorded robot position this many s after the window start (default: window / 2)",
+    ),
+    bounds: str = typer.Option(
+        "", help="replay: walls X_MIN,Y_MIN,X_MAX,Y_MAX in the dataset's world frame (default: open space)"
+    ),
     exclude_id: list[int] = typer.Option([], help="replay: track id not replayed (repeatable)"),
     batch: int = typer.Option(32, min=1, help="replay: windows stepped together"),
     seed: int = typer.Option(0, help="replay: seed of the world streams"),
@@ -61,9 +63,17 @@ def validate(
     if json_out is not None and json_out.exists() and json_out.is_dir():
         raise ConfigError(f"--json: {json_out} is a directory")
     open_cfg = OpenLoopConfig(horizon=horizon)
-    replay_cfg = ReplayConfig(window=window, stride=stride, goal_horizon=goal_horizon, base=base,
-                              trigger_radius=trigger_radius, bounds=_bounds(bounds),
-                              exclude_ids=tuple(exclude_id), batch=batch, seed=seed)
+    replay_cfg = ReplayConfig(
+        window=window,
+        stride=stride,
+        goal_horizon=goal_horizon,
+        base=base,
+        trigger_radius=trigger_radius,
+        bounds=_bounds(bounds),
+        exclude_ids=tuple(exclude_id),
+        batch=batch,
+        seed=seed,
+    )
     if mode != "open-loop":
         from pedsimkit.core.plugins import get_registry
 

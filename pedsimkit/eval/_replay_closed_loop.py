@@ -142,7 +142,8 @@ def replay_windows(dataset: Dataset, config: ReplayConfig) -> tuple[list[ReplayW
     starts = np.arange(t[0], last_start, config.resolved_stride) if last_start > t[0] else np.array([t[0]])
     frames = np.unique(np.minimum(np.searchsorted(t, starts - 1e-9), t.size - 1))
     horizon = min(config.resolved_goal_horizon, length)
-    windows, skipped = [], 0
+    windows: list[ReplayWindow] = []
+    skipped = 0
     for f in frames:
         g = int(min(np.searchsorted(t, t[f] + horizon - 1e-9), t.size - 1))
         travel = float(np.linalg.norm(dataset.robot_pose[g, :2] - dataset.robot_pose[f, :2]))
@@ -201,31 +202,40 @@ def replay_scene(
             appear, position = entry * dt, samples[entry]
             if entry == 0:
                 others.append((samples[0], pedestrian_radius))
-        scene.pedestrians.append(PedestrianSpec(
-            position=(float(position[0]), float(position[1])),
-            goal=(float(tracks.final_position[j, 0]), float(tracks.final_position[j, 1])),
-            behavior="replay",
-            radius=pedestrian_radius,
-            max_speed=float(max(1.05 * tracks.peak_speed[j] + 0.05, tracks.preferred_speed[j])),
-            appear_time=float(appear),
-            leave_time=float((last + 0.5) * dt),
-        ))
+        scene.pedestrians.append(
+            PedestrianSpec(
+                position=(float(position[0]), float(position[1])),
+                goal=(float(tracks.final_position[j, 0]), float(tracks.final_position[j, 1])),
+                behavior="replay",
+                radius=pedestrian_radius,
+                max_speed=float(max(1.05 * tracks.peak_speed[j] + 0.05, tracks.preferred_speed[j])),
+                appear_time=float(appear),
+                leave_time=float((last + 0.5) * dt),
+            )
+        )
     return scene
 
 
 def _robot_spec(dataset: Dataset, window: ReplayWindow, radius: float) -> RobotSpec:
     start, goal = dataset.robot_pose[window.start_frame], dataset.robot_pose[window.goal_frame]
     return RobotSpec(
-        position=(float(start[0]), float(start[1])), goal=(float(goal[0]), float(goal[1])),
-        heading=float(start[2]), radius=radius, goal_heading=float(goal[2]),
+        position=(float(start[0]), float(start[1])),
+        goal=(float(goal[0]), float(goal[1])),
+        heading=float(start[2]),
+        radius=radius,
+        goal_heading=float(goal[2]),
     )
 
 
 def _replay_params(path: str, windows: list[ReplayWindow], config: ReplayConfig) -> dict[str, Any]:
     return {
-        "dataset": path, "windows": [w.start for w in windows], "window": windows[0].length,
-        "base": config.base, "base_params": dict(config.base_params),
-        "trigger_radius": config.trigger_radius, "exclude_ids": list(config.exclude_ids),
+        "dataset": path,
+        "windows": [w.start for w in windows],
+        "window": windows[0].length,
+        "base": config.base,
+        "base_params": dict(config.base_params),
+        "trigger_radius": config.trigger_radius,
+        "exclude_ids": list(config.exclude_ids),
     }
 
 
@@ -264,18 +274,25 @@ def _labels(replay: Replay | None, index: NDArray[np.int64], base: str) -> NDArr
 
 
 def _run_batch(
-    policy: Policy, dataset: Dataset, path: str, windows: list[ReplayWindow], config: ReplayConfig,
-    label: str, world_config: WorldConfig | None,
+    policy: Policy,
+    dataset: Dataset,
+    path: str,
+    windows: list[ReplayWindow],
+    config: ReplayConfig,
+    label: str,
+    world_config: WorldConfig | None,
 ) -> list[EpisodeRecord]:
     """Episodes of one batch of windows (one environment each)."""
     count = len(windows)
     env_config = _env_config(policy, EvalScenario("replay", "empty", "static", "replay"), count, 1, None)
     world_settings = (world_config or env_config.world).model_copy(update={"kinematics": policy.kinematics})
-    env_config = env_config.model_copy(update={
-        "world": world_settings,
-        "max_episode_steps": max(1, round(windows[0].length / world_settings.dt)),
-        "behavior_params": {"replay": _replay_params(path, windows, config)},
-    })
+    env_config = env_config.model_copy(
+        update={
+            "world": world_settings,
+            "max_episode_steps": max(1, round(windows[0].length / world_settings.dt)),
+            "behavior_params": {"replay": _replay_params(path, windows, config)},
+        }
+    )
     env = CrowdNavVecEnv(env_config, auto_reset=False)
     world = env.world
     dt = world.config.dt
@@ -284,8 +301,15 @@ def _run_batch(
     for w in windows:
         window = window_tracks(tracks, w.start, w.length, dt, config.exclude_ids)
         robot = _robot_spec(dataset, w, config.robot_radius)
-        scenes.append(replay_scene(window, robot, config.pedestrian_radius, config.bounds,
-                                   name=f"replay window {w.index} (t0 = {w.start:.1f} s)"))
+        scenes.append(
+            replay_scene(
+                window,
+                robot,
+                config.pedestrian_radius,
+                config.bounds,
+                name=f"replay window {w.index} (t0 = {w.start:.1f} s)",
+            )
+        )
     env.load_scenes(np.arange(count), scenes, [np.random.default_rng([config.seed, w.index]) for w in windows])
     policy.reset(np.ones(count, dtype=bool))
     replay = world.behaviors.get("replay")
@@ -349,14 +373,23 @@ def _record(
         outcome = "timeout"
     length = int(info.episode_length[e])
     return EpisodeRecord(
-        scenario="replay", seed=window.index, robot=0, outcome=outcome, steps=length, time=length * dt,
-        straight_line_time=float(t.straight[e]), path_length=float(t.path[e]),
-        angular_velocity_change=math.nan if holonomic else (
-            float(t.dw_sum[e] / t.dw_count[e]) if t.dw_count[e] else 0.0),
+        scenario="replay",
+        seed=window.index,
+        robot=0,
+        outcome=outcome,
+        steps=length,
+        time=length * dt,
+        straight_line_time=float(t.straight[e]),
+        path_length=float(t.path[e]),
+        angular_velocity_change=math.nan
+        if holonomic
+        else (float(t.dw_sum[e] / t.dw_count[e]) if t.dw_count[e] else 0.0),
         min_pedestrian_distance=float(t.min_dist[e]),
         intimate_fraction=float(t.intimate[e] / max(length, 1)),
         personal_fraction=float(t.personal[e] / max(length, 1)),
-        involved_strategy=str(t.min_label[e]), episode_return=float(info.episode_return[e]), policy=label,
+        involved_strategy=str(t.min_label[e]),
+        episode_return=float(info.episode_return[e]),
+        policy=label,
         extra={"window_start": window.start, "handed_over": int(t.handed[e])},
     )
 
@@ -385,7 +418,11 @@ def _pin_torch_threads(threads: int | None) -> None:
 
 
 def run_replay(
-    policy: Policy, dataset: Dataset, path: str, config: ReplayConfig, label: str = "",
+    policy: Policy,
+    dataset: Dataset,
+    path: str,
+    config: ReplayConfig,
+    label: str = "",
     world_config: WorldConfig | None = None,
 ) -> tuple[list[EpisodeRecord], list[ReplayWindow], int]:
     """Closed-loop episodes of ``policy`` over every window of the recording.
@@ -445,16 +482,24 @@ def recorded_records(
         steps = end + 1
         w_rec = dataset.robot_velocity[frames, 1][:steps]
         straight = max(float(np.linalg.norm(pose[-1, :2] - pose[0, :2])) - wc.robot_goal_tolerance, 0.0)
-        records.append(EpisodeRecord(
-            scenario="replay", seed=w.index, robot=0, outcome="collision_pedestrian" if hit.size else "success",
-            steps=steps, time=float(dataset.time[w.start_frame + end] - dataset.time[w.start_frame]),
-            straight_line_time=straight / wc.max_linear_speed,
-            path_length=float(np.sum(np.linalg.norm(np.diff(pose[:steps, :2], axis=0), axis=-1))),
-            angular_velocity_change=float(np.mean(np.abs(np.diff(w_rec)))) if steps > 1 else 0.0,
-            min_pedestrian_distance=float(nearest[:steps].min()),
-            intimate_fraction=float(np.mean(nearest[:steps] < INTIMATE_DISTANCE)),
-            personal_fraction=float(np.mean(nearest[:steps] < PERSONAL_DISTANCE)),
-            involved_strategy="replay" if np.isfinite(nearest[:steps]).any() else "", episode_return=math.nan,
-            policy="recorded", extra={"window_start": w.start},
-        ))
+        records.append(
+            EpisodeRecord(
+                scenario="replay",
+                seed=w.index,
+                robot=0,
+                outcome="collision_pedestrian" if hit.size else "success",
+                steps=steps,
+                time=float(dataset.time[w.start_frame + end] - dataset.time[w.start_frame]),
+                straight_line_time=straight / wc.max_linear_speed,
+                path_length=float(np.sum(np.linalg.norm(np.diff(pose[:steps, :2], axis=0), axis=-1))),
+                angular_velocity_change=float(np.mean(np.abs(np.diff(w_rec)))) if steps > 1 else 0.0,
+                min_pedestrian_distance=float(nearest[:steps].min()),
+                intimate_fraction=float(np.mean(nearest[:steps] < INTIMATE_DISTANCE)),
+                personal_fraction=float(np.mean(nearest[:steps] < PERSONAL_DISTANCE)),
+                involved_strategy="replay" if np.isfinite(nearest[:steps]).any() else "",
+                episode_return=math.nan,
+                policy="recorded",
+                extra={"window_start": w.start},
+            )
+        )
     return records

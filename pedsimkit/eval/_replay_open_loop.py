@@ -137,8 +137,10 @@ def _future_positions(dataset: Dataset, frames: NDArray[np.int64], times: FloatA
     nxt = np.minimum(g + 1, t.size - 1)
     span = t[nxt] - t[g]
     a = np.where(span > 0, np.clip((query - t[g]) / np.where(span > 0, span, 1.0), 0.0, 1.0), 0.0)
-    constant = (dataset.track_positions[frames][:, None]
-                + times[None, :, None, None] * dataset.track_velocities[frames][:, None])
+    constant = (
+        dataset.track_positions[frames][:, None]
+        + times[None, :, None, None] * dataset.track_velocities[frames][:, None]
+    )
     # Positions by track id over the frames the chunk reaches: (F, U, 2), NaN where an id is absent.
     f_lo, f_hi = int(frames[0]), int(nxt.max()) + 1
     ids, mask = dataset.track_ids[f_lo:f_hi], dataset.track_mask[f_lo:f_hi]
@@ -151,8 +153,7 @@ def _future_positions(dataset: Dataset, frames: NDArray[np.int64], times: FloatA
     column = np.clip(np.searchsorted(unique, dataset.track_ids[frames]), 0, unique.size - 1)[:, None, :]  # (M, 1, P)
     lo = dense[(g - f_lo)[:, :, None], column]  # (M, J, P, 2)
     hi = dense[(nxt - f_lo)[:, :, None], column]
-    known = (np.isfinite(lo[..., 0]) & np.isfinite(hi[..., 0]) & (query <= t[-1])[..., None]
-             & present[:, None, :])
+    known = np.isfinite(lo[..., 0]) & np.isfinite(hi[..., 0]) & (query <= t[-1])[..., None] & present[:, None, :]
     blended = lo + a[..., None, None] * (hi - lo)
     return np.where(known[..., None], blended, constant), present
 
@@ -185,7 +186,8 @@ def nearest_action(commands: FloatArray) -> NDArray[np.int64]:
     """(T,) index of the discrete (v, w) pair nearest to each (v, w) (per component, as the action grid is)."""
     iv = np.argmin(np.abs(commands[:, 0:1] - LINEAR_SPEEDS[None]), axis=1)
     iw = np.argmin(np.abs(commands[:, 1:2] - ANGULAR_SPEEDS[None]), axis=1)
-    return (iv * len(ANGULAR_SPEEDS) + iw).astype(np.int64)
+    index: NDArray[np.int64] = (iv * len(ANGULAR_SPEEDS) + iw).astype(np.int64)
+    return index
 
 
 def _rate(flags: BoolArray) -> Interval:
@@ -207,8 +209,11 @@ def _correlation(a: FloatArray, b: FloatArray) -> Interval:
 
 
 def motion_summary(
-    commands: FloatArray, collision: BoolArray, min_distance: FloatArray,
-    reference: FloatArray | None = None, config: OpenLoopConfig | None = None,
+    commands: FloatArray,
+    collision: BoolArray,
+    min_distance: FloatArray,
+    reference: FloatArray | None = None,
+    config: OpenLoopConfig | None = None,
 ) -> dict[str, Interval]:
     """Metrics of one row: speeds, predicted collisions and, against ``reference`` (T, 2), agreement."""
     cfg = config or OpenLoopConfig()
@@ -239,7 +244,8 @@ def distribution(commands: FloatArray, actions: NDArray[np.int64] | None, record
         "policy_action_counts": np.bincount(chosen, minlength=len(DISCRETE_ACTIONS)).tolist(),
         "policy_actions_are_nearest": actions is None,
         "recorded_nearest_action_counts": np.bincount(
-            nearest_action(recorded), minlength=len(DISCRETE_ACTIONS)).tolist(),
+            nearest_action(recorded), minlength=len(DISCRETE_ACTIONS)
+        ).tolist(),
         "v_edges": v_edges.tolist(),
         "policy_v_counts": np.histogram(np.clip(commands[:, 0], 0.0, 0.6), v_edges)[0].tolist(),
         "recorded_v_counts": np.histogram(np.clip(recorded[:, 0], 0.0, 0.6), v_edges)[0].tolist(),

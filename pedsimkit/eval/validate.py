@@ -106,8 +106,11 @@ class ValidationResult:
     def to_json(self) -> dict[str, Any]:
         """A JSON-able dict: config, metrics with ``_ci95`` intervals, histograms, windows, notes."""
         out: dict[str, Any] = {
-            "policy": self.policy, "dataset": self.dataset, "frames": self.frames,
-            "duration_s": self.duration, "notes": list(self.notes),
+            "policy": self.policy,
+            "dataset": self.dataset,
+            "frames": self.frames,
+            "duration_s": self.duration,
+            "notes": list(self.notes),
             "wall_time_s": {k: round(v, 3) for k, v in self.wall_time.items()},
         }
         if self.open_loop is not None and self.open_loop_config is not None:
@@ -120,8 +123,13 @@ class ValidationResult:
             }
         if self.replay is not None and self.replay_config is not None:
             out["replay"] = {
-                "config": _finite({**vars(self.replay_config), "stride": self.replay_config.resolved_stride,
-                                   "goal_horizon": self.replay_config.resolved_goal_horizon}),
+                "config": _finite(
+                    {
+                        **vars(self.replay_config),
+                        "stride": self.replay_config.resolved_stride,
+                        "goal_horizon": self.replay_config.resolved_goal_horizon,
+                    }
+                ),
                 "policy": self.replay.to_json(),
                 "recorded": self.recorded.to_json() if self.recorded is not None else None,
                 "windows": [{"index": w.index, "start_s": w.start, "length_s": w.length} for w in self.windows],
@@ -208,9 +216,7 @@ def check_observations(loaded: Any, dataset: Dataset, source: str) -> list[str]:
             theirs, ours = geometry.get(name), getattr(grid, name)
             if theirs is not None and not _same(theirs, ours):
                 hint = f" (re-import with {flag} {ours})" if flag else ""
-                raise ConfigError(
-                    f"{source}: the maps have {name} {theirs}, the policy was trained on {ours}{hint}"
-                )
+                raise ConfigError(f"{source}: the maps have {name} {theirs}, the policy was trained on {ours}{hint}")
     if "ped_map" in loaded.groups:
         ped = _map_settings(sensors, "ped-map")
         relative = bool(dataset.meta.get("options", {}).get("relative_velocity", False))
@@ -266,8 +272,9 @@ def open_loop(loaded: Any, dataset: Dataset, config: OpenLoopConfig | None = Non
         "policy": motion_summary(commands, collision["policy"], nearest["policy"], recorded, cfg),
         "recorded": motion_summary(recorded, collision["recorded"], nearest["recorded"]),
     }
-    return OpenLoopResult(commands, actions, recorded, from_cmd, collision, nearest, rows,
-                          distribution(commands, actions, recorded))
+    return OpenLoopResult(
+        commands, actions, recorded, from_cmd, collision, nearest, rows, distribution(commands, actions, recorded)
+    )
 
 
 # --- both ---------------------------------------------------------------------------------------
@@ -309,8 +316,10 @@ def validate(
     loaded = getattr(agent, "loaded", None)
     if mode in ("open-loop", "both"):
         if loaded is None:
-            reason = (f"policy {name!r} reads the world state, not observations: open-loop validation needs a "
-                      "trained policy (a checkpoint)")
+            reason = (
+                f"policy {name!r} reads the world state, not observations: open-loop validation needs a "
+                "trained policy (a checkpoint)"
+            )
             if mode == "open-loop":
                 raise ConfigError(f"{reason}; use --mode replay")
             result.notes.append(f"open loop skipped: {reason}")
@@ -331,8 +340,9 @@ def validate(
         result.recorded_records = recorded_records(data, windows, cfg, world)
         result.recorded = summarize(result.recorded_records)
         if skipped:
-            result.notes.append(f"{skipped} window(s) skipped: the recorded robot moved less than "
-                                f"{cfg.min_goal_distance:g} m")
+            result.notes.append(
+                f"{skipped} window(s) skipped: the recorded robot moved less than {cfg.min_goal_distance:g} m"
+            )
     return result
 
 
@@ -349,12 +359,16 @@ def _cell(values: Mapping[str, tuple[float, float, float]] | None, name: str, di
 
 
 OPEN_LOOP_ROWS = [
-    ("mean_v", "mean v, m/s", 3), ("mean_abs_w", "mean abs(w), rad/s", 3),
+    ("mean_v", "mean v, m/s", 3),
+    ("mean_abs_w", "mean abs(w), rad/s", 3),
     ("predicted_collision_rate", "predicted collision rate", 3),
     ("predicted_min_distance", "predicted min distance, m", 2),
-    ("mae_v", "v MAE vs recorded, m/s", 3), ("mae_w", "w MAE vs recorded, rad/s", 3),
-    ("within_tolerance", "within tolerance", 3), ("same_discrete_action", "same discrete action", 3),
-    ("corr_v", "correlation of v", 3), ("corr_w", "correlation of w", 3),
+    ("mae_v", "v MAE vs recorded, m/s", 3),
+    ("mae_w", "w MAE vs recorded, rad/s", 3),
+    ("within_tolerance", "within tolerance", 3),
+    ("same_discrete_action", "same discrete action", 3),
+    ("corr_v", "correlation of v", 3),
+    ("corr_w", "correlation of w", 3),
 ]
 
 
@@ -363,9 +377,11 @@ def open_loop_table(result: ValidationResult) -> str:
     ol, cfg = result.open_loop, result.open_loop_config
     if ol is None or cfg is None:
         return ""
-    title = (f"**open loop: {result.policy} on {result.frames} frames of {Path(result.dataset).name}** "
-             f"(horizon {cfg.horizon:g} s; recorded motion: cmd_vel on {int(ol.from_cmd_vel.sum())} frames, "
-             f"measured velocity elsewhere)")
+    title = (
+        f"**open loop: {result.policy} on {result.frames} frames of {Path(result.dataset).name}** "
+        f"(horizon {cfg.horizon:g} s; recorded motion: cmd_vel on {int(ol.from_cmd_vel.sum())} frames, "
+        f"measured velocity elsewhere)"
+    )
     lines = [title, "", "| metric | policy | recorded |", "|---|---|---|"]
     for key, label, digits in OPEN_LOOP_ROWS:
         cells = [_cell(ol.rows[row], key, digits) for row in ("policy", "recorded")]
@@ -386,9 +402,17 @@ def open_loop_table(result: ValidationResult) -> str:
 
 
 REPLAY_ROWS = [
-    ("success_rate", 3), ("collision_pedestrian_rate", 3), ("collision_obstacle_rate", 3), ("timeout_rate", 3),
-    ("extra_time", 2), ("angular_velocity_change", 2), ("time", 2), ("path_length", 2),
-    ("min_pedestrian_distance", 2), ("intimate_intrusion", 3), ("personal_intrusion", 3),
+    ("success_rate", 3),
+    ("collision_pedestrian_rate", 3),
+    ("collision_obstacle_rate", 3),
+    ("timeout_rate", 3),
+    ("extra_time", 2),
+    ("angular_velocity_change", 2),
+    ("time", 2),
+    ("path_length", 2),
+    ("min_pedestrian_distance", 2),
+    ("intimate_intrusion", 3),
+    ("personal_intrusion", 3),
 ]
 
 
@@ -398,17 +422,22 @@ def replay_table(result: ValidationResult) -> str:
         return ""
     s, rec, cfg = result.replay, result.recorded, result.replay_config
     strategies = list(s.by_strategy)
-    header = ["metric", f"policy ({s.episodes})", *(f"{k} ({s.by_strategy[k].episodes})" for k in strategies),
-              f"recorded ({rec.episodes if rec else 0})"]
-    title = (f"**reactive replay: {result.policy} on {len(result.windows)} windows of {Path(result.dataset).name}** "
-             f"({cfg.window:g} s windows every {cfg.resolved_stride:g} s, goal {cfg.resolved_goal_horizon:g} s ahead, "
-             f"base {cfg.base}, trigger {cfg.trigger_radius:g} m)")
+    header = [
+        "metric",
+        f"policy ({s.episodes})",
+        *(f"{k} ({s.by_strategy[k].episodes})" for k in strategies),
+        f"recorded ({rec.episodes if rec else 0})",
+    ]
+    title = (
+        f"**reactive replay: {result.policy} on {len(result.windows)} windows of {Path(result.dataset).name}** "
+        f"({cfg.window:g} s windows every {cfg.resolved_stride:g} s, goal {cfg.resolved_goal_horizon:g} s ahead, "
+        f"base {cfg.base}, trigger {cfg.trigger_radius:g} m)"
+    )
     lines = [title, "", "| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
     for name, digits in REPLAY_ROWS:
         cells = [_cell(s.values, name, digits)] + [_cell(s.by_strategy[k].values, name, digits) for k in strategies]
         cells.append(_cell(rec.values if rec else None, name, digits))
         lines.append(f"| {name} | " + " | ".join(cells) + " |")
     handed = [int(r.extra.get("handed_over", 0)) for r in result.records]
-    lines.append(f"| pedestrians handed over per episode | {np.mean(handed):.2f} |"
-                 + " |" * len(strategies) + " - |")
+    lines.append(f"| pedestrians handed over per episode | {np.mean(handed):.2f} |" + " |" * len(strategies) + " - |")
     return "\n".join(lines) + "\n"

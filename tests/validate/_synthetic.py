@@ -67,27 +67,45 @@ def make_dataset(
         ahead = np.minimum(np.arange(t_count) + int(2 * rate_hz), t_count - 1)
         delta = pose[ahead, :2] - pose[:, :2]
         c, s = np.cos(pose[:, 2]), np.sin(pose[:, 2])
-        goal = np.stack([c * delta[:, 0] + s * delta[:, 1], -s * delta[:, 0] + c * delta[:, 1],
-                         np.angle(np.exp(1j * (pose[ahead, 2] - pose[:, 2])))], axis=-1)
+        goal = np.stack(
+            [
+                c * delta[:, 0] + s * delta[:, 1],
+                -s * delta[:, 0] + c * delta[:, 1],
+                np.angle(np.exp(1j * (pose[ahead, 2] - pose[:, 2]))),
+            ],
+            axis=-1,
+        )
     goal_pose = pose.copy()
     full_meta: dict[str, object] = {
-        "format": "pedsimkit-dataset", "version": 1, "rate_hz": rate_hz, "sources": ["synthetic"],
+        "format": "pedsimkit-dataset",
+        "version": 1,
+        "rate_hz": rate_hz,
+        "sources": ["synthetic"],
         "frames": {"world": "odom", "robot": "base_footprint", "tracks": ["odom"], "lasers": {}},
         "map": {"size": map_size, "resolution": 0.125, "center": [0.0, 0.0], "orientation": "forward-up"},
-        "start_stamp_ns": 0, "pedsimkit_version": "test", "velocity_scale": 0.5,
+        "start_stamp_ns": 0,
+        "pedsimkit_version": "test",
+        "velocity_scale": 0.5,
         "options": {"relative_velocity": False},
     }
     full_meta.update(meta or {})
     return Dataset(
-        time=time, stamp_ns=np.round(time * 1e9).astype(np.int64), robot_pose=pose,
+        time=time,
+        stamp_ns=np.round(time * 1e9).astype(np.int64),
+        robot_pose=pose,
         robot_velocity=np.asarray(robot_velocity, dtype=np.float64),
         cmd_vel=np.full((t_count, 2), np.nan) if cmd_vel is None else np.asarray(cmd_vel, dtype=np.float64),
-        goal=np.asarray(goal, dtype=np.float32), goal_pose=goal_pose,
+        goal=np.asarray(goal, dtype=np.float32),
+        goal_pose=goal_pose,
         sensor_map=np.zeros((t_count, 1, map_size, map_size), np.float32),
         ped_map=np.zeros((t_count, 3, map_size, map_size), np.float32),
-        has_laser=np.full(t_count, has_laser), track_ids=track_ids, track_positions=positions,
-        track_velocities=velocities, track_occluded=np.zeros((t_count, slots), bool),
-        track_mask=track_ids >= 0, meta=full_meta,
+        has_laser=np.full(t_count, has_laser),
+        track_ids=track_ids,
+        track_positions=positions,
+        track_velocities=velocities,
+        track_occluded=np.zeros((t_count, slots), bool),
+        track_mask=track_ids >= 0,
+        meta=full_meta,
     )
 
 

@@ -16,11 +16,19 @@ def _train(folder: Path, variant: str) -> Path:
     from pedsimkit.policies.config import load_train_config
     from pedsimkit.policies.trainer import train
 
-    config = load_train_config(REPO / "configs" / "smoke.yaml", {
-        "runner.iterations": 1, "runner.transitions_per_update": 64, "runner.save_interval": 1,
-        "env.groups": [{"scenario": "empty", "behavior": "static", "count": 4, "scenario_params": {"pedestrians": 1}}],
-        "policy.variant": variant, "logging.progress_bar": False,
-    })
+    config = load_train_config(
+        REPO / "configs" / "smoke.yaml",
+        {
+            "runner.iterations": 1,
+            "runner.transitions_per_update": 64,
+            "runner.save_interval": 1,
+            "env.groups": [
+                {"scenario": "empty", "behavior": "static", "count": 4, "scenario_params": {"pedestrians": 1}}
+            ],
+            "policy.variant": variant,
+            "logging.progress_bar": False,
+        },
+    )
     train(config, folder)
     return folder / "policy.pt"
 

@@ -30,8 +30,21 @@ def _run(capsys: pytest.CaptureFixture[str], *args: str) -> tuple[int, str, str]
 
 def test_learned_policy_both_modes_and_json(capsys, recording: Path, psd_policy: Path, tmp_path: Path) -> None:
     out_json = tmp_path / "v.json"
-    code, out, err = _run(capsys, str(psd_policy), str(recording), "--window", "10", "--horizon", "1.0",
-                          "--base", "sfm", "--trigger-radius", "1.5", "--json", str(out_json))
+    code, out, err = _run(
+        capsys,
+        str(psd_policy),
+        str(recording),
+        "--window",
+        "10",
+        "--horizon",
+        "1.0",
+        "--base",
+        "sfm",
+        "--trigger-radius",
+        "1.5",
+        "--json",
+        str(out_json),
+    )
     assert code == 0, err
     assert "**open loop:" in out and "**reactive replay:" in out and "base sfm, trigger 1.5 m" in out
     assert "note: the recording has no laser scans" in out
@@ -73,10 +86,12 @@ def test_bad_input_is_one_line_and_exit_2(capsys, recording: Path, sd_policy: Pa
     assert "reads only the sensor map: it would see nobody" in _bad(capsys, str(sd_policy), str(recording))
     assert _bad(capsys, "straight", str(recording), "--mode", "open-loop").endswith("; use --mode replay")
     assert _bad(capsys, "orca", str(recording), "--mode", "closed") == (
-        "error: --mode: expected one of open-loop, replay, both, got 'closed'")
+        "error: --mode: expected one of open-loop, replay, both, got 'closed'"
+    )
     assert "unknown behavior 'sfn' (did you mean 'sfm'?)" in _bad(capsys, "orca", str(recording), "--base", "sfn")
     assert "--goal-horizon: 25 s is longer than the window (20 s)" in _bad(
-        capsys, "orca", str(recording), "--goal-horizon", "25")
+        capsys, "orca", str(recording), "--goal-horizon", "25"
+    )
     assert _bad(capsys, "orca", str(recording), "--bounds", "0,0,1").startswith("error: --bounds: expected")
     assert _bad(capsys, str(tmp_path / "nope.pt"), str(recording)).endswith("policy checkpoint not found")
     assert "unknown policy 'orka'" in _bad(capsys, "orka", str(recording))
@@ -85,8 +100,18 @@ def test_bad_input_is_one_line_and_exit_2(capsys, recording: Path, sd_policy: Pa
 def test_help_lists_the_options(cli) -> None:
     result = cli("validate", "--help")
     assert result.returncode == 0
-    for option in ("--mode", "--horizon", "--base", "--trigger-radius", "--window", "--stride", "--goal-horizon",
-                   "--json", "--bounds", "--exclude-id"):
+    for option in (
+        "--mode",
+        "--horizon",
+        "--base",
+        "--trigger-radius",
+        "--window",
+        "--stride",
+        "--goal-horizon",
+        "--json",
+        "--bounds",
+        "--exclude-id",
+    ):
         assert option in result.stdout
 
 

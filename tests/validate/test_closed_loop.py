@@ -96,8 +96,13 @@ def test_replay_is_deterministic_and_batch_independent(crossing: Path) -> None:
     d = load_dataset(crossing)
     cfg = ReplayConfig(window=6.0, stride=2.0, goal_horizon=5.0)
     a, _, _ = run_replay(resolve_policy("straight"), d, str(crossing), cfg, "s")
-    b, _, _ = run_replay(resolve_policy("straight"), d, str(crossing), ReplayConfig(
-        window=6.0, stride=2.0, goal_horizon=5.0, batch=2), "s")
+    b, _, _ = run_replay(
+        resolve_policy("straight"),
+        d,
+        str(crossing),
+        ReplayConfig(window=6.0, stride=2.0, goal_horizon=5.0, batch=2),
+        "s",
+    )
     assert len(a) == len(b) > 3
     assert [r.to_json() for r in a] == [r.to_json() for r in b]
 

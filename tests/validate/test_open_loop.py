@@ -119,7 +119,8 @@ def test_known_commands_give_known_agreement(known, psd_policy: Path) -> None:
     assert sum(ol.distribution["recorded_v_counts"]) == T
     # The same rollout code rates both rows: the recorded row rolls out the recorded motion.
     np.testing.assert_array_equal(
-        ol.collision["recorded"], predicted_collisions(load_dataset_of(path), ol.recorded, OpenLoopConfig())[0])
+        ol.collision["recorded"], predicted_collisions(load_dataset_of(path), ol.recorded, OpenLoopConfig())[0]
+    )
 
 
 def load_dataset_of(path: Path):
@@ -133,7 +134,8 @@ def test_observation_checks(tmp_path: Path, psd_policy: Path, sd_policy: Path) -
     plain = make_dataset(robot, {})
     psd, sd = load_policy(psd_policy), load_policy(sd_policy)
     assert check_observations(psd, plain, "d.npz") == [
-        "the recording has no laser scans: the sensor map holds only the robot footprint"]
+        "the recording has no laser scans: the sensor map holds only the robot footprint"
+    ]
     with pytest.raises(ConfigError, match=re.escape("d.npz: no frame has a laser scan and the policy")):
         check_observations(sd, plain, "d.npz")
     assert check_observations(sd, make_dataset(robot, {}, has_laser=True), "d.npz") == []
@@ -141,8 +143,12 @@ def test_observation_checks(tmp_path: Path, psd_policy: Path, sd_policy: Path) -
         check_observations(psd, make_dataset(robot, {}, map_size=32), "d.npz")
     coarse = make_dataset(robot, {})
     coarse.meta["map"]["resolution"] = 0.25
-    with pytest.raises(ConfigError, match=re.escape("the maps have resolution 0.25, the policy was trained on "
-                                                    "0.125 (re-import with --map-resolution 0.125)")):
+    with pytest.raises(
+        ConfigError,
+        match=re.escape(
+            "the maps have resolution 0.25, the policy was trained on 0.125 (re-import with --map-resolution 0.125)"
+        ),
+    ):
         check_observations(psd, coarse, "d.npz")
     relative = make_dataset(robot, {}, meta={"options": {"relative_velocity": True}})
     with pytest.raises(ConfigError, match=re.escape("pedestrian velocities are relative, the policy reads absolute")):

@@ -140,8 +140,9 @@ def test_each_environment_replays_its_own_window(eth_like) -> None:
         world.step()
         for e, w in enumerate(windows):
             on = (w.first_step <= k + 1) & (k + 1 <= w.last_step)
-            np.testing.assert_allclose(world.state.pedestrians.position[e, : w.count][on], w.positions[k + 1][on],
-                                       atol=1e-9)
+            np.testing.assert_allclose(
+                world.state.pedestrians.position[e, : w.count][on], w.positions[k + 1][on], atol=1e-9
+            )
 
 
 def test_no_dataset_means_every_pedestrian_is_the_bases() -> None:
