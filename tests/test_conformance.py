@@ -253,7 +253,8 @@ def test_only_controlled_entries_matter() -> None:
 
 
 def test_time_budget_flags_a_slow_behavior() -> None:
-    pattern = r"  - time_budget: median 2\d(\.\d+)? ms per call over 3 calls exceeds the budget of 10 ms "
+    # The median is machine- and load-dependent (at least the 20 ms sleep): only its form is pinned.
+    pattern = r"  - time_budget: median \d+(\.\d+)? ms per call over 3 calls exceeds the budget of 10 ms "
     pattern += re.escape("(E=2, N=4)")
     with pytest.raises(ConformanceError, match=pattern):
         check_behavior(Slow, scenes=("random", "circular"), steps=4, time_budget=0.01)

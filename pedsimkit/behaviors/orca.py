@@ -56,20 +56,22 @@ class OrcaParams(BaseModel):
     model_config = ConfigDict(extra="forbid")
 
     neighbor_dist: float = Field(
-        10.0, ge=0.0,
+        10.0,
+        ge=0.0,
         description="m; other agents whose centres are farther than this are ignored (larger is slower, "
         "too small is unsafe)",
     )
-    max_neighbors: int = Field(
-        10, ge=0, description="how many of the nearest agents within neighbor_dist are used"
-    )
+    max_neighbors: int = Field(10, ge=0, description="how many of the nearest agents within neighbor_dist are used")
     time_horizon: float = Field(
-        5.0, gt=0.0,
+        5.0,
+        gt=0.0,
         description="s; velocities stay collision-free against agents this long (larger reacts earlier, "
         "with less freedom)",
     )
     time_horizon_obst: float = Field(
-        5.0, gt=0.0, description="s; the same against obstacles, which are also searched within "
+        5.0,
+        gt=0.0,
+        description="s; the same against obstacles, which are also searched within "
         "time_horizon_obst * max_speed + radius",
     )
     robot_mode: Literal["ignore", "reciprocal", "avoid"] = Field(
@@ -173,8 +175,16 @@ def _build_tree(polygons: Sequence[FloatArray]) -> _Tree:
         cv[:count] = convex
         total, node_obst, node_left, node_right = spatial.build_obstacle_tree(opt, nx_, pv_, ud, cv, count)
         if total >= 0:
-            return (opt[:total], nx_[:total], pv_[:total], ud[:total], cv[:total],
-                    node_obst[:total], node_left[:total], node_right[:total])
+            return (
+                opt[:total],
+                nx_[:total],
+                pv_[:total],
+                ud[:total],
+                cv[:total],
+                node_obst[:total],
+                node_left[:total],
+                node_right[:total],
+            )
         capacity *= 2  # more edges were split than there was room for
 
 
@@ -200,8 +210,14 @@ class Orca(Behavior):
 
     def _update_obstacles(self, obstacles: ObstacleState, force: BoolArray | None = None) -> _ObstacleCache:
         """The cache, rebuilt for environments whose obstacles changed since it was built (or ``force``)."""
-        source = (obstacles.vertices, obstacles.vertex_valid, obstacles.polygon_id, obstacles.circles,
-                  obstacles.circle_valid, obstacles.bounds)
+        source = (
+            obstacles.vertices,
+            obstacles.vertex_valid,
+            obstacles.polygon_id,
+            obstacles.circles,
+            obstacles.circle_valid,
+            obstacles.bounds,
+        )
         num_envs = obstacles.bounds.shape[0]
         cache = self._obstacles
         if cache is None or any(a.shape != b.shape for a, b in zip(source, cache.source, strict=True)):
@@ -219,27 +235,47 @@ class Orca(Behavior):
             stale |= force
         if not stale.any() and cache is not None:
             return cache
-        built = {int(e): _build_tree(obstacle_polygons(obstacles, int(e), self.params.circle_sides))
-                 for e in np.nonzero(stale)[0]}
+        built = {
+            int(e): _build_tree(obstacle_polygons(obstacles, int(e), self.params.circle_sides))
+            for e in np.nonzero(stale)[0]
+        }
         self._obstacles = cache = self._merge(cache, built, num_envs, tuple(a.copy() for a in source))
         return cache
 
     @staticmethod
-    def _merge(cache: _ObstacleCache | None, built: dict[int, tuple[NDArray[np.generic], ...]], num_envs: int,
-               source: tuple[NDArray[np.generic], ...]) -> _ObstacleCache:
+    def _merge(
+        cache: _ObstacleCache | None,
+        built: dict[int, tuple[NDArray[np.generic], ...]],
+        num_envs: int,
+        source: tuple[NDArray[np.generic], ...],
+    ) -> _ObstacleCache:
         """Write freshly built environments into the padded arrays, growing them when needed."""
         old = 0 if cache is None or cache.points.shape[0] != num_envs else cache.points.shape[1]
         width = max([old, 1] + [len(b[0]) for b in built.values()])
         if cache is None or width != old:
             grown = _ObstacleCache(
-                np.zeros((num_envs, width, 2)), np.zeros((num_envs, width), np.int64),
-                np.zeros((num_envs, width), np.int64), np.zeros((num_envs, width, 2)),
-                np.zeros((num_envs, width), bool), np.full((num_envs, width), -1, np.int64),
-                np.full((num_envs, width), -1, np.int64), np.full((num_envs, width), -1, np.int64), source)
+                np.zeros((num_envs, width, 2)),
+                np.zeros((num_envs, width), np.int64),
+                np.zeros((num_envs, width), np.int64),
+                np.zeros((num_envs, width, 2)),
+                np.zeros((num_envs, width), bool),
+                np.full((num_envs, width), -1, np.int64),
+                np.full((num_envs, width), -1, np.int64),
+                np.full((num_envs, width), -1, np.int64),
+                source,
+            )
             if old:
                 assert cache is not None
-                for name in ("points", "next_index", "prev_index", "direction", "convex", "node_obstacle",
-                             "node_left", "node_right"):
+                for name in (
+                    "points",
+                    "next_index",
+                    "prev_index",
+                    "direction",
+                    "convex",
+                    "node_obstacle",
+                    "node_left",
+                    "node_right",
+                ):
                     getattr(grown, name)[:, :old] = getattr(cache, name)
             cache = grown
         cache.source = source
@@ -279,8 +315,9 @@ class Orca(Behavior):
         num_envs, n_ped = p.valid.shape
         preferred = np.ascontiguousarray(preferred, dtype=np.float64)
         if preferred.shape != (num_envs, n_ped, 2):
-            raise ConfigError(f"orca: preferred velocities have shape {preferred.shape}, expected "
-                              f"{(num_envs, n_ped, 2)} (E, N, 2)")
+            raise ConfigError(
+                f"orca: preferred velocities have shape {preferred.shape}, expected {(num_envs, n_ped, 2)} (E, N, 2)"
+            )
         obstacles = self._update_obstacles(world.obstacles)
         cand = _Candidates.gather(world, _ROBOT_SHARE[self.params.robot_mode])
         mask = np.asarray(controlled, dtype=bool) & p.valid
@@ -291,13 +328,34 @@ class Orca(Behavior):
         prm = self.params
         params = np.array([prm.neighbor_dist, prm.max_neighbors, prm.time_horizon, prm.time_horizon_obst, dt])
         if len(env_idx):
-            args = (env_idx, ped_idx, _f64(p.max_speed), preferred, cand.position, cand.velocity, cand.radius,
-                    cand.share, cand.origin, cand.cell, cand.dims, cand.cell_start, cand.cell_items,
-                    obstacles.points, obstacles.next_index, obstacles.prev_index, obstacles.direction,
-                    obstacles.convex, obstacles.node_obstacle, obstacles.node_left, obstacles.node_right,
-                    params)
-            threads = numba.get_num_threads()
-            if len(env_idx) >= _PARALLEL_MIN_AGENTS and threads > 1:
+            args = (
+                env_idx,
+                ped_idx,
+                _f64(p.max_speed),
+                preferred,
+                cand.position,
+                cand.velocity,
+                cand.radius,
+                cand.share,
+                cand.origin,
+                cand.cell,
+                cand.dims,
+                cand.cell_start,
+                cand.cell_items,
+                obstacles.points,
+                obstacles.next_index,
+                obstacles.prev_index,
+                obstacles.direction,
+                obstacles.convex,
+                obstacles.node_obstacle,
+                obstacles.node_left,
+                obstacles.node_right,
+                params,
+            )
+            # Ask numba for its threads only for large crowds: the query starts numba's OpenMP layer, which
+            # resets the thread count torch shares with it (a 1-thread rollout would run on 2 again).
+            threads = numba.get_num_threads() if len(env_idx) >= _PARALLEL_MIN_AGENTS else 1
+            if threads > 1:
                 kernel.solve_agents_parallel(*args, 4 * threads, out_vel, out_lines)  # 4 blocks per thread
             else:
                 kernel.solve_agents(*args, out_vel, out_lines)

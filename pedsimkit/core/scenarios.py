@@ -9,6 +9,7 @@ Built-in scenarios: ``random``, ``circular``, ``robots-circular``, ``corridor``,
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any
@@ -68,6 +69,9 @@ class ScenarioParams(BaseModel):
     corridor_width: float = Field(2.4, gt=0.5, description="corridor scenario width, m")
     corridor_length: float = Field(11.0, gt=2.0, description="corridor scenario length, m")
     goal_distance: tuple[float, float] = Field((1.5, 3.0), description="empty scenario: start-goal distance range, m")
+    heading_noise: float = Field(
+        math.pi, ge=0.0, le=math.pi, description="empty scenario: start heading = goal direction + U(-noise, noise), rad"
+    )
 
     @field_validator("on_goal", mode="before")
     @classmethod
@@ -304,9 +308,9 @@ def empty_scenario(rng: np.random.Generator, behavior: BehaviorChoice, params: S
         angle = rng.uniform(-np.pi, np.pi)
         goal = start + rng.uniform(*params.goal_distance) * np.array([np.cos(angle), np.sin(angle)])
         goal = np.clip(goal, lo, hi)
-        scene.robots.append(
-            RobotSpec(tuple(start), tuple(goal), heading=float(rng.uniform(-np.pi, np.pi)), radius=params.robot_radius)
-        )
+        heading = float(np.arctan2(goal[1] - start[1], goal[0] - start[0]))
+        heading += float(rng.uniform(-params.heading_noise, params.heading_noise))
+        scene.robots.append(RobotSpec(tuple(start), tuple(goal), heading=heading, radius=params.robot_radius))
     others = [(np.asarray(r.position), r.radius + 0.5) for r in scene.robots]
     for i in range(0 if params.pedestrians is None else params.pedestrians):
         start = _draw_free(rng, scene, lo, hi, params.pedestrian_radius + params.clearance, others, f"pedestrian {i}")

@@ -8,8 +8,10 @@ leaves the scene (``park``), and an environment takes the next scene once all it
 
 from __future__ import annotations
 
+import contextlib
 import math
-from collections.abc import Callable
+import sys
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -126,6 +128,21 @@ def _env_config(
     )
 
 
+@contextlib.contextmanager
+def _one_torch_thread() -> Iterator[None]:
+    """Policies see 64-128 observations a step: one torch thread is fastest (and far faster on a busy CPU)."""
+    torch = sys.modules.get("torch")
+    if torch is None:
+        yield
+        return
+    before = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        yield
+    finally:
+        torch.set_num_threads(before)
+
+
 def _scene_streams(seed: int, index: int) -> tuple[np.random.Generator, np.random.Generator]:
     return np.random.default_rng([seed, index]), np.random.default_rng([seed, index, 1])
 
@@ -133,7 +150,7 @@ def _scene_streams(seed: int, index: int) -> tuple[np.random.Generator, np.rando
 StepCallback = Callable[[CrowdNavVecEnv, dict[str, np.ndarray], np.ndarray, StepInfo], None]
 
 
-def evaluate(
+def _evaluate(
     policy: Policy,
     scenario: EvalScenario,
     episodes: int = 500,
@@ -291,3 +308,31 @@ def evaluate(
                 load(more)
     records.sort(key=lambda rec: (rec.seed, rec.robot))
     return records
+
+
+def evaluate(
+    policy: Policy,
+    scenario: EvalScenario,
+    episodes: int = 500,
+    seed: int = 0,
+    batch: int = 64,
+    max_steps: int = 200,
+    scenario_params: dict[str, Any] | None = None,
+    policy_label: str = "",
+    on_step: StepCallback | None = None,
+) -> list[EpisodeRecord]:
+    """Run ``episodes`` robot episodes of ``scenario`` and return one record per episode.
+
+    Args:
+        policy: any policy plug-in; a holonomic one (ORCA) gets holonomic robots.
+        scenario: what to run (see :data:`EVAL_SCENARIOS`).
+        episodes: robot episodes to collect (scenes x robots per scene, the last scene partly).
+        seed: base seed of the scene list.
+        batch: environments stepped together.
+        max_steps: time-out, steps.
+        scenario_params: overrides of the scenario's parameters.
+        policy_label: stored in every record.
+        on_step: called after every batched step with (env, observation, commands, info).
+    """
+    with _one_torch_thread():
+        return _evaluate(policy, scenario, episodes, seed, batch, max_steps, scenario_params, policy_label, on_step)
