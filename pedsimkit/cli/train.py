@@ -65,6 +65,18 @@ def export(
         raise DataError(f"{checkpoint}: exported policies disagree with the torch policy (see above)")
 
 
+def curves(
+    run_dir: Path = typer.Argument(..., help="a run directory (with metrics.csv)"),
+    out: Path | None = typer.Option(None, help="PNG to write (default: RUN_DIR/training_curves.png)"),
+) -> None:
+    """Plot a run's training curves (mean episode return, success rate) to a PNG."""
+    from pedsimkit.policies.curves import plot_training_curves
+
+    path = plot_training_curves(run_dir, out or run_dir / "training_curves.png")
+    typer.echo(f"wrote {path}")
+
+
 def register(app: typer.Typer) -> None:
     app.command("train")(train)
+    app.command("curves")(curves)
     app.command("export")(export)
