@@ -36,7 +36,7 @@ def completed_iterations(run: Path) -> int:
     return max(0, len(metrics.read_text().splitlines()) - 1) if metrics.exists() else 0
 
 
-@pytest.mark.parametrize("seed", [0, 1])
+@pytest.mark.parametrize("seed", [0, pytest.param(1, marks=pytest.mark.slow)])
 def test_sigkill_then_resume(tmp_path, seed):
     rng = random.Random(seed)
     config = write_config(tmp_path, iterations=12)

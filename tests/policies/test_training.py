@@ -33,14 +33,37 @@ def metrics(run_dir):
         return list(csv.DictReader(handle))
 
 
+@pytest.mark.slow
 def test_reward_rises_on_an_easy_scene(tmp_path):
+    """configs/smoke.yaml: the trained policy earns more than the untrained one on the same 64 episodes.
+
+    Judged by evaluation, not by the training log: early in training only the episodes that end
+    quickly (the lucky arrivals) have finished, so the logged mean return starts high.
+    """
+    from pedsimkit.eval import evaluate, summarize
+    from pedsimkit.eval.runner import EvalScenario
+    from pedsimkit.policies.ppo_plugin import PPOPolicy
+
     config = load_train_config(SMOKE, {"logging.progress_bar": False})
-    train(config, tmp_path / "run")
-    rows = metrics(tmp_path / "run")
-    rewards = [float(r["mean_reward"]) for r in rows if r["mean_reward"] != "nan"]
-    assert len(rows) == config.runner.iterations
-    # Mean episode return of the last iterations beats that of the first ones.
-    assert np.mean(rewards[-5:]) > np.mean(rewards[:5]) + 20
+    run = tmp_path / "run"
+    train(config, run)
+    group = config.env.groups[0]
+    scenario = EvalScenario("smoke", group.scenario, group.behavior, "smoke scene")
+
+    def mean_return(checkpoint):
+        records = evaluate(
+            PPOPolicy({"checkpoint": str(checkpoint)}),
+            scenario,
+            episodes=64,
+            seed=1,
+            max_steps=config.env.max_episode_steps,
+            scenario_params=group.scenario_params,
+        )
+        return summarize(records).mean("episode_return")
+
+    before = mean_return(run / "checkpoints" / "model_0.pt")
+    after = mean_return(run / "policy.pt")
+    assert after > before + 30, (before, after)
 
 
 def test_checkpoints_resume_and_round_trip(tmp_path):
@@ -85,7 +108,9 @@ def test_policy_file_acts_like_the_trained_actor(tmp_path):
     assert agree >= 0.9
 
 
-@pytest.mark.parametrize("variant", ["psd", "psc", "sd"])
+@pytest.mark.parametrize(
+    "variant", ["psd", pytest.param("psc", marks=pytest.mark.slow), pytest.param("sd", marks=pytest.mark.slow)]
+)
 def test_export_matches_torch(tmp_path, variant, cli):
     action = "continuous" if variant == "psc" else "discrete"
     run = tmp_path / "run"
