@@ -44,7 +44,7 @@ def test_reward_rises_on_an_easy_scene(tmp_path):
     from pedsimkit.eval.runner import EvalScenario
     from pedsimkit.policies.ppo_plugin import PPOPolicy
 
-    config = load_train_config(SMOKE, {"logging.progress_bar": False})
+    config = load_train_config(SMOKE, {"logging.progress_bar": False, "runner.keep_checkpoints": 100})
     run = tmp_path / "run"
     train(config, run)
     group = config.env.groups[0]
