@@ -70,7 +70,10 @@ class ScenarioParams(BaseModel):
     corridor_length: float = Field(11.0, gt=2.0, description="corridor scenario length, m")
     goal_distance: tuple[float, float] = Field((1.5, 3.0), description="empty scenario: start-goal distance range, m")
     heading_noise: float = Field(
-        math.pi, ge=0.0, le=math.pi, description="empty scenario: start heading = goal direction + U(-noise, noise), rad"
+        math.pi,
+        ge=0.0,
+        le=math.pi,
+        description="empty scenario: start heading = goal direction + U(-noise, noise), rad",
     )
 
     @field_validator("on_goal", mode="before")
@@ -107,6 +110,20 @@ class StrategyMixture:
         if len(self.names) == 1:
             return self.names[0]
         return self.names[int(rng.choice(len(self.names), p=self.weights))]
+
+
+def _pedestrian(
+    start: NDArray[np.float64], goal: NDArray[np.float64], behavior: str, params: ScenarioParams
+) -> PedestrianSpec:
+    """A generated pedestrian with the scenario's radius, speed and goal mode."""
+    return PedestrianSpec(
+        tuple(start),
+        tuple(goal),
+        behavior,
+        radius=params.pedestrian_radius,
+        max_speed=params.pedestrian_max_speed,
+        on_goal=params.on_goal,
+    )
 
 
 def _room(params: ScenarioParams) -> tuple[float, float, float, float]:
@@ -184,16 +201,7 @@ def random_scenario(rng: np.random.Generator, behavior: BehaviorChoice, params: 
             params.min_start_goal_distance,
         )
         starts.append((start, radius))
-        scene.pedestrians.append(
-            PedestrianSpec(
-                tuple(start),
-                tuple(goal),
-                mixture.draw(rng),
-                radius=params.pedestrian_radius,
-                max_speed=params.pedestrian_max_speed,
-                on_goal=params.on_goal,
-            )
-        )
+        scene.pedestrians.append(_pedestrian(start, goal, mixture.draw(rng), params))
     return scene
 
 
@@ -248,16 +256,7 @@ def _circle_scene(
                 RobotSpec(tuple(start), tuple(goal), heading=float(angle + np.pi), radius=params.robot_radius)
             )
         else:
-            scene.pedestrians.append(
-                PedestrianSpec(
-                    tuple(start),
-                    tuple(goal),
-                    mixture.draw(rng),
-                    radius=params.pedestrian_radius,
-                    max_speed=params.pedestrian_max_speed,
-                    on_goal=params.on_goal,
-                )
-            )
+            scene.pedestrians.append(_pedestrian(start, goal, mixture.draw(rng), params))
     return scene
 
 
@@ -284,16 +283,7 @@ def corridor_scenario(rng: np.random.Generator, behavior: BehaviorChoice, params
             raise ScenarioError(f"scenario 'corridor': could not place pedestrian {i}; the corridor is too crowded")
         goal = np.array([rng.uniform(0.5, 1.5), rng.uniform(pr + 0.05, width - pr - 0.05)])
         others.append((start, pr + params.clearance))
-        scene.pedestrians.append(
-            PedestrianSpec(
-                tuple(start),
-                tuple(goal),
-                mixture.draw(rng),
-                radius=pr,
-                max_speed=params.pedestrian_max_speed,
-                on_goal=params.on_goal,
-            )
-        )
+        scene.pedestrians.append(_pedestrian(start, goal, mixture.draw(rng), params))
     return scene
 
 
@@ -316,16 +306,7 @@ def empty_scenario(rng: np.random.Generator, behavior: BehaviorChoice, params: S
         start = _draw_free(rng, scene, lo, hi, params.pedestrian_radius + params.clearance, others, f"pedestrian {i}")
         goal = _draw_free(rng, scene, lo, hi, params.pedestrian_radius, [], "goal", start, 1.5)
         others.append((start, params.pedestrian_radius + params.clearance))
-        scene.pedestrians.append(
-            PedestrianSpec(
-                tuple(start),
-                tuple(goal),
-                mixture.draw(rng),
-                radius=params.pedestrian_radius,
-                max_speed=params.pedestrian_max_speed,
-                on_goal=params.on_goal,
-            )
-        )
+        scene.pedestrians.append(_pedestrian(start, goal, mixture.draw(rng), params))
     return scene
 
 

@@ -31,7 +31,7 @@ from pedsimkit.core.scene import DEFAULT_PEDESTRIAN_RADIUS, DEFAULT_ROBOT_RADIUS
 from pedsimkit.core.world import WorldConfig
 from pedsimkit.envs.batched import CrowdNavVecEnv, StepInfo
 from pedsimkit.errors import ConfigError
-from pedsimkit.eval.metrics import INTIMATE_DISTANCE, PERSONAL_DISTANCE, EpisodeRecord
+from pedsimkit.eval.metrics import INTIMATE_DISTANCE, PERSONAL_DISTANCE, EpisodeRecord, episode_outcome
 from pedsimkit.eval.runner import EvalScenario, _env_config
 from pedsimkit.io import Dataset
 
@@ -361,16 +361,7 @@ def _track(
 def _record(
     window: ReplayWindow, info: StepInfo, t: _Trackers, e: int, dt: float, holonomic: bool, label: str
 ) -> EpisodeRecord:
-    if info.collision_pedestrian[e]:
-        outcome = "collision_pedestrian"
-    elif info.collision_robot[e]:
-        outcome = "collision_robot"
-    elif info.collision_obstacle[e]:
-        outcome = "collision_obstacle"
-    elif info.arrived[e]:
-        outcome = "success"
-    else:
-        outcome = "timeout"
+    outcome = episode_outcome(info, e)
     length = int(info.episode_length[e])
     return EpisodeRecord(
         scenario="replay",

@@ -29,6 +29,7 @@ __all__ = [
     "PERSONAL_DISTANCE",
     "EpisodeRecord",
     "MetricSummary",
+    "episode_outcome",
     "mean_interval",
     "summarize",
     "wilson_interval",
@@ -96,6 +97,23 @@ class EpisodeRecord:
         data = asdict(self)
         data["extra_time"] = self.extra_time
         return {k: (None if isinstance(v, float) and not math.isfinite(v) else v) for k, v in data.items()}
+
+
+def episode_outcome(info: Any, agent: int) -> str:
+    """The outcome of agent ``agent``'s finished episode from a step's ``StepInfo``.
+
+    A pedestrian collision wins over a robot or obstacle one in the same step; any collision wins
+    over an arrival.
+    """
+    if info.collision_pedestrian[agent]:
+        return "collision_pedestrian"
+    if info.collision_robot[agent]:
+        return "collision_robot"
+    if info.collision_obstacle[agent]:
+        return "collision_obstacle"
+    if info.arrived[agent]:
+        return "success"
+    return "timeout"
 
 
 def wilson_interval(successes: int, n: int, z: float = 1.96) -> tuple[float, float]:

@@ -25,7 +25,7 @@ from pedsimkit.core.world import WorldConfig
 from pedsimkit.envs.batched import CrowdNavVecEnv, StepInfo
 from pedsimkit.envs.config import DEFAULT_SENSORS, EnvConfig, EnvGroup
 from pedsimkit.errors import ConfigError, did_you_mean
-from pedsimkit.eval.metrics import INTIMATE_DISTANCE, PERSONAL_DISTANCE, EpisodeRecord
+from pedsimkit.eval.metrics import INTIMATE_DISTANCE, PERSONAL_DISTANCE, EpisodeRecord, episode_outcome
 
 __all__ = ["EVAL_SCENARIOS", "EvalScenario", "evaluate", "resolve_policy", "resolve_scenario"]
 
@@ -150,7 +150,8 @@ def _scene_streams(seed: int, index: int) -> tuple[np.random.Generator, np.rando
 StepCallback = Callable[[CrowdNavVecEnv, dict[str, np.ndarray], np.ndarray, StepInfo], None]
 
 
-def _evaluate(
+@_one_torch_thread()
+def evaluate(
     policy: Policy,
     scenario: EvalScenario,
     episodes: int = 500,
@@ -260,16 +261,7 @@ def _evaluate(
             index = int(scene_of_env[e]) * robots + robot
             if index >= episodes:
                 continue
-            if info.collision_pedestrian[agent]:
-                outcome = "collision_pedestrian"
-            elif info.collision_robot[agent]:
-                outcome = "collision_robot"
-            elif info.collision_obstacle[agent]:
-                outcome = "collision_obstacle"
-            elif info.arrived[agent]:
-                outcome = "success"
-            else:
-                outcome = "timeout"
+            outcome = episode_outcome(info, agent)
             hit = int(info.collided_strategy[agent])
             involved = hit if hit >= 0 else int(trackers["min_strategy"][agent])
             length = int(info.episode_length[agent])
@@ -308,31 +300,3 @@ def _evaluate(
                 load(more)
     records.sort(key=lambda rec: (rec.seed, rec.robot))
     return records
-
-
-def evaluate(
-    policy: Policy,
-    scenario: EvalScenario,
-    episodes: int = 500,
-    seed: int = 0,
-    batch: int = 64,
-    max_steps: int = 200,
-    scenario_params: dict[str, Any] | None = None,
-    policy_label: str = "",
-    on_step: StepCallback | None = None,
-) -> list[EpisodeRecord]:
-    """Run ``episodes`` robot episodes of ``scenario`` and return one record per episode.
-
-    Args:
-        policy: any policy plug-in; a holonomic one (ORCA) gets holonomic robots.
-        scenario: what to run (see :data:`EVAL_SCENARIOS`).
-        episodes: robot episodes to collect (scenes x robots per scene, the last scene partly).
-        seed: base seed of the scene list.
-        batch: environments stepped together.
-        max_steps: time-out, steps.
-        scenario_params: overrides of the scenario's parameters.
-        policy_label: stored in every record.
-        on_step: called after every batched step with (env, observation, commands, info).
-    """
-    with _one_torch_thread():
-        return _evaluate(policy, scenario, episodes, seed, batch, max_steps, scenario_params, policy_label, on_step)
