@@ -46,6 +46,7 @@ def validate(
     batch: int = typer.Option(32, min=1, help="replay: windows stepped together"),
     seed: int = typer.Option(0, help="replay: seed of the world streams"),
     json_out: Path | None = typer.Option(None, "--json", help="write everything measured as a JSON object"),
+    rrd: Path | None = typer.Option(None, help="replay: record the first window of each batch to a rerun .rrd"),
 ) -> None:
     """Validate a policy on a real recording: open-loop action statistics and predicted collisions, and
     closed-loop episodes among replayed pedestrians that hand over to a base strategy near the robot."""
@@ -79,7 +80,25 @@ def validate(
 
         get_registry().info("behavior", base)  # an unknown base fails here, with the known names
     started = time.perf_counter()
-    result = run_validation(policy, dataset, mode, open_cfg, replay_cfg)  # type: ignore[arg-type]
+    recorder = None
+    if rrd is not None:
+        from pedsimkit.viz import RecorderConfig, open_recorder
+
+        recorder = open_recorder(rrd, RecorderConfig(envs=[0]), recording_id=f"validate-{dataset.stem}")
+    try:
+        result = run_validation(
+            policy,
+            dataset,
+            mode,
+            open_cfg,
+            replay_cfg,  # type: ignore[arg-type]
+            on_step=(lambda env, obs, commands, info: recorder.log_env_step(env, obs, None, info))
+            if recorder
+            else None,
+        )
+    finally:
+        if recorder is not None:
+            recorder.close()
     elapsed = time.perf_counter() - started
     for note in result.notes:
         typer.echo(f"note: {note}")

@@ -18,7 +18,7 @@ from __future__ import annotations
 import contextlib
 import math
 import sys
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -281,8 +281,9 @@ def _run_batch(
     config: ReplayConfig,
     label: str,
     world_config: WorldConfig | None,
+    on_step: Callable[[CrowdNavVecEnv, dict[str, Any], NDArray[np.float64], StepInfo], None] | None = None,
 ) -> list[EpisodeRecord]:
-    """Episodes of one batch of windows (one environment each)."""
+    """Episodes of one batch of windows (one environment each); ``on_step`` as in ``evaluate``."""
     count = len(windows)
     env_config = _env_config(policy, EvalScenario("replay", "empty", "static", "replay"), count, 1, None)
     world_settings = (world_config or env_config.world).model_copy(update={"kinematics": policy.kinematics})
@@ -327,6 +328,8 @@ def _run_batch(
         commands = np.asarray(policy.act(per_env, world.state), dtype=np.float64)
         before = r.position[:, 0].copy()
         _, _, _, _, info = env.step_commands(commands)
+        if on_step is not None:
+            on_step(env, observation, commands, info)
         _track(trackers, info, env, r.position[:, 0] - before, replay, config.base)
         for e in np.flatnonzero(info.done):
             records.append(_record(windows[e], info, trackers, int(e), dt, holonomic, label))
@@ -415,6 +418,7 @@ def run_replay(
     config: ReplayConfig,
     label: str = "",
     world_config: WorldConfig | None = None,
+    on_step: Callable[[CrowdNavVecEnv, dict[str, Any], NDArray[np.float64], StepInfo], None] | None = None,
 ) -> tuple[list[EpisodeRecord], list[ReplayWindow], int]:
     """Closed-loop episodes of ``policy`` over every window of the recording.
 
@@ -442,7 +446,7 @@ def run_replay(
     with _torch_threads(config.torch_threads):
         for first in range(0, len(windows), config.batch):
             chunk = windows[first : first + config.batch]
-            records += _run_batch(policy, dataset, path, chunk, config, label, world_config)
+            records += _run_batch(policy, dataset, path, chunk, config, label, world_config, on_step)
     records.sort(key=lambda rec: rec.seed)
     return records, windows, skipped
 

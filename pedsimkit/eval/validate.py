@@ -287,6 +287,7 @@ def validate(
     open_loop_config: OpenLoopConfig | None = None,
     replay_config: ReplayConfig | None = None,
     label: str | None = None,
+    on_step: Any = None,
 ) -> ValidationResult:
     """Validate ``policy`` on a replay dataset.
 
@@ -298,6 +299,8 @@ def validate(
             replay and says so in ``notes``.
         open_loop_config / replay_config: settings (defaults when None).
         label: the policy's name in reports; ``str(policy)`` by default.
+        on_step: called after every replay step with (env, observation, commands, info), e.g. a
+            recorder's ``log_env_step``.
 
     Raises:
         DataError: a missing or invalid dataset.
@@ -333,7 +336,7 @@ def validate(
         cfg = replay_config or ReplayConfig()
         started = time.perf_counter()
         world = loaded.config.env.world if loaded is not None else None
-        records, windows, skipped = run_replay(agent, data, str(path), cfg, str(name), world)
+        records, windows, skipped = run_replay(agent, data, str(path), cfg, str(name), world, on_step)
         result.wall_time["replay"] = time.perf_counter() - started
         result.replay_config, result.records, result.windows, result.skipped_windows = cfg, records, windows, skipped
         result.replay = summarize(records)

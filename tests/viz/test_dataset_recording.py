@@ -28,3 +28,22 @@ def test_import_bag_writes_a_rerun_recording(tmp_path, cli):
     maps = [e for e in entities if "sensor_map" in e]
     assert maps, entities
     assert max(rows.values()) == frames
+
+
+def test_validate_replay_writes_a_rerun_recording(tmp_path, cli):
+    sys.path.insert(0, str(REPO / "tests" / "io"))
+    from _io_helpers import spencer_texts, write_scenario
+    from rerun.chunk import RrdReader
+
+    bag = tmp_path / "s.bag"
+    write_scenario(bag, "ros1", spencer_texts(None))
+    assert cli("import-bag", str(bag), "--out", str(tmp_path / "d.npz")).returncode == 0
+    rrd = tmp_path / "v.rrd"
+    result = cli("validate", "orca", str(tmp_path / "d.npz"), "--mode", "replay", "--window", "4", "--rrd", str(rrd))
+    if result.returncode == 2 and "nothing to replay" in result.stderr:
+        import pytest
+
+        pytest.skip("the synthetic recording's robot moves too little for a replay window")
+    assert result.returncode == 0, result.stderr
+    entities = {chunk.entity_path for chunk in RrdReader(str(rrd)).stream().to_chunks()}
+    assert any("/world/" in e for e in entities), entities
