@@ -207,15 +207,29 @@ def _obstacle_legs(o1, o2, r1x, r1y, r2x, r2y, s, dist_sq_line, radius, convex, 
         if not convex[o1]:
             return False, o1, o2, 0.0, 0.0, 0.0, 0.0
         leg = math.sqrt(d1 - r_sq)
-        return (True, o1, o1, (r1x * leg - r1y * radius) / d1, (r1x * radius + r1y * leg) / d1,
-                (r1x * leg + r1y * radius) / d1, (-r1x * radius + r1y * leg) / d1)
+        return (
+            True,
+            o1,
+            o1,
+            (r1x * leg - r1y * radius) / d1,
+            (r1x * radius + r1y * leg) / d1,
+            (r1x * leg + r1y * radius) / d1,
+            (-r1x * radius + r1y * leg) / d1,
+        )
     if s > 1.0 and dist_sq_line <= r_sq:
         # Seen obliquely: the right vertex defines the velocity obstacle.
         if not convex[o2]:
             return False, o1, o2, 0.0, 0.0, 0.0, 0.0
         leg = math.sqrt(d2 - r_sq)
-        return (True, o2, o2, (r2x * leg - r2y * radius) / d2, (r2x * radius + r2y * leg) / d2,
-                (r2x * leg + r2y * radius) / d2, (-r2x * radius + r2y * leg) / d2)
+        return (
+            True,
+            o2,
+            o2,
+            (r2x * leg - r2y * radius) / d2,
+            (r2x * radius + r2y * leg) / d2,
+            (r2x * leg + r2y * radius) / d2,
+            (-r2x * radius + r2y * leg) / d2,
+        )
     # Usual situation; at a non-convex vertex the leg extends the cut-off line.
     if convex[o1]:
         leg = math.sqrt(d1 - r_sq)
@@ -248,7 +262,7 @@ def _obstacle_collision_line(o1, o2, r1x, r1y, r2x, r2y, s, dist_sq_line, radius
             return 2, 0.0, 0.0
         dx, dy = _unit(-r2y, r2x, -udir[o1, 0], -udir[o1, 1])
         return 1, dx, dy
-    if 0.0 <= s <= 1.0 and dist_sq_line <= r_sq:
+    if 0.0 <= s < 1.0 and dist_sq_line <= r_sq:  # RVO2: s >= 0 && s < 1
         return 1, -udir[o1, 0], -udir[o1, 1]
     return 0, 0.0, 0.0
 
@@ -271,14 +285,12 @@ def _add_obstacle_line(o1, px, py, vx, vy, radius, inv_tau, opt, nxt, prv, udir,
     ex, ey = opt[o2, 0] - opt[o1, 0], opt[o2, 1] - opt[o1, 1]
     s = (-r1x * ex - r1y * ey) / (ex * ex + ey * ey)
     dist_sq_line = (-r1x - s * ex) ** 2 + (-r1y - s * ey) ** 2
-    case, cdx, cdy = _obstacle_collision_line(o1, o2, r1x, r1y, r2x, r2y, s, dist_sq_line, radius, convex,
-                                              udir)
+    case, cdx, cdy = _obstacle_collision_line(o1, o2, r1x, r1y, r2x, r2y, s, dist_sq_line, radius, convex, udir)
     if case == 1:
         return _push(dirs, pts, n, cdx, cdy, 0.0, 0.0)
     if case == 2:
         return n
-    usable, o1, o2, lx, ly, rx, ry = _obstacle_legs(o1, o2, r1x, r1y, r2x, r2y, s, dist_sq_line, radius,
-                                                    convex, udir)
+    usable, o1, o2, lx, ly, rx, ry = _obstacle_legs(o1, o2, r1x, r1y, r2x, r2y, s, dist_sq_line, radius, convex, udir)
     if not usable:
         return n
     # A leg never points into the neighbouring edge at a convex vertex: that edge's direction is
@@ -290,13 +302,15 @@ def _add_obstacle_line(o1, px, py, vx, vy, radius, inv_tau, opt, nxt, prv, udir,
     right_foreign = convex[o2] and _det(rx, ry, udir[o2, 0], udir[o2, 1]) <= 0.0
     if right_foreign:
         rx, ry = udir[o2, 0], udir[o2, 1]
-    return _project_on_obstacle_vo(o1, o2, px, py, vx, vy, radius, inv_tau, opt, udir,
-                                   lx, ly, rx, ry, left_foreign, right_foreign, dirs, pts, n)
+    return _project_on_obstacle_vo(
+        o1, o2, px, py, vx, vy, radius, inv_tau, opt, udir, lx, ly, rx, ry, left_foreign, right_foreign, dirs, pts, n
+    )
 
 
 @numba.njit(cache=True)
-def _project_on_obstacle_vo(o1, o2, px, py, vx, vy, radius, inv_tau, opt, udir,
-                            lx, ly, rx, ry, left_foreign, right_foreign, dirs, pts, n):
+def _project_on_obstacle_vo(
+    o1, o2, px, py, vx, vy, radius, inv_tau, opt, udir, lx, ly, rx, ry, left_foreign, right_foreign, dirs, pts, n
+):
     """Project the current velocity on the nearest part of the edge's truncated velocity obstacle
     (left or right cut-off circle, cut-off segment, left or right leg) and append that line."""
     lcx, lcy = inv_tau * (opt[o1, 0] - px), inv_tau * (opt[o1, 1] - py)
@@ -336,8 +350,32 @@ def _project_on_obstacle_vo(o1, o2, px, py, vx, vy, radius, inv_tau, opt, udir,
 
 
 @numba.njit(cache=True)
-def _solve_env(lo, hi, ped_idx, ped_speed, pref, pos, vel, radius, share, grid, cell_start, cell_items, opt,
-               nxt, prv, udir, convex, node_obst, node_left, node_right, params, scratch, out_vel, out_lines):
+def _solve_env(
+    lo,
+    hi,
+    ped_idx,
+    ped_speed,
+    pref,
+    pos,
+    vel,
+    radius,
+    share,
+    grid,
+    cell_start,
+    cell_items,
+    opt,
+    nxt,
+    prv,
+    udir,
+    convex,
+    node_obst,
+    node_left,
+    node_right,
+    params,
+    scratch,
+    out_vel,
+    out_lines,
+):
     """Agents lo..hi-1, all of one environment, whose per-environment arrays are passed as views:
     ped_speed (N,), pref (N, 2), pos/vel (K, 2), radius/share (K,), grid (x0, y0, cell, nx, ny),
     the environment's obstacle arrays (M, ...). Writes out_vel/out_lines rows lo..hi-1."""
@@ -354,19 +392,44 @@ def _solve_env(lo, hi, ped_idx, ped_speed, pref, pos, vel, radius, share, grid, 
         n = 0
         if has_obstacles:
             range_sq = (tau_obst * vmax + r) ** 2
-            n_on = spatial.obstacle_neighbors(px, py, range_sq, opt, nxt, node_obst, node_left, node_right,
-                                              stack, on_idx, on_dist)
+            n_on = spatial.obstacle_neighbors(
+                px, py, range_sq, opt, nxt, node_obst, node_left, node_right, stack, on_idx, on_dist
+            )
             for k in range(n_on):
-                n = _add_obstacle_line(on_idx[k], px, py, vx, vy, r, 1.0 / tau_obst, opt, nxt, prv, udir,
-                                       convex, dirs, pts, n)
+                n = _add_obstacle_line(
+                    on_idx[k], px, py, vx, vy, r, 1.0 / tau_obst, opt, nxt, prv, udir, convex, dirs, pts, n
+                )
         n_obstacle = n
         # Then one line per agent neighbour, nearest first; each takes its share of the correction.
-        n_an = spatial.agent_neighbors(i, px, py, neighbor_dist * neighbor_dist, max_neighbors, pos, x0, y0,
-                                       cell, nx, ny, cell_start, cell_items, an_idx, an_dist)
+        n_an = spatial.agent_neighbors(
+            i,
+            px,
+            py,
+            neighbor_dist * neighbor_dist,
+            max_neighbors,
+            pos,
+            x0,
+            y0,
+            cell,
+            nx,
+            ny,
+            cell_start,
+            cell_items,
+            an_idx,
+            an_dist,
+        )
         for k in range(n_an):
             j = an_idx[k]
-            dx, dy, ux, uy = _agent_line(pos[j, 0] - px, pos[j, 1] - py, vx - vel[j, 0], vy - vel[j, 1],
-                                         r + radius[j], inv_tau, inv_dt, 1.0 if i < j else -1.0)
+            dx, dy, ux, uy = _agent_line(
+                pos[j, 0] - px,
+                pos[j, 1] - py,
+                vx - vel[j, 0],
+                vy - vel[j, 1],
+                r + radius[j],
+                inv_tau,
+                inv_dt,
+                1.0 if i < j else -1.0,
+            )
             n = _push(dirs, pts, n, dx, dy, vx + share[j] * ux, vy + share[j] * uy)
         fail, rx, ry = _lp2(dirs, pts, n, vmax, pref[i, 0], pref[i, 1], False)
         if fail < n:
@@ -376,18 +439,50 @@ def _solve_env(lo, hi, ped_idx, ped_speed, pref, pos, vel, radius, share, grid, 
 
 
 @numba.njit(cache=True)
-def _solve_block(lo, hi, env_idx, ped_idx, ped_speed, pref, cand_pos, cand_vel, cand_radius, cand_share,
-                 grid_origin, grid_cell, grid_dims, cell_start, cell_items, opt, nxt, prv, udir, convex,
-                 node_obst, node_left, node_right, params, out_vel, out_lines):
+def _solve_block(
+    lo,
+    hi,
+    env_idx,
+    ped_idx,
+    ped_speed,
+    pref,
+    cand_pos,
+    cand_vel,
+    cand_radius,
+    cand_share,
+    grid_origin,
+    grid_cell,
+    grid_dims,
+    cell_start,
+    cell_items,
+    opt,
+    nxt,
+    prv,
+    udir,
+    convex,
+    node_obst,
+    node_left,
+    node_right,
+    params,
+    out_vel,
+    out_lines,
+):
     """Agents lo..hi-1 of :func:`solve_agents` with one scratch buffer, in runs of one environment
     (the per-environment views are taken once per run, not per agent)."""
     max_vertices = opt.shape[1]
     max_neighbors = int(params[1])
     max_lines = max_vertices + max_neighbors + 1
-    scratch = (np.empty((2 * max_vertices + 2, 2), np.int64), np.empty(max_vertices + 1, np.int64),
-               np.empty(max_vertices + 1), np.empty(max_neighbors + 1, np.int64), np.empty(max_neighbors + 1),
-               np.empty((max_lines, 2)), np.empty((max_lines, 2)), np.empty((max_lines, 2)),
-               np.empty((max_lines, 2)))
+    scratch = (
+        np.empty((2 * max_vertices + 2, 2), np.int64),
+        np.empty(max_vertices + 1, np.int64),
+        np.empty(max_vertices + 1),
+        np.empty(max_neighbors + 1, np.int64),
+        np.empty(max_neighbors + 1),
+        np.empty((max_lines, 2)),
+        np.empty((max_lines, 2)),
+        np.empty((max_lines, 2)),
+        np.empty((max_lines, 2)),
+    )
     grid = np.empty(5)
     a = lo
     while a < hi:
@@ -397,16 +492,62 @@ def _solve_block(lo, hi, env_idx, ped_idx, ped_speed, pref, cand_pos, cand_vel, 
             end += 1
         grid[0], grid[1], grid[2] = grid_origin[e, 0], grid_origin[e, 1], grid_cell[e]
         grid[3], grid[4] = grid_dims[e, 0], grid_dims[e, 1]
-        _solve_env(a, end, ped_idx, ped_speed[e], pref[e], cand_pos[e], cand_vel[e], cand_radius[e],
-                   cand_share[e], grid, cell_start[e], cell_items[e], opt[e], nxt[e], prv[e], udir[e],
-                   convex[e], node_obst[e], node_left[e], node_right[e], params, scratch, out_vel, out_lines)
+        _solve_env(
+            a,
+            end,
+            ped_idx,
+            ped_speed[e],
+            pref[e],
+            cand_pos[e],
+            cand_vel[e],
+            cand_radius[e],
+            cand_share[e],
+            grid,
+            cell_start[e],
+            cell_items[e],
+            opt[e],
+            nxt[e],
+            prv[e],
+            udir[e],
+            convex[e],
+            node_obst[e],
+            node_left[e],
+            node_right[e],
+            params,
+            scratch,
+            out_vel,
+            out_lines,
+        )
         a = end
 
 
 @numba.njit(cache=True)
-def solve_agents(env_idx, ped_idx, ped_speed, pref, cand_pos, cand_vel, cand_radius, cand_share, grid_origin,
-                 grid_cell, grid_dims, cell_start, cell_items, opt, nxt, prv, udir, convex, node_obst,
-                 node_left, node_right, params, out_vel, out_lines):
+def solve_agents(
+    env_idx,
+    ped_idx,
+    ped_speed,
+    pref,
+    cand_pos,
+    cand_vel,
+    cand_radius,
+    cand_share,
+    grid_origin,
+    grid_cell,
+    grid_dims,
+    cell_start,
+    cell_items,
+    opt,
+    nxt,
+    prv,
+    udir,
+    convex,
+    node_obst,
+    node_left,
+    node_right,
+    params,
+    out_vel,
+    out_lines,
+):
     """ORCA's new velocity for agents a = 0..A-1, pedestrian ped_idx[a] of environment env_idx[a].
 
     Args:
@@ -422,15 +563,64 @@ def solve_agents(env_idx, ped_idx, ped_speed, pref, cand_pos, cand_vel, cand_rad
         params: (neighbor_dist m, max_neighbors, time_horizon s, time_horizon_obst s, dt s).
         out_vel: (A, 2) m/s, written. out_lines: (A, 2) int64, written: lines, of which obstacle lines.
     """
-    _solve_block(0, env_idx.shape[0], env_idx, ped_idx, ped_speed, pref, cand_pos, cand_vel, cand_radius,
-                 cand_share, grid_origin, grid_cell, grid_dims, cell_start, cell_items, opt, nxt, prv, udir,
-                 convex, node_obst, node_left, node_right, params, out_vel, out_lines)
+    _solve_block(
+        0,
+        env_idx.shape[0],
+        env_idx,
+        ped_idx,
+        ped_speed,
+        pref,
+        cand_pos,
+        cand_vel,
+        cand_radius,
+        cand_share,
+        grid_origin,
+        grid_cell,
+        grid_dims,
+        cell_start,
+        cell_items,
+        opt,
+        nxt,
+        prv,
+        udir,
+        convex,
+        node_obst,
+        node_left,
+        node_right,
+        params,
+        out_vel,
+        out_lines,
+    )
 
 
 @numba.njit(cache=True, parallel=True)
-def solve_agents_parallel(env_idx, ped_idx, ped_speed, pref, cand_pos, cand_vel, cand_radius, cand_share,
-                          grid_origin, grid_cell, grid_dims, cell_start, cell_items, opt, nxt, prv, udir,
-                          convex, node_obst, node_left, node_right, params, chunks, out_vel, out_lines):
+def solve_agents_parallel(
+    env_idx,
+    ped_idx,
+    ped_speed,
+    pref,
+    cand_pos,
+    cand_vel,
+    cand_radius,
+    cand_share,
+    grid_origin,
+    grid_cell,
+    grid_dims,
+    cell_start,
+    cell_items,
+    opt,
+    nxt,
+    prv,
+    udir,
+    convex,
+    node_obst,
+    node_left,
+    node_right,
+    params,
+    chunks,
+    out_vel,
+    out_lines,
+):
     """:func:`solve_agents` on the thread pool, the agents split into ``chunks`` contiguous blocks.
 
     Every agent is solved independently, so the result equals the serial one bit for bit. Compiled
@@ -439,7 +629,31 @@ def solve_agents_parallel(env_idx, ped_idx, ped_speed, pref, cand_pos, cand_vel,
     count = env_idx.shape[0]
     chunks = max(1, min(count, chunks))
     for c in numba.prange(chunks):
-        _solve_block(c * count // chunks, (c + 1) * count // chunks, env_idx, ped_idx, ped_speed, pref,
-                     cand_pos, cand_vel, cand_radius, cand_share, grid_origin, grid_cell, grid_dims,
-                     cell_start, cell_items, opt, nxt, prv, udir, convex, node_obst, node_left, node_right,
-                     params, out_vel, out_lines)
+        _solve_block(
+            c * count // chunks,
+            (c + 1) * count // chunks,
+            env_idx,
+            ped_idx,
+            ped_speed,
+            pref,
+            cand_pos,
+            cand_vel,
+            cand_radius,
+            cand_share,
+            grid_origin,
+            grid_cell,
+            grid_dims,
+            cell_start,
+            cell_items,
+            opt,
+            nxt,
+            prv,
+            udir,
+            convex,
+            node_obst,
+            node_left,
+            node_right,
+            params,
+            out_vel,
+            out_lines,
+        )

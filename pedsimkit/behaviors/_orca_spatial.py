@@ -31,8 +31,7 @@ def _det(ax: float, ay: float, bx: float, by: float) -> float:
 
 
 @numba.njit(cache=True)
-def obstacle_neighbors(px, py, range_sq, opt, nxt, node_obst, node_left, node_right, stack, out_idx,
-                       out_dist):
+def obstacle_neighbors(px, py, range_sq, opt, nxt, node_obst, node_left, node_right, stack, out_idx, out_dist):
     """RVO2's obstacle query: edges within sqrt(range_sq) with the agent strictly on their right, in
     the order RVO2's BSP traversal and stable insertion sort give. Returns their count."""
     count = 0
@@ -91,8 +90,9 @@ def _dist_sq_point_segment(ax, ay, bx, by, cx, cy):
 
 
 @numba.njit(cache=True)
-def agent_neighbors(self_k, px, py, range_sq, k_max, pos, x0, y0, cell, nx, ny, cell_start, cell_items,
-                    out_idx, out_dist):
+def agent_neighbors(
+    self_k, px, py, range_sq, k_max, pos, x0, y0, cell, nx, ny, cell_start, cell_items, out_idx, out_dist
+):
     """The k_max nearest candidates closer than sqrt(range_sq), sorted by distance (RVO2's set).
 
     Searches grid rings outwards; the range shrinks to the k-th distance once the list is full,
@@ -209,8 +209,7 @@ def _split_less(l1, r1, l2, r2):
 @numba.njit(cache=True)
 def _side(opt, i1, i2, j):
     """RVO2's leftOf: > 0 when vertex j lies left of the line i1 -> i2."""
-    return _det(opt[i1, 0] - opt[j, 0], opt[i1, 1] - opt[j, 1],
-                opt[i2, 0] - opt[i1, 0], opt[i2, 1] - opt[i1, 1])
+    return _det(opt[i1, 0] - opt[j, 0], opt[i1, 1] - opt[j, 1], opt[i2, 0] - opt[i1, 0], opt[i2, 1] - opt[i1, 1])
 
 
 @numba.njit(cache=True)
@@ -297,7 +296,8 @@ def build_obstacle_tree(opt, nxt, prv, udir, convex, count):
                 # Split edge j at the node's line; the new vertex starts the far part.
                 ix, iy = opt[i2, 0] - opt[i1, 0], opt[i2, 1] - opt[i1, 1]
                 t = _det(ix, iy, opt[j1, 0] - opt[i1, 0], opt[j1, 1] - opt[i1, 1]) / _det(
-                    ix, iy, opt[j1, 0] - opt[j2, 0], opt[j1, 1] - opt[j2, 1])
+                    ix, iy, opt[j1, 0] - opt[j2, 0], opt[j1, 1] - opt[j2, 1]
+                )
                 new = count
                 count += 1
                 opt[new, 0] = opt[j1, 0] + t * (opt[j2, 0] - opt[j1, 0])
@@ -322,4 +322,3 @@ def build_obstacle_tree(opt, nxt, prv, udir, convex, count):
             stack_ids.append(left_ids)
             stack_parent.append(2 * node)
     return count, node_obst, node_left, node_right
-

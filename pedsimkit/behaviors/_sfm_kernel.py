@@ -35,19 +35,44 @@ COS_AHEAD = math.cos(0.3)
 
 PARAM_INDEX = {
     name: k
-    for k, name in enumerate((
-        "lambda_importance", "gamma", "n", "n_prime", "social_cutoff", "look_ahead_range", "obstacle_sigma",
-        "obstacle_radius", "pedsim_integration", "relaxation_time", "momentum", "slowdown_time", "dt",
-        "desired_factor", "social_factor", "obstacle_factor", "look_ahead_factor", "robots_as_agents",
-    ))
+    for k, name in enumerate(
+        (
+            "lambda_importance",
+            "gamma",
+            "n",
+            "n_prime",
+            "social_cutoff",
+            "look_ahead_range",
+            "obstacle_sigma",
+            "obstacle_radius",
+            "pedsim_integration",
+            "relaxation_time",
+            "momentum",
+            "slowdown_time",
+            "dt",
+            "desired_factor",
+            "social_factor",
+            "obstacle_factor",
+            "look_ahead_factor",
+            "robots_as_agents",
+        )
+    )
 }
 """Position of each scalar in the ``params`` vector of :func:`sfm_step`."""
 
 
 @numba.njit(cache=True)
 def _social_pair(
-    dx: float, dy: float, dist_sq: float, dvx: float, dvy: float, tie: float,
-    lam: float, gamma: float, n: float, n_prime: float,
+    dx: float,
+    dy: float,
+    dist_sq: float,
+    dvx: float,
+    dvy: float,
+    tie: float,
+    lam: float,
+    gamma: float,
+    n: float,
+    n_prime: float,
 ) -> tuple[float, float]:
     """Moussaïd et al. (2009) force on pedestrian i from neighbour j, libpedsim's form.
 
@@ -109,8 +134,14 @@ def _look_ahead_vote(
 
 @numba.njit(cache=True)
 def _solid_side(
-    px: float, py: float, e: int, group: int, seg_a: NDArray[np.float64], seg_b: NDArray[np.float64],
-    seg_valid: NDArray[np.bool_], seg_group: NDArray[np.int64],
+    px: float,
+    py: float,
+    e: int,
+    group: int,
+    seg_a: NDArray[np.float64],
+    seg_b: NDArray[np.float64],
+    seg_valid: NDArray[np.bool_],
+    seg_group: NDArray[np.int64],
 ) -> bool:
     """True when p is inside polygon ``group`` (>= 0) or outside the room walls (``group`` -1).
 
@@ -130,8 +161,14 @@ def _solid_side(
 
 @numba.njit(cache=True)
 def _nearest_obstacle(
-    px: float, py: float, e: int, seg_a: NDArray[np.float64], seg_b: NDArray[np.float64],
-    seg_valid: NDArray[np.bool_], seg_group: NDArray[np.int64], circles: NDArray[np.float64],
+    px: float,
+    py: float,
+    e: int,
+    seg_a: NDArray[np.float64],
+    seg_b: NDArray[np.float64],
+    seg_valid: NDArray[np.bool_],
+    seg_group: NDArray[np.int64],
+    circles: NDArray[np.float64],
     circle_valid: NDArray[np.bool_],
 ) -> tuple[float, float, float, bool]:
     """Signed distance (m) to the nearest obstacle surface and the unit push direction (x, y).
@@ -250,11 +287,13 @@ def interaction_forces(
                         social[e, j, 1] -= sy
                 if dist_sq < look_sq:
                     if ci:
-                        votes[i] += _look_ahead_vote(dx, dy, dist_sq, direction[e, i, 0], direction[e, i, 1],
-                                                     ovx, ovy, other_speed[e, j])
+                        votes[i] += _look_ahead_vote(
+                            dx, dy, dist_sq, direction[e, i, 0], direction[e, i, 1], ovx, ovy, other_speed[e, j]
+                        )
                     if cj:
-                        votes[j] += _look_ahead_vote(-dx, -dy, dist_sq, direction[e, j, 0],
-                                                     direction[e, j, 1], vx, vy, other_speed[e, i])
+                        votes[j] += _look_ahead_vote(
+                            -dx, -dy, dist_sq, direction[e, j, 0], direction[e, j, 1], vx, vy, other_speed[e, i]
+                        )
         for i in range(num_peds):
             if not controlled[e, i]:
                 continue
@@ -265,8 +304,9 @@ def interaction_forces(
                 look[e, i, 0], look[e, i, 1] = 0.5 * ey, -0.5 * ex
             elif votes[i] > 0:
                 look[e, i, 0], look[e, i, 1] = -0.5 * ey, 0.5 * ex
-            dist, bx, by, found = _nearest_obstacle(px, py, e, seg_a, seg_b, seg_valid, seg_group, circles,
-                                                    circle_valid)
+            dist, bx, by, found = _nearest_obstacle(
+                px, py, e, seg_a, seg_b, seg_valid, seg_group, circles, circle_valid
+            )
             if found:
                 offset = radius[e, i] if obstacle_radius < 0.0 else obstacle_radius
                 amount = math.exp(min(MAX_EXPONENT, -(dist - offset) / sigma))
@@ -276,8 +316,11 @@ def interaction_forces(
 
 @numba.njit(cache=True)
 def _segments(
-    vertices: NDArray[np.float64], next_index: NDArray[np.int64], vertex_valid: NDArray[np.bool_],
-    polygon_id: NDArray[np.int64], bounds: NDArray[np.float64],
+    vertices: NDArray[np.float64],
+    next_index: NDArray[np.int64],
+    vertex_valid: NDArray[np.bool_],
+    polygon_id: NDArray[np.int64],
+    bounds: NDArray[np.float64],
 ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.bool_], NDArray[np.int64]]:
     """Polygon edges then the four room walls (counter-clockwise), as ``ObstacleState.segments``.
 
@@ -310,9 +353,13 @@ def _segments(
 
 @numba.njit(cache=True)
 def _others(
-    position: NDArray[np.float64], velocity: NDArray[np.float64], valid: NDArray[np.bool_],
-    robot_position: NDArray[np.float64], robot_velocity: NDArray[np.float64],
-    robot_present: NDArray[np.bool_], with_robots: bool,
+    position: NDArray[np.float64],
+    velocity: NDArray[np.float64],
+    valid: NDArray[np.bool_],
+    robot_position: NDArray[np.float64],
+    robot_velocity: NDArray[np.float64],
+    robot_present: NDArray[np.bool_],
+    with_robots: bool,
 ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.bool_]]:
     """Everyone who exerts a social force: the N pedestrian slots, then the R robots if ``with_robots``."""
     num_envs, num_peds = position.shape[0], position.shape[1]
@@ -389,8 +436,20 @@ def sfm_step(
     )
     seg_a, seg_b, seg_valid, seg_group = _segments(vertices, next_index, vertex_valid, polygon_id, bounds)
     social, obstacle, look = interaction_forces(
-        position, radius, direction, controlled, other_position, other_velocity, other_valid,
-        seg_a, seg_b, seg_valid, seg_group, circles, circle_valid, params,
+        position,
+        radius,
+        direction,
+        controlled,
+        other_position,
+        other_velocity,
+        other_valid,
+        seg_a,
+        seg_b,
+        seg_valid,
+        seg_group,
+        circles,
+        circle_valid,
+        params,
     )
     new_velocity = np.zeros((num_envs, num_peds, 2))
     for e in range(num_envs):

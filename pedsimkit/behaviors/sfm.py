@@ -39,8 +39,19 @@ FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
 
 _FLOAT_PARAMS = (
-    "lambda_importance", "gamma", "n", "n_prime", "social_cutoff", "look_ahead_range", "obstacle_sigma",
-    "relaxation_time", "momentum", "slowdown_time", "desired_factor", "social_factor", "obstacle_factor",
+    "lambda_importance",
+    "gamma",
+    "n",
+    "n_prime",
+    "social_cutoff",
+    "look_ahead_range",
+    "obstacle_sigma",
+    "relaxation_time",
+    "momentum",
+    "slowdown_time",
+    "desired_factor",
+    "social_factor",
+    "obstacle_factor",
     "look_ahead_factor",
 )
 
@@ -59,15 +70,11 @@ class SocialForceParams(BaseModel):
         "agent",
         description="'agent': present robots exert the social force like pedestrians; 'ignore': they do not",
     )
-    relaxation_time: float = Field(
-        0.5, gt=0, description="τ of the relaxation desired force, s (relaxation mode)"
-    )
+    relaxation_time: float = Field(0.5, gt=0, description="τ of the relaxation desired force, s (relaxation mode)")
     slowdown_time: float = Field(
         1.0, gt=0, description="desired speed min(v_max, distance to goal / this), s: a damped stop at a goal"
     )
-    momentum: float = Field(
-        0.5, ge=0, lt=1, description="libpedsim's velocity carry-over per step (pedsim mode)"
-    )
+    momentum: float = Field(0.5, ge=0, lt=1, description="libpedsim's velocity carry-over per step (pedsim mode)")
     desired_factor: float = Field(1.0, ge=0, description="factor of the desired force")
     social_factor: float = Field(2.1, ge=0, description="factor of the social force (libpedsim: 2.1)")
     obstacle_factor: float = Field(1.0, ge=0, description="factor of the obstacle force")
@@ -111,14 +118,30 @@ class SocialForce(Behavior):
         c = np.ascontiguousarray
         f64 = np.float64
         new_velocity, desired, social, obstacle, look = sfm_step(
-            c(p.position, f64), c(p.velocity, f64), c(p.goal, f64), c(p.radius, f64), c(p.max_speed, f64),
-            c(p.valid, np.bool_), mask, c(r.position, f64), c(r.velocity, f64), c(r.present, np.bool_),
-            c(o.vertices, f64), c(o.next_index, np.int64), c(o.vertex_valid, np.bool_),
-            c(o.polygon_id, np.int64), c(o.bounds, f64), c(o.circles, f64), c(o.circle_valid, np.bool_),
+            c(p.position, f64),
+            c(p.velocity, f64),
+            c(p.goal, f64),
+            c(p.radius, f64),
+            c(p.max_speed, f64),
+            c(p.valid, np.bool_),
+            mask,
+            c(r.position, f64),
+            c(r.velocity, f64),
+            c(r.present, np.bool_),
+            c(o.vertices, f64),
+            c(o.next_index, np.int64),
+            c(o.vertex_valid, np.bool_),
+            c(o.polygon_id, np.int64),
+            c(o.bounds, f64),
+            c(o.circles, f64),
+            c(o.circle_valid, np.bool_),
             self._kernel_params(dt),
         )
         self._debug = {
-            "sfm/desired": desired, "sfm/social": social, "sfm/obstacle": obstacle, "sfm/look_ahead": look,
+            "sfm/desired": desired,
+            "sfm/social": social,
+            "sfm/obstacle": obstacle,
+            "sfm/look_ahead": look,
         }
         return new_velocity  # type: ignore[no-any-return]
 

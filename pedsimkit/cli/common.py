@@ -2,15 +2,11 @@
 
 from __future__ import annotations
 
-from pedsimkit._atomic import (  # re-exported for the commands
-    atomic_write,
-    atomic_write_bytes,
-    atomic_write_text,
-)
+from pedsimkit._atomic import atomic_write, atomic_write_text  # re-exported for the commands
 from pedsimkit.core.scenarios import BehaviorChoice
 from pedsimkit.errors import ConfigError
 
-__all__ = ["atomic_write", "atomic_write_bytes", "atomic_write_text", "parse_behavior_choice"]
+__all__ = ["atomic_write", "atomic_write_text", "parse_behavior_choice"]
 
 
 def parse_behavior_choice(text: str) -> BehaviorChoice:

@@ -41,16 +41,11 @@ for _module in COMMAND_MODULES:
     importlib.import_module(_module).register(app)
 
 
-def fail(message: str) -> typer.Exit:
-    """Print ``error: message`` on stderr and return the exit-2 exception to raise."""
-    typer.echo(f"error: {message}", err=True)
-    return typer.Exit(code=2)
-
-
 def main(argv: list[str] | None = None) -> int:
     """Run the CLI; returns the exit status (0 success, 2 bad input)."""
     try:
-        app(args=argv, prog_name="pedsimkit", standalone_mode=False)
+        # Outside standalone mode click *returns* the code of a `typer.Exit` instead of raising it.
+        returned = app(args=argv, prog_name="pedsimkit", standalone_mode=False)
     except PedsimkitError as exc:
         typer.echo(f"error: {exc}", err=True)
         return 2
@@ -66,7 +61,7 @@ def main(argv: list[str] | None = None) -> int:
         message = exc.format_message() if hasattr(exc, "format_message") else str(exc)
         typer.echo(f"error: {message}", err=True)
         return 2
-    return 0
+    return returned if isinstance(returned, int) else 0
 
 
 if __name__ == "__main__":

@@ -42,8 +42,13 @@ def run_simulation(
         (rows (steps + 1, N + R, 4) float64 of x, y, vx, vy per agent — pedestrians then robots,
         summary dict, the world at the end).
     """
-    world = World([scene], WorldConfig(dt=dt), seed=seed)
     policy = get_registry().policy(policy_name)
+    if not policy.uses_world_state:
+        raise ConfigError(
+            f"--policy {policy_name!r} reads sensor observations; simulate drives robots with world-state "
+            "policies (straight, orca); use `pedsimkit evaluate` for a trained policy"
+        )
+    world = World([scene], WorldConfig(dt=dt, kinematics=policy.kinematics), seed=seed)
     st = world.state
     n, r = len(scene.pedestrians), len(scene.robots)
     rows = np.zeros((steps + 1, n + r, 4))

@@ -28,9 +28,7 @@ def view(
     command = viewer_command(file, web=web, port=port, web_port=web_port)
     if web:
         typer.echo(f"serving {file} at {web_url(port, web_port)}")
-        typer.echo(
-            f"from another machine: ssh -L {web_port}:127.0.0.1:{web_port} -L {port}:127.0.0.1:{port} HOST"
-        )
+        typer.echo(f"from another machine: ssh -L {web_port}:127.0.0.1:{web_port} -L {port}:127.0.0.1:{port} HOST")
         typer.echo("stop with Ctrl+C")
     sys.stdout.flush()
     sys.stderr.flush()

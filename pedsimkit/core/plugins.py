@@ -25,7 +25,7 @@ from pedsimkit.core import hookspecs
 from pedsimkit.core.behavior import Behavior
 from pedsimkit.core.policy import Policy
 from pedsimkit.core.sensor import Sensor
-from pedsimkit.errors import ConfigError, PluginError, did_you_mean
+from pedsimkit.errors import ConfigError, PedsimkitError, PluginError, did_you_mean
 
 __all__ = [
     "LoadFailure",
@@ -133,7 +133,7 @@ class PluginRegistry:
             return info.cls(params)
         except ValidationError as exc:
             raise ConfigError(f"{kind} {name!r} ({info.origin}): {format_validation_error(exc)}") from None
-        except (ConfigError, PluginError):
+        except PedsimkitError:
             raise
         except Exception as exc:
             raise PluginError(

@@ -122,6 +122,7 @@ class World:
     def __post_init__(self) -> None:
         if not self.scenes:
             raise ConfigError("a world needs at least one scene")
+        self.scenes = list(self.scenes)  # ours to replace in reset_envs; the caller's list stays as it was
         for i, scene in enumerate(self.scenes):
             scene.validate(scene.name if len(self.scenes) == 1 else f"{scene.name} (env {i})")
         if self.rngs is None:
@@ -279,10 +280,11 @@ class World:
         env_ids = np.asarray(env_ids, dtype=np.int64)
         if len(env_ids) != len(scenes):
             raise ConfigError(f"reset_envs got {len(env_ids)} ids and {len(scenes)} scenes")
-        for e, scene in zip(env_ids, scenes, strict=True):
+        for e, scene in zip(env_ids, scenes, strict=True):  # validate all before replacing any
             if scene is not self.scenes[e]:
                 scene.validate(f"{scene.name} (env {e})")
-                self.scenes[e] = scene
+        for e, scene in zip(env_ids, scenes, strict=True):
+            self.scenes[e] = scene
         self._grow(scenes)
         st = self.state
         for e, scene in zip(env_ids, scenes, strict=True):
@@ -410,11 +412,12 @@ class World:
         self._apply_robot_commands(robot_commands)
         # Integrate pedestrians (explicit Euler) and advance their gait by the distance walked.
         p = st.pedestrians
+        previous_position = p.position
         p.velocity = pedestrian_velocity
         p.position = p.position + pedestrian_velocity * st.dt
         speed = np.linalg.norm(pedestrian_velocity, axis=-1)
         p.gait_phase = (p.gait_phase + 2.0 * np.pi * speed * st.dt / self.config.gait_stride) % (2.0 * np.pi)
-        arrived = self._update_pedestrian_goals()
+        arrived = self._update_pedestrian_goals(previous_position)
         st.time += st.dt
         st.step_count += 1
         # Scheduled pedestrians (recorded tracks) enter and leave the scene.
@@ -475,8 +478,6 @@ class World:
         dt = st.dt
         if commands is None:
             commands = np.zeros((self.num_envs, r.count, 2))
-            if cfg.kinematics == "unicycle":
-                commands[..., 1] = 0.0
         commands = np.asarray(commands, dtype=np.float64)
         if commands.shape != (self.num_envs, r.count, 2):
             raise ConfigError(f"robot commands have shape {commands.shape}, expected {(self.num_envs, r.count, 2)}")
@@ -524,11 +525,17 @@ class World:
             r.linear = np.linalg.norm(vel, axis=-1)
             r.position = r.position + vel * dt
 
-    def _update_pedestrian_goals(self) -> BoolArray:
-        """Apply each pedestrian's goal mode; return (E, N) arrivals of this step."""
+    def _update_pedestrian_goals(self, previous_position: FloatArray) -> BoolArray:
+        """Apply each pedestrian's goal mode; return (E, N) arrivals of this step.
+
+        An arrival is entering the goal tolerance in this step: a pedestrian standing at its goal
+        (``STOP``) arrives once, not on every step it stays there.
+        """
         p = self.state.pedestrians
+        tolerance = self.config.pedestrian_goal_tolerance
         dist = np.linalg.norm(p.goal - p.position, axis=-1)
-        arrived = p.valid & (dist < self.config.pedestrian_goal_tolerance)
+        before = np.linalg.norm(p.goal - previous_position, axis=-1)
+        arrived = p.valid & (dist < tolerance) & (before >= tolerance)
         back = arrived & (p.goal_mode == GoalMode.RETURN)
         if back.any():
             old_goal = p.goal[back].copy()
@@ -547,21 +554,23 @@ class World:
         """A point of the environment's region clear of obstacles by ``radius``, drawn from its generator.
 
         When ``near`` is given the point is at least the scene's ``min_goal_distance`` from it.
-        Falls back to the best of ``tries`` draws (never loops forever).
+        After ``tries`` draws it returns the last free one that was too near (or ``near`` itself):
+        never a point inside an obstacle, never an endless loop.
         """
         scene = self.scenes[env]
         x0, y0, x1, y1 = scene.region()
         assert self.rngs is not None
         rng = self.rngs[env]
-        candidate = np.array([(x0 + x1) / 2, (y0 + y1) / 2])
+        fallback = near.copy() if near is not None else np.array([(x0 + x1) / 2, (y0 + y1) / 2])
         for _ in range(tries):
             candidate = np.array([rng.uniform(x0, x1), rng.uniform(y0, y1)])
             if scene.obstacle_overlap(candidate, radius):
                 continue
             if near is not None and np.linalg.norm(candidate - near) < scene.min_goal_distance:
+                fallback = candidate  # free, only too near: better than nothing
                 continue
-            break
-        return candidate
+            return candidate
+        return fallback
 
     def _detect_events(self, pedestrian_arrived: BoolArray) -> StepEvents:
         st = self.state

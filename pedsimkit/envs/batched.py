@@ -152,6 +152,7 @@ class CrowdNavVecEnv:
         # Every environment fills all robot slots: (E, R, ...) -> (A, ...) is a reshape, not a gather.
         self._dense_agents = bool(np.all(robots_per_env == self.world.state.robots.count))
         self.scene_steps = np.zeros(num_envs, np.int64)
+        self._pending_respawn: set[int] = set()
         self.episode_length = np.zeros(self.num_agents, np.int64)
         self.episode_return = np.zeros(self.num_agents)
         self.goal_distance = self._goal_distance()
@@ -180,6 +181,7 @@ class CrowdNavVecEnv:
     def _scenes_changed(self, envs: NDArray[np.int64]) -> None:
         """Bookkeeping after environments ``envs`` got new scenes: fresh episodes, sensor resets."""
         self.scene_steps[envs] = 0
+        self._pending_respawn = {a for a in self._pending_respawn if self.agent_env[a] not in set(envs.tolist())}
         agents = np.isin(self.agent_env, envs)
         self.episode_length[agents] = 0
         self.episode_return[agents] = 0.0
@@ -289,6 +291,10 @@ class CrowdNavVecEnv:
         cfg = self.config
         st = self.world.state
         a_env, a_robot = self.agent_env, self.agent_robot
+        for agent in sorted(self._pending_respawn):
+            if self._respawn(agent):
+                self._pending_respawn.discard(agent)
+                self.goal_distance[agent] = self._goal_distance()[agent]
         active = st.robots.present[a_env, a_robot].copy()
         events = self.world.step(commands)
         goal_distance = self._goal_distance()
@@ -297,11 +303,11 @@ class CrowdNavVecEnv:
         hit_obstacle = events.robot_obstacle[a_env, a_robot]
         collided = hit_ped | hit_robot | hit_obstacle
         arrived = events.robot_arrived[a_env, a_robot] & ~collided
-        if cfg.reward.distance == "surface":
-            nearest = events.nearest_pedestrian_distance[a_env, a_robot]
-        else:
-            nearest = self._nearest_centre_distance()
-        reward, terms = compute_reward(cfg.reward, self.goal_distance, goal_distance, arrived, collided, nearest)
+        nearest = events.nearest_pedestrian_distance[a_env, a_robot]  # surface distance, for the metrics
+        reward_distance = nearest if cfg.reward.distance == "surface" else self._nearest_centre_distance()
+        reward, terms = compute_reward(
+            cfg.reward, self.goal_distance, goal_distance, arrived, collided, reward_distance
+        )
         reward = np.where(active, reward, 0.0)
         for key in terms:
             terms[key] = np.where(active, terms[key], 0.0)
@@ -355,13 +361,16 @@ class CrowdNavVecEnv:
             self._reset_scenes(empty)
         else:
             self._reset_scenes(np.nonzero(expired)[0])
-            failed: list[int] = []
             for agent in finished:
                 if expired[self.agent_env[agent]]:
                     continue
                 if not self._respawn(int(agent)):
-                    failed.append(int(self.agent_env[agent]))
-            self._reset_scenes(np.unique(np.asarray(failed, dtype=np.int64)))
+                    # No free spot now: the robot waits outside the scene and retries every step, so
+                    # the other robots' running episodes are not cut short.
+                    self._pending_respawn.add(int(agent))
+                    lone = np.zeros_like(self.world.state.robots.valid)
+                    lone[self.agent_env[agent], self.agent_robot[agent]] = True
+                    self.world.park_robots(lone)
         self.episode_length[finished] = 0
         self.episode_return[finished] = 0.0
 
@@ -392,6 +401,7 @@ class CrowdNavVecEnv:
             else:
                 per_agent = batch[self.agent_env, self.agent_robot].astype(np.float32, copy=False)
             if not present.all():
+                per_agent = per_agent.copy()  # never write into an array a sensor may keep
                 per_agent[~present] = 0.0
             out[spec.key] = per_agent
         return out

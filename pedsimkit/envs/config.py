@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import copy
 from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, field_validator
@@ -59,7 +60,7 @@ class EnvConfig(BaseModel):
         min_length=1,
     )
     world: WorldConfig = Field(default_factory=WorldConfig)
-    sensors: dict[str, dict[str, Any]] = Field(default_factory=lambda: dict(DEFAULT_SENSORS))
+    sensors: dict[str, dict[str, Any]] = Field(default_factory=lambda: copy.deepcopy(DEFAULT_SENSORS))
     behavior_params: dict[str, dict[str, Any]] = Field(default_factory=dict, description="per strategy")
     action: Literal["discrete", "continuous"] = "discrete"
     reward: RewardConfig = Field(default_factory=RewardConfig)

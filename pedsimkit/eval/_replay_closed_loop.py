@@ -321,15 +321,16 @@ def _run_batch(
     trackers = _Trackers(np.maximum(start_distance - tolerance, 0.0) / max_speed)
     holonomic = world.config.kinematics == "holonomic"
     records: list[EpisodeRecord] = []
+    observation = env.observe() if env.sensors else {}
     while world.state.robots.present[:, 0].any():
-        observation = env.observe() if env.sensors else {}
         per_env = {k: v.reshape(count, 1, *v.shape[1:]) for k, v in observation.items()}
         _pin_torch_threads(config.torch_threads)
         commands = np.asarray(policy.act(per_env, world.state), dtype=np.float64)
         before = r.position[:, 0].copy()
-        _, _, _, _, info = env.step_commands(commands)
+        acted_on = observation
+        observation, _, _, _, info = env.step_commands(commands)  # the sensors run once per step
         if on_step is not None:
-            on_step(env, observation, commands, info)
+            on_step(env, acted_on, commands, info)
         _track(trackers, info, env, r.position[:, 0] - before, replay, config.base)
         for e in np.flatnonzero(info.done):
             records.append(_record(windows[e], info, trackers, int(e), dt, holonomic, label))

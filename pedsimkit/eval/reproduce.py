@@ -132,7 +132,7 @@ def reproduce(
     return result
 
 
-def _report_text(result: ReproduceResult, episodes: int, seed: int, table: str) -> str:
+def _report_text(result: ReproduceResult, episodes: int, seed: int, table: str, fig5: bool = True) -> str:
     lines = [
         "# Reproduction of Table 2 and Fig. 5",
         "",
@@ -144,7 +144,9 @@ def _report_text(result: ReproduceResult, episodes: int, seed: int, table: str) 
     ]
     if result.missing:
         lines += [f"Not available (no trained policy in runs/): {', '.join(result.missing)}.", ""]
-    lines += ["## Table 2", "", table, "## Fig. 5", "", "![success on five scenarios](fig5.png)", ""]
+    lines += ["## Table 2", "", table]
+    if fig5:
+        lines += ["## Fig. 5", "", "![success on five scenarios](fig5.png)", ""]
     lines += ["## Every metric, by scenario", ""]
     for (scenario, method), summary in result.results.items():
         lines.append(summary_table(summary, f"{method} on {scenario} ({result.timings[(scenario, method)]:.1f} s)"))
@@ -171,7 +173,7 @@ def demo(
     write_jsonl(result.records, out_dir / "episodes.jsonl")
     atomic_write_text(
         out_dir / "report.md",
-        _report_text(result, episodes, seed, md).replace(
+        _report_text(result, episodes, seed, md, fig5=False).replace(
             "# Reproduction of Table 2 and Fig. 5", "# pedsimkit demo: pretrained PPO-PSD against the ORCA baseline"
         ),
     )

@@ -68,7 +68,8 @@ def resolve_scenario(name: str, behavior: BehaviorChoice | None) -> EvalScenario
         preset = EVAL_SCENARIOS[name]
         if behavior is None:
             return preset
-        return EvalScenario(name, preset.scenario, behavior, f"{preset.scenario} with {behavior}")
+        label = behavior if isinstance(behavior, str) else "+".join(behavior)
+        return EvalScenario(f"{preset.scenario}-{label}", preset.scenario, behavior, f"{preset.scenario} with {label}")
     from pedsimkit.core.scenarios import SCENARIOS
 
     if name in SCENARIOS:
@@ -228,17 +229,18 @@ def evaluate(
     records: list[EpisodeRecord] = []
     holonomic = world.config.kinematics == "holonomic"
     names = env.strategy_names
+    observation = env.observe() if env.sensors else {}
     while True:
         live = scene_of_env >= 0
         if not live.any():
             break
-        observation = env.observe() if env.sensors else {}
         r_count = world.state.robots.count
         per_env = {k: v.reshape(num_envs, r_count, *v.shape[1:]) for k, v in observation.items()}
         commands = np.asarray(policy.act(per_env, world.state), dtype=np.float64)
         r = world.state.robots
         before = r.position[env.agent_env, env.agent_robot].copy()
-        _, _, _terminated, _truncated, info = env.step_commands(commands)
+        acted_on = observation
+        observation, _, _, _, info = env.step_commands(commands)  # the sensors run once per step
         after = r.position[env.agent_env, env.agent_robot]
         active = info.active
         trackers["path"] += np.where(active, np.linalg.norm(after - before, axis=-1), 0.0)
@@ -255,7 +257,7 @@ def evaluate(
         trackers["intimate"] += active & (dist < INTIMATE_DISTANCE)
         trackers["personal"] += active & (dist < PERSONAL_DISTANCE)
         if on_step is not None:
-            on_step(env, observation, commands, info)
+            on_step(env, acted_on, commands, info)
         for agent in np.nonzero(info.done)[0]:
             e, robot = int(env.agent_env[agent]), int(env.agent_robot[agent])
             index = int(scene_of_env[e]) * robots + robot
@@ -298,5 +300,7 @@ def evaluate(
                     scene_of_env[e] = -1
             if more:
                 load(more)
+                if env.sensors:
+                    observation = env.observe()
     records.sort(key=lambda rec: (rec.seed, rec.robot))
     return records

@@ -157,9 +157,7 @@ class Bag:
                 raise DataError(f"{path}: no such file or directory")
         self.ros2 = any(p.suffix != ".bag" for p in self.paths)
         if self.ros2 and len(self.paths) > 1:
-            raise DataError(
-                f"{self.label}: give a list of ROS1 .bag files or one ROS2 bag (directory, .db3 or .mcap)"
-            )
+            raise DataError(f"{self.label}: give a list of ROS1 .bag files or one ROS2 bag (directory, .db3 or .mcap)")
         self._readers: list[Reader1 | Reader2] = []
         self._plans: dict[int, _ConnectionPlan] = {}
         self._stores: dict[tuple[int, str], Typestore] = {}
@@ -228,11 +226,7 @@ class Bag:
                 note = f"its embedded definition does not parse ({_reason(exc)})"
             else:
                 warning = ""
-                if (
-                    conn.digest
-                    and digest != conn.digest
-                    and not _QUOTED_STRING_CONSTANT.search(conn.msgdef.data)
-                ):
+                if conn.digest and digest != conn.digest and not _QUOTED_STRING_CONSTANT.search(conn.msgdef.data):
                     # genmsg hashes quoted string constants differently from rosbags; anything
                     # else is a real difference, still decoded from what the recorder wrote.
                     warning = (
@@ -248,8 +242,7 @@ class Bag:
         if conn.digest and digest != conn.digest:
             return _ConnectionPlan(
                 None,
-                f"{note or 'no definition in the bag'}; built-in hash {digest} differs from "
-                f"the bag's {conn.digest}",
+                f"{note or 'no definition in the bag'}; built-in hash {digest} differs from the bag's {conn.digest}",
             )
         reason = note or "definition missing or empty in the bag"
         return _ConnectionPlan(

@@ -44,9 +44,7 @@ def bag_format_for(path: Path, fmt: str | None) -> BagFormat:
         if fmt not in ("ros1", "sqlite3", "mcap"):
             raise ConfigError(f"--format: expected ros1, sqlite3 or mcap, got {fmt!r}")
         if (fmt == "ros1") != (path.suffix == ".bag"):
-            raise ConfigError(
-                f"{path}: a {fmt} bag {'needs' if fmt == 'ros1' else 'cannot have'} the suffix .bag"
-            )
+            raise ConfigError(f"{path}: a {fmt} bag {'needs' if fmt == 'ros1' else 'cannot have'} the suffix .bag")
         return fmt  # type: ignore[return-value]  # checked against the literal values above
     return {".bag": "ros1", ".db3": "sqlite3"}.get(path.suffix, "mcap")  # type: ignore[return-value]
 
@@ -85,9 +83,7 @@ class SpencerBagWriter:
 
     # -- lifecycle -----------------------------------------------------------------------------
     def __enter__(self) -> SpencerBagWriter:
-        self._tmpdir = Path(
-            tempfile.mkdtemp(prefix=f".{self.path.name}.", suffix=".tmp", dir=self.path.parent)
-        )
+        self._tmpdir = Path(tempfile.mkdtemp(prefix=f".{self.path.name}.", suffix=".tmp", dir=self.path.parent))
         inner = self._tmpdir / (self.path.stem if self.path.suffix in (".db3", ".mcap") else self.path.name)
         if self.format == "ros1":
             self._writer = Writer1(inner)
@@ -152,11 +148,7 @@ class SpencerBagWriter:
     def write(self, topic: str, msgtype: str, record_ns: int, message: Any, latching: bool = False) -> None:
         """Serialise and write one message object of ``msgtype`` (types from :attr:`store`)."""
         conn = self._connection(topic, msgtype, latching)
-        raw = (
-            self.store.serialize_cdr(message, msgtype)
-            if self.ros2
-            else self.store.serialize_ros1(message, msgtype)
-        )
+        raw = self.store.serialize_cdr(message, msgtype) if self.ros2 else self.store.serialize_ros1(message, msgtype)
         assert self._writer is not None
         self._writer.write(conn, int(record_ns), raw)
         self.counts[topic] = self.counts.get(topic, 0) + 1
@@ -196,12 +188,8 @@ class SpencerBagWriter:
         pos = np.asarray(positions, dtype=np.float64).reshape(-1, 2)
         vel = np.asarray(velocities, dtype=np.float64).reshape(-1, 2)
         occ = np.zeros(len(ids), bool) if occluded is None else np.asarray(occluded, bool).reshape(-1)
-        pose_cov = _covariance(
-            (0.01, 0.01, _UNSET_VARIANCE, _UNSET_VARIANCE, _UNSET_VARIANCE, _UNSET_VARIANCE)
-        )
-        twist_cov = _covariance(
-            (0.04, 0.04, _UNSET_VARIANCE, _UNSET_VARIANCE, _UNSET_VARIANCE, _UNSET_VARIANCE)
-        )
+        pose_cov = _covariance((0.01, 0.01, _UNSET_VARIANCE, _UNSET_VARIANCE, _UNSET_VARIANCE, _UNSET_VARIANCE))
+        twist_cov = _covariance((0.04, 0.04, _UNSET_VARIANCE, _UNSET_VARIANCE, _UNSET_VARIANCE, _UNSET_VARIANCE))
         tracks = []
         for k in range(len(ids)):
             yaw = float(np.arctan2(vel[k, 1], vel[k, 0]))
@@ -250,9 +238,7 @@ class SpencerBagWriter:
         stamped = T["geometry_msgs/msg/TransformStamped"](
             header=self._header(topic, stamp_ns, parent),
             child_frame_id=child,
-            transform=T["geometry_msgs/msg/Transform"](
-                translation=self._vector3(*t), rotation=self._quaternion(yaw)
-            ),
+            transform=T["geometry_msgs/msg/Transform"](translation=self._vector3(*t), rotation=self._quaternion(yaw)),
         )
         msg = T[TF_MESSAGE](transforms=[stamped])
         self.write(topic, TF_MESSAGE, stamp_ns if record_ns is None else record_ns, msg, latching=static)
@@ -309,9 +295,7 @@ class SpencerBagWriter:
                 covariance=np.zeros(36),
             ),
             twist=T["geometry_msgs/msg/TwistWithCovariance"](
-                twist=T["geometry_msgs/msg/Twist"](
-                    linear=self._vector3(v, 0.0), angular=self._vector3(0.0, 0.0, w)
-                ),
+                twist=T["geometry_msgs/msg/Twist"](linear=self._vector3(v, 0.0), angular=self._vector3(0.0, 0.0, w)),
                 covariance=np.zeros(36),
             ),
         )

@@ -54,9 +54,7 @@ DATASET_KEYS: dict[str, KeySpec] = {
     "ped_map": KeySpec(
         ("T", 3, "H", "W"), "float32", "pedestrian occupancy and robot-frame x/y velocity, scaled to [-1, 1]"
     ),
-    "has_laser": KeySpec(
-        ("T",), "bool", "whether a scan no older than meta.max_age_s went into the sensor map"
-    ),
+    "has_laser": KeySpec(("T",), "bool", "whether a scan no older than meta.max_age_s went into the sensor map"),
     "track_ids": KeySpec(("T", "P"), "int64", "track id, -1 in padding slots"),
     "track_positions": KeySpec(("T", "P", 2), "float64", "m, world frame; 0 in padding slots"),
     "track_velocities": KeySpec(("T", "P", 2), "float64", "m/s, world frame; 0 in padding slots"),

@@ -98,8 +98,7 @@ class TrackLog:
             ]
         if self.msgtype == PEOPLE:
             return [
-                (self._id(p.name), p.position.x, p.position.y, p.velocity.x, p.velocity.y, False)
-                for p in msg.people
+                (self._id(p.name), p.position.x, p.position.y, p.velocity.x, p.velocity.y, False) for p in msg.people
             ]
         return [  # SPENCER layout
             (self._id(tr.track_id), tr.pose.pose.position.x, tr.pose.pose.position.y,
@@ -199,18 +198,14 @@ class OdometryLog:
     backwards: int = 0
     frame: str = ""
     child: str = ""
-    _rows: list[tuple[int, float, float, float, float, float, float, float, float, float]] = field(
-        default_factory=list
-    )
+    _rows: list[tuple[int, float, float, float, float, float, float, float, float, float]] = field(default_factory=list)
 
     def add(self, msg: Any, record_ns: int) -> None:
         p, q = msg.pose.pose.position, msg.pose.pose.orientation
         tw = msg.twist.twist
         self.frame = self.frame or strip_frame(msg.header.frame_id)
         self.child = self.child or strip_frame(msg.child_frame_id)
-        self._rows.append(
-            (stamp_ns(msg.header.stamp), p.x, p.y, p.z, q.x, q.y, q.z, q.w, tw.linear.x, tw.angular.z)
-        )
+        self._rows.append((stamp_ns(msg.header.stamp), p.x, p.y, p.z, q.x, q.y, q.z, q.w, tw.linear.x, tw.angular.z))
 
     def finish(self) -> None:
         stamps = np.asarray([r[0] for r in self._rows], np.int64)

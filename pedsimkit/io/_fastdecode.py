@@ -40,9 +40,7 @@ def _cdr_dtype() -> np.dtype:
         formats.append(dt)
         offsets.append(offset)
         offset += dt.itemsize
-    return np.dtype(
-        {"names": names, "formats": formats, "offsets": offsets, "itemsize": (offset + 7) // 8 * 8}
-    )
+    return np.dtype({"names": names, "formats": formats, "offsets": offsets, "itemsize": (offset + 7) // 8 * 8})
 
 
 _CDR_TRACK = _cdr_dtype()

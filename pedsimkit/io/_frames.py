@@ -15,7 +15,7 @@ from numpy.typing import NDArray
 from pedsimkit.core.geometry import wrap_angle
 from pedsimkit.errors import DataError
 from pedsimkit.io._extract import CommandLog, OdometryLog, ScanLog, TrackLog
-from pedsimkit.io._tf import TransformBuffer, quat_rotate, yaw_quaternion
+from pedsimkit.io._tf import TransformBuffer, quat_rotate, strip_frame, yaw_quaternion
 from pedsimkit.sensors.maps import (
     goal_in_robot_frame,
     rasterize_pedestrian_map,
@@ -76,9 +76,7 @@ def tracks_at(
     found = (keys[order][hit] == want) & (b < m)
     partner = order[hit]
     span = (stamps[np.minimum(b, m - 1)] - stamps[a[frame_of]]).astype(np.float64)
-    w = np.where(
-        found & (span > 0), (times[frame_of] - stamps[a[frame_of]]) / np.where(span > 0, span, 1.0), 0.0
-    )
+    w = np.where(found & (span > 0), (times[frame_of] - stamps[a[frame_of]]) / np.where(span > 0, span, 1.0), 0.0)
     w = np.clip(w, 0.0, 1.0)[:, None]
     ids[frame_of, slot] = log.ids[rows]
     pos[frame_of, slot] = row_pos + w * np.where(found[:, None], log.positions[partner] - row_pos, 0.0)
@@ -104,7 +102,7 @@ class FrameBuilder:
         self.label, self.options = label, options
         self.tracks, self.scans, self.odom, self.cmd, self.tf = tracks, scans, odom, cmd, tf
         self.warnings = warnings
-        self.world, self.base = options.world_frame.lstrip("/"), options.base_frame.lstrip("/")
+        self.world, self.base = strip_frame(options.world_frame), strip_frame(options.base_frame)
         self.max_age_ns = round(options.max_age_s * 1e9)
         self.clock = ""
         self.start_ns = 0
@@ -121,9 +119,7 @@ class FrameBuilder:
                 raise DataError(f"{self.label}: no track or laser message to place frames at")
             self.clock, stamps = laser.topic, laser.stamps
             if self.tracks is not None:
-                self.warnings.append(
-                    f"{self.label}: the track topic has no messages; frames follow {laser.topic}"
-                )
+                self.warnings.append(f"{self.label}: the track topic has no messages; frames follow {laser.topic}")
         if self.options.rate_hz <= 0:
             return np.unique(stamps)
         step = 1e9 / self.options.rate_hz
@@ -184,11 +180,7 @@ class FrameBuilder:
         try:
             return self.tf.lookup(root, frame, times, self.label)
         except DataError as exc:
-            hint = (
-                " (pass --laser-mount X,Y,YAW_DEG if the mount is only in the URDF)"
-                if "laser" in what
-                else ""
-            )
+            hint = " (pass --laser-mount X,Y,YAW_DEG if the mount is only in the URDF)" if "laser" in what else ""
             raise DataError(f"{exc}{hint} [{what}]") from None
 
     # -- robot motion --------------------------------------------------------------------------
@@ -205,9 +197,7 @@ class FrameBuilder:
             self.velocity_source = "odometry twist"
             s = self.odom.stamps.astype(np.float64)
             t = times.astype(np.float64)
-            return np.stack(
-                [np.interp(t, s, self.odom.twist[:, 0]), np.interp(t, s, self.odom.twist[:, 1])], -1
-            )
+            return np.stack([np.interp(t, s, self.odom.twist[:, 0]), np.interp(t, s, self.odom.twist[:, 1])], -1)
         if len(times) < 2 or self.pose_source == "identity":
             self.velocity_source = "none" if self.pose_source == "identity" else self.velocity_source
             return np.zeros((len(times), 2))
@@ -303,9 +293,7 @@ class FrameBuilder:
             pts, valid, has = self._scan_points(times[sl], pose[sl])
             has_laser[sl] = has
             if has.any():
-                maps = rasterize_sensor_map(
-                    pts[has], valid[has], geometry, o.footprint_radius, o.inflation_radius
-                )
+                maps = rasterize_sensor_map(pts[has], valid[has], geometry, o.footprint_radius, o.inflation_radius)
                 sensor[np.flatnonzero(has) + lo] = maps
             if track_pos.shape[1]:
                 rel = (
@@ -328,9 +316,7 @@ class FrameBuilder:
         return {
             "world": self._root(),
             "robot": self.base,
-            "tracks": sorted(set(self.tracks.frames))
-            if self.tracks is not None and len(self.tracks.stamps)
-            else [],
+            "tracks": sorted(set(self.tracks.frames)) if self.tracks is not None and len(self.tracks.stamps) else [],
             "lasers": {t: log.frame for t, log in self.scans.items()},
         }
 
@@ -345,15 +331,11 @@ class FrameBuilder:
                 raise DataError(
                     f"{self.label}: no frame lies within the time range of the tf {self.world}->{self.base}"
                 )
-            self.warnings.append(
-                f"{self.label}: skipped {dropped} frames outside the time range of the robot pose"
-            )
+            self.warnings.append(f"{self.label}: skipped {dropped} frames outside the time range of the robot pose")
             times, pose = times[covered], pose[covered]
         self.start_ns = int(times[0])
         self._tracks_in_world()
-        self._laser_tf = {
-            t: self._to_root(log.frame, log.stamps, f"laser {t}") for t, log in self.scans.items()
-        }
+        self._laser_tf = {t: self._to_root(log.frame, log.stamps, f"laser {t}") for t, log in self.scans.items()}
         robot_vel = self._velocity(times, pose)
         goal_pose, goal = self._goal(times, pose)
         if self.tracks is not None:

@@ -184,33 +184,23 @@ def _report_skips(bag: Bag, logs: _Logs, warnings: list[str]) -> None:
         if logs.counts.get(topic, 0) == 0:
             raise DataError(f"{bag.label}: {topic}: none of its {count} messages could be decoded")
         total = count + logs.counts.get(topic, 0)
-        warnings.append(
-            f"{bag.label}: {topic}: skipped {count} of {total} messages that could not be decoded"
-        )
+        warnings.append(f"{bag.label}: {topic}: skipped {count} of {total} messages that could not be decoded")
     named: list[tuple[str, Any]] = [(t, s) for t, s in logs.scans.items()]
     if logs.tracks is not None:
         named.append(("tracks", logs.tracks))
     named += [("odometry", logs.odom), ("cmd_vel", logs.cmd)]
     for what, log in named:
         if log is not None and log.backwards:
-            warnings.append(
-                f"{bag.label}: {what}: skipped {log.backwards} messages whose header stamps went backwards"
-            )
+            warnings.append(f"{bag.label}: {what}: skipped {log.backwards} messages whose header stamps went backwards")
     for topic, log in logs.scans.items():
         if log.other_frames:
             others = ", ".join(sorted(log.other_frames))
-            warnings.append(
-                f"{bag.label}: {topic}: frame id changes ({others}); all scans taken in {log.frame!r}"
-            )
+            warnings.append(f"{bag.label}: {topic}: frame id changes ({others}); all scans taken in {log.frame!r}")
     for (parent, child), count in sorted(logs.tf.skipped_backwards.items()):
-        warnings.append(
-            f"{bag.label}: tf {parent}->{child}: skipped {count} transforms whose stamps went backwards"
-        )
+        warnings.append(f"{bag.label}: tf {parent}->{child}: skipped {count} transforms whose stamps went backwards")
 
 
-def _meta(
-    paths: Sequence[Path], sel: TopicSelection, options: ImportOptions, frames: FrameBuilder
-) -> dict[str, Any]:
+def _meta(paths: Sequence[Path], sel: TopicSelection, options: ImportOptions, frames: FrameBuilder) -> dict[str, Any]:
     geometry = options.geometry()
     return {
         "format": DATASET_FORMAT,
@@ -273,9 +263,7 @@ def import_bag(paths: Sequence[str | Path], options: ImportOptions | None = None
         logs = _read(bag, sel, options)
         warnings[:0] = bag.warnings
         _report_skips(bag, logs, warnings)
-        frames = FrameBuilder(
-            bag.label, options, logs.tracks, logs.scans, logs.odom, logs.cmd, logs.tf, warnings
-        )
+        frames = FrameBuilder(bag.label, options, logs.tracks, logs.scans, logs.odom, logs.cmd, logs.tf, warnings)
         arrays = frames.build()
     dataset = Dataset(**arrays, meta=_meta(paths, sel, options, frames))
     dataset.meta["warnings"] = list(warnings)

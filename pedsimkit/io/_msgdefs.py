@@ -97,8 +97,7 @@ _POSE = (
 )
 _POINT = "# This contains the position of a point in free space\nfloat64 x\nfloat64 y\nfloat64 z\n"
 _QUATERNION = (
-    "# This represents an orientation in free space in quaternion form.\n\n"
-    "float64 x\nfloat64 y\nfloat64 z\nfloat64 w\n"
+    "# This represents an orientation in free space in quaternion form.\n\nfloat64 x\nfloat64 y\nfloat64 z\nfloat64 w\n"
 )
 _TWIST = (
     "# This expresses velocity in free space broken into its linear and angular parts.\n"

@@ -56,9 +56,7 @@ def _explicit(bag: Bag, topic: str, flag: str, types: Sequence[str]) -> str:
             f"the bag has: {bag.describe_topics()}"
         )
     if topics[topic].msgtype not in types:
-        raise DataError(
-            f"{bag.label}: {flag}: {topic} is {topics[topic].msgtype}, expected {' or '.join(types)}"
-        )
+        raise DataError(f"{bag.label}: {flag}: {topic} is {topics[topic].msgtype}, expected {' or '.join(types)}")
     bag.require_decodable(topic)
     return topic
 
@@ -76,8 +74,7 @@ def _pick_tracks(bag: Bag, warnings: list[str]) -> tuple[str, str] | None:
     if len(candidates) > 1:
         others = ", ".join(t.name for t in candidates[1:])
         warnings.append(
-            f"{bag.label}: several track topics; using {chosen.name} "
-            f"(others: {others}; pick one with --tracks-topic)"
+            f"{bag.label}: several track topics; using {chosen.name} (others: {others}; pick one with --tracks-topic)"
         )
     return chosen.name, chosen.msgtype
 
@@ -95,9 +92,7 @@ def _tf_topics(bag: Bag) -> tuple[tuple[str, bool], ...]:
     """Every TFMessage topic with whether it is static (named ``*tf_static`` or recorded latched)."""
     latched = {c.topic for c in bag.connections if getattr(c.ext, "latching", None)}
     return tuple(
-        (t.name, t.name.endswith("tf_static") or t.name in latched)
-        for t in bag.topics.values()
-        if t.msgtype == TF_TYPE
+        (t.name, t.name.endswith("tf_static") or t.name in latched) for t in bag.topics.values() if t.msgtype == TF_TYPE
     )
 
 

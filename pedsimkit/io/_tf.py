@@ -103,9 +103,7 @@ class _Edge:
     rotation: FloatArray  # (M, 4) x, y, z, w
     static: bool
 
-    def at(
-        self, times: NDArray[np.int64], tolerance_ns: int
-    ) -> tuple[FloatArray, FloatArray, NDArray[np.bool_]]:
+    def at(self, times: NDArray[np.int64], tolerance_ns: int) -> tuple[FloatArray, FloatArray, NDArray[np.bool_]]:
         """(K, 3) translation, (K, 4) rotation, (K,) bool: whether each time is covered."""
         k = len(times)
         if self.static:
@@ -138,9 +136,7 @@ class TransformBuffer:
         self.tolerance_ns = round(tolerance_s * 1e9)
         self.edges: dict[tuple[str, str], _Edge] = {}
         self.skipped_backwards: dict[tuple[str, str], int] = {}
-        self._pending: dict[
-            tuple[str, str, bool], list[tuple[NDArray[np.int64], FloatArray, FloatArray]]
-        ] = {}
+        self._pending: dict[tuple[str, str, bool], list[tuple[NDArray[np.int64], FloatArray, FloatArray]]] = {}
 
     def add(
         self,
@@ -190,9 +186,7 @@ class TransformBuffer:
     def describe(self) -> str:
         """``parent->child`` of every edge, for error messages."""
         return (
-            ", ".join(
-                f"{p}->{c}{' (static)' if e.static else ''}" for (p, c), e in sorted(self.edges.items())
-            )
+            ", ".join(f"{p}->{c}{' (static)' if e.static else ''}" for (p, c), e in sorted(self.edges.items()))
             or "none"
         )
 

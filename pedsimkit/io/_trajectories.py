@@ -70,8 +70,7 @@ class Trajectories:
         if not rows.any():
             known = np.unique(self.ids)
             raise ConfigError(
-                f"{self.path}: no pedestrian with id {track_id} "
-                f"(ids {known.min()}..{known.max()}, {len(known)} in all)"
+                f"{self.path}: no pedestrian with id {track_id} (ids {known.min()}..{known.max()}, {len(known)} in all)"
             )
         return self.times[rows], self.positions[rows], self.velocities[rows]
 

@@ -149,6 +149,8 @@ def load_train_config(path: str | Path, overrides: dict[str, Any] | None = None)
         data = yaml.safe_load(path.read_text(encoding="utf-8"))
     except OSError as exc:
         raise ConfigError(f"{path}: cannot read config: {exc.strerror or exc}") from None
+    except UnicodeDecodeError:
+        raise ConfigError(f"{path}: not a text (UTF-8) file") from None
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f" at line {mark.line + 1}" if mark is not None else ""
@@ -161,7 +163,9 @@ def load_train_config(path: str | Path, overrides: dict[str, Any] | None = None)
         node = data
         *parents, leaf = key.split(".")
         for part in parents:
-            node = node.setdefault(part, {})
+            if not isinstance(node.get(part), dict):
+                node[part] = {}  # an empty or scalar section is replaced by the override's mapping
+            node = node[part]
         node[leaf] = value
     try:
         return TrainConfig.model_validate(data)

@@ -62,7 +62,8 @@ def _check_inputs(shapes: dict[str, tuple[int, ...]], samples: int, seed: int = 
 
 
 def export_policy(checkpoint: str | Path, out_dir: str | Path, samples: int = 256) -> ExportReport:
-    """Write ``policy.onnx`` and ``policy.ts`` (TorchScript) into ``out_dir`` and compare them.
+    """Write ``<checkpoint stem>.onnx`` and ``.ts`` (TorchScript) into ``out_dir`` and compare them
+    with the torch policy (the actor's greedy action as :class:`LoadedPolicy` computes it).
 
     Inputs of both: ``sensor_map`` (B, 1, 48, 48), ``ped_map`` (B, 3, 48, 48), ``goal`` (B, 3);
     output ``commands`` (B, 2): (v m/s, w rad/s).
@@ -72,8 +73,9 @@ def export_policy(checkpoint: str | Path, out_dir: str | Path, samples: int = 25
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     inputs = _check_inputs(loaded.shapes, samples)
-    with torch.inference_mode():
-        reference = module(*inputs).numpy()
+    # The reference is the trained actor through the same path `evaluate` uses, not the export module.
+    observation = {key: inputs[INPUT_NAMES.index(key)].numpy() for key in loaded.groups}
+    reference = loaded.commands(loaded.actions(observation)).astype(np.float32)
     stem = Path(checkpoint).stem
     ts_path = out_dir / f"{stem}.ts"
     onnx_path = out_dir / f"{stem}.onnx"

@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import contextlib
 import io
-import os
 import statistics
 import time
 from collections.abc import Callable
@@ -34,6 +33,7 @@ from tensordict import TensorDict
 from torch import nn
 from torch.distributions import Categorical
 
+from pedsimkit._atomic import atomic_write
 from pedsimkit.errors import DataError
 from pedsimkit.policies.network import MapEncoder, NetworkConfig
 
@@ -182,14 +182,6 @@ class MapNavModel(MLPModel):
         if self.obs_normalization and self.vector_groups:
             self.obs_normalizer.update(torch.cat([obs[g] for g in self.vector_groups], dim=-1))  # type: ignore[operator]
 
-    def deterministic_forward(self, maps: list[torch.Tensor], vectors: torch.Tensor | None) -> torch.Tensor:
-        """Export path: raw head output from explicit tensors (logits, means or value)."""
-        features = self.map_encoder(maps)
-        if self.goal_projection is not None and vectors is not None:
-            features = torch.cat([features, self.goal_projection(self.obs_normalizer(vectors))], dim=-1)
-        out: torch.Tensor = self.mlp(features)
-        return out
-
 
 class SplitLRPPO(PPO):
     """PPO with separate learning rates for the policy and the value network (paper, Table I).
@@ -262,13 +254,7 @@ class NavRunner(OnPolicyRunner):
         saved = self.alg.save()
         saved["iter"] = self.current_learning_iteration
         saved["infos"] = {**self.checkpoint_extra, **(infos or {})}
-        target = Path(path)
-        tmp = target.with_name(f".{target.name}.tmp")
-        with open(tmp, "wb") as handle:
-            torch.save(saved, handle)
-            handle.flush()
-            os.fsync(handle.fileno())
-        os.replace(tmp, target)
+        atomic_write(path, lambda tmp: torch.save(saved, tmp))
 
     def load(
         self, path: str, load_cfg: dict[str, Any] | None = None, strict: bool = True, map_location: str | None = None

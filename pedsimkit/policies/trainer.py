@@ -218,9 +218,18 @@ def train(
     if resume and existing is not None:
         runner.load(str(existing))
     metrics_path = run_dir / "metrics.csv"
-    fresh_metrics = not metrics_path.exists() or not resume
-    if rank == 0 and fresh_metrics:
-        metrics_path.write_text("iteration,mean_reward,success_rate,episodes,collect_s,learn_s\n")
+    header = "iteration,mean_reward,success_rate,episodes,collect_s,learn_s\n"
+    if rank == 0:
+        kept = ""
+        if resume and metrics_path.exists():
+            # Iterations after the checkpoint are done again: drop their rows, keep the earlier ones.
+            lines = metrics_path.read_text().splitlines(keepends=True)[1:]
+            kept = "".join(
+                line
+                for line in lines
+                if line.split(",", 1)[0].isdigit() and int(line.split(",", 1)[0]) < runner.next_iteration
+            )
+        atomic_write_text(metrics_path, header + kept)
     last = {"success": math.nan, "reward": math.nan}
     recorder = _training_recorder(config, resume) if rank == 0 else None
 
@@ -245,17 +254,19 @@ def train(
         if it % config.runner.save_interval == 0:
             _prune(checkpoint_dir, config.runner.keep_checkpoints)
 
-    runner.learn_with_progress(
-        config.runner.iterations,
-        checkpoint_dir,
-        config.runner.save_interval,
-        on_iteration=on_iteration,
-        show_progress=show_progress and config.logging.progress_bar,
-        rollout_threads=config.runner.rollout_threads,
-        learn_threads=config.runner.learn_threads,
-    )
-    if recorder is not None:
-        recorder.close()
+    try:
+        runner.learn_with_progress(
+            config.runner.iterations,
+            checkpoint_dir,
+            config.runner.save_interval,
+            on_iteration=on_iteration,
+            show_progress=show_progress and config.logging.progress_bar,
+            rollout_threads=config.runner.rollout_threads,
+            learn_threads=config.runner.learn_threads,
+        )
+    finally:
+        if recorder is not None:
+            recorder.close()
     final = latest_checkpoint(checkpoint_dir)
     if final is None:
         raise DataError(f"{checkpoint_dir}: training wrote no checkpoint")

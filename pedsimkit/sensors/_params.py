@@ -53,9 +53,7 @@ class LegParams(BaseModel):
     model_config = _STRICT
 
     radius: float = Field(0.1, gt=0.0, description="leg disc radius, m")
-    spacing: float = Field(
-        0.38, ge=0.0, description="distance between the leg centres across the walking direction, m"
-    )
+    spacing: float = Field(0.38, ge=0.0, description="distance between the leg centres across the walking direction, m")
     gait_gain: float = Field(0.3, ge=0.0, description="swing amplitude per unit speed, s (0.15 m at 0.5 m/s)")
     max_swing: float = Field(0.25, ge=0.0, description="largest swing amplitude, m")
     standing_speed: float = Field(
@@ -68,9 +66,7 @@ class LaserParams(BaseModel):
 
     model_config = _STRICT
 
-    fov_deg: float = Field(
-        180.0, gt=0.0, le=360.0, description="field of view, degrees, centred on the sensor heading"
-    )
+    fov_deg: float = Field(180.0, gt=0.0, le=360.0, description="field of view, degrees, centred on the sensor heading")
     beams: int = Field(960, ge=1, le=100_000, description="number of beams")
     max_range: float = Field(10.0, gt=0.0, description="beams with no nearer hit read this, m")
     min_range: float = Field(0.0, ge=0.0, description="hits nearer than this read this, m")
@@ -82,9 +78,7 @@ class LaserParams(BaseModel):
         "legs", description="pedestrians as two swinging legs, as their body disc, or invisible"
     )
     legs: LegParams = Field(default_factory=LegParams, description="leg model (with pedestrians = legs)")
-    see_robots: bool = Field(
-        True, description="other robots in the scene block beams (as discs of their radius)"
-    )
+    see_robots: bool = Field(True, description="other robots in the scene block beams (as discs of their radius)")
 
     @field_validator("min_range")
     @classmethod
@@ -131,9 +125,7 @@ class TrackerParams(BaseModel):
     fov_deg: float = Field(
         360.0, gt=0.0, le=360.0, description="tracked field of view, degrees, centred on the heading"
     )
-    max_range: float | None = Field(
-        None, gt=0.0, description="pedestrians farther than this are not tracked, m"
-    )
+    max_range: float | None = Field(None, gt=0.0, description="pedestrians farther than this are not tracked, m")
 
     @property
     def enabled(self) -> bool:

@@ -83,9 +83,7 @@ def mark_points(
 
 
 @numba.njit(cache=True)
-def mark_footprints(
-    radius_cells: NDArray[np.float64], affine: NDArray[np.float64], out: NDArray[np.float32]
-) -> None:
+def mark_footprints(radius_cells: NDArray[np.float64], affine: NDArray[np.float64], out: NDArray[np.float32]) -> None:
     """Mark each robot's disc at the robot-frame origin in channel 0.
 
     A cell is marked when its centre lies within the radius; the cell holding the origin always is.

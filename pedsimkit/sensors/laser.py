@@ -88,13 +88,12 @@ class LaserScanner:
         self._dirs_beam0 = np.stack([np.cos(steps), np.sin(steps)], axis=-1)
         mount_yaw = np.deg2rad(params.mount[2])
         robot_angles = self.beam_angles + mount_yaw
-        self.beam_directions_robot: FloatArray = np.stack(
-            [np.cos(robot_angles), np.sin(robot_angles)], axis=-1
-        )
+        self.beam_directions_robot: FloatArray = np.stack([np.cos(robot_angles), np.sin(robot_angles)], axis=-1)
         self._mount_xy = np.asarray(params.mount[:2], dtype=np.float64)
         self._mount_yaw = mount_yaw
         self.last_origins: FloatArray = np.zeros((0, 0, 2))
         self.last_ranges: FloatArray = np.zeros((0, 0, b))
+        self.last_cast_range: float = self.max_range
         self.last_legs: FloatArray = np.zeros((0, 0, 2, 2))
         self._last_heading: FloatArray = np.zeros((0, 0))
 
@@ -188,6 +187,7 @@ class LaserScanner:
         self.last_origins = origins
         self._last_heading = r.heading.copy()
         self.last_ranges = ranges
+        self.last_cast_range = cast_range  # a beam reading this returned nothing (see `reach`)
         return ranges
 
     def _add_noise(self, ranges: FloatArray, world: WorldState, ctx: StepContext, cast_range: float) -> None:
@@ -208,9 +208,7 @@ class LaserScanner:
         # World angle of every beam = robot heading + mount yaw + beam angle.
         angles = self._last_heading[..., None] + self._mount_yaw + self.beam_angles
         dirs = np.stack([np.cos(angles), np.sin(angles)], axis=-1)
-        return np.asarray(
-            self.last_origins[..., None, :] + self.last_ranges[..., None] * dirs, dtype=np.float64
-        )
+        return np.asarray(self.last_origins[..., None, :] + self.last_ranges[..., None] * dirs, dtype=np.float64)
 
     def points_robot_frame(self, ranges: FloatArray) -> FloatArray:
         """(E, R, B, 2) float64, m, robot frame: beam end points for ranges (E, R, B).
@@ -237,9 +235,7 @@ class Laser(Sensor):
     """A 2-D laser scanner: one range per beam, in metres."""
 
     name = "laser"
-    description = (
-        "planar laser scanner (180 deg, 960 beams, 10 m) seeing walls, obstacles, robots and walking legs"
-    )
+    description = "planar laser scanner (180 deg, 960 beams, 10 m) seeing walls, obstacles, robots and walking legs"
     Params = LaserParams
 
     def __init__(self, params: Mapping[str, Any] | BaseModel | None = None) -> None:
@@ -247,9 +243,7 @@ class Laser(Sensor):
         self.scanner = LaserScanner(self.params)
 
     def spec(self) -> SensorSpec:
-        return SensorSpec(
-            "laser", (self.params.beams,), float(self.params.min_range), float(self.params.max_range)
-        )
+        return SensorSpec("laser", (self.params.beams,), float(self.params.min_range), float(self.params.max_range))
 
     def observe(self, world: WorldState, ctx: StepContext) -> NDArray[np.float32]:
         """(E, R, B) float32, m: ranges of every beam (beam 0 the rightmost, see :class:`LaserScanner`)."""

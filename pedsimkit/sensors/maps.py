@@ -74,15 +74,11 @@ class MapGeometry:
         if isinstance(self.size, bool) or not isinstance(self.size, int | np.integer) or self.size < 1:
             raise ConfigError(f"map geometry: size must be a positive integer (got {self.size!r})")
         if not (np.isfinite(self.resolution) and self.resolution > 0.0):
-            raise ConfigError(
-                f"map geometry: resolution must be a positive number of metres (got {self.resolution!r})"
-            )
+            raise ConfigError(f"map geometry: resolution must be a positive number of metres (got {self.resolution!r})")
         if len(self.center) != 2 or not np.all(np.isfinite(self.center)):
             raise ConfigError(f"map geometry: center must be two finite metres (got {self.center!r})")
         if self.orientation not in ("forward-up", "ros"):
-            raise ConfigError(
-                f"map geometry: orientation must be 'forward-up' or 'ros' (got {self.orientation!r})"
-            )
+            raise ConfigError(f"map geometry: orientation must be 'forward-up' or 'ros' (got {self.orientation!r})")
 
     @property
     def extent(self) -> float:
@@ -155,15 +151,11 @@ def rotate_to_robot_frame(vectors_world: ArrayLike, robot_heading: ArrayLike) ->
     heading = np.asarray(robot_heading, dtype=np.float64)
     heading = _expand_like(heading, heading.ndim, vec.ndim - 1)
     c, s = np.cos(heading), np.sin(heading)
-    out: FloatArray = np.stack(
-        [c * vec[..., 0] + s * vec[..., 1], -s * vec[..., 0] + c * vec[..., 1]], axis=-1
-    )
+    out: FloatArray = np.stack([c * vec[..., 0] + s * vec[..., 1], -s * vec[..., 0] + c * vec[..., 1]], axis=-1)
     return out
 
 
-def to_robot_frame(
-    points_world: ArrayLike, robot_position: ArrayLike, robot_heading: ArrayLike
-) -> FloatArray:
+def to_robot_frame(points_world: ArrayLike, robot_position: ArrayLike, robot_heading: ArrayLike) -> FloatArray:
     """Express world-frame points in each robot's frame.
 
     Args:

@@ -42,9 +42,7 @@ class PedestrianMapParams(BaseModel):
     model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
 
     map: MapParams = Field(default_factory=MapParams, description="grid geometry")
-    disc_radius: float | None = Field(
-        None, gt=0.0, description="disc radius, m; None: each pedestrian's body radius"
-    )
+    disc_radius: float | None = Field(None, gt=0.0, description="disc radius, m; None: each pedestrian's body radius")
     velocity: Literal["absolute", "relative"] = Field(
         "absolute",
         description="pedestrian velocity, or pedestrian minus robot velocity, both in the robot frame",
@@ -52,18 +50,14 @@ class PedestrianMapParams(BaseModel):
     velocity_scale: float | None = Field(
         None, gt=0.0, description="m/s mapped to 1; None: 0.5 (absolute) or 1.1 (relative)"
     )
-    tracker: TrackerParams = Field(
-        default_factory=TrackerParams, description="imperfect tracking (off by default)"
-    )
+    tracker: TrackerParams = Field(default_factory=TrackerParams, description="imperfect tracking (off by default)")
 
 
 class PedestrianMap(Sensor):
     """Pedestrian map (3, H, W): occupancy discs, then robot-frame velocity x and y scaled to [-1, 1]."""
 
     name = "ped-map"
-    description = (
-        "egocentric 3x48x48 pedestrian map: occupancy and robot-frame velocity (paper: pedestrian map)"
-    )
+    description = "egocentric 3x48x48 pedestrian map: occupancy and robot-frame velocity (paper: pedestrian map)"
     Params = PedestrianMapParams
 
     def __init__(self, params: Mapping[str, Any] | BaseModel | None = None) -> None:
@@ -71,11 +65,7 @@ class PedestrianMap(Sensor):
         self.geometry = self.params.map.geometry()
         scale = self.params.velocity_scale
         if scale is None:
-            scale = (
-                DEFAULT_VELOCITY_SCALE
-                if self.params.velocity == "absolute"
-                else DEFAULT_RELATIVE_VELOCITY_SCALE
-            )
+            scale = DEFAULT_VELOCITY_SCALE if self.params.velocity == "absolute" else DEFAULT_RELATIVE_VELOCITY_SCALE
         self.velocity_scale = float(scale)
         self._last_tracks: NDArray[np.float64] = np.zeros((0, 0, 0, 2))
         self._last_seen: NDArray[np.bool_] = np.zeros((0, 0, 0), bool)
@@ -145,9 +135,7 @@ class PedestrianMap(Sensor):
             if t.position_noise_std > 0.0:
                 positions[e][pairs] += rng.standard_normal((robots.size, peds.size, 2)) * t.position_noise_std
             if t.velocity_noise_std > 0.0:
-                velocities[e][pairs] += (
-                    rng.standard_normal((robots.size, peds.size, 2)) * t.velocity_noise_std
-                )
+                velocities[e][pairs] += rng.standard_normal((robots.size, peds.size, 2)) * t.velocity_noise_std
             if t.drop_probability > 0.0:
                 dropped = rng.random((robots.size, peds.size)) < t.drop_probability
                 seen[e][pairs] &= ~dropped

@@ -42,9 +42,7 @@ class SensorMap(Sensor):
     """Occupancy grid (1, H, W) in {0, 1} around each robot from its laser returns and its footprint."""
 
     name = "sensor-map"
-    description = (
-        "egocentric 48x48 occupancy map from laser returns plus the robot footprint (paper: sensor map)"
-    )
+    description = "egocentric 48x48 occupancy map from laser returns plus the robot footprint (paper: sensor map)"
     Params = SensorMapParams
 
     def __init__(self, params: Mapping[str, Any] | BaseModel | None = None) -> None:
@@ -70,9 +68,7 @@ class SensorMap(Sensor):
         e, n_robots = r.valid.shape
         ranges = self.scanner.scan(world, ctx, self._reach)
         points = self.scanner.points_robot_frame(ranges).reshape(e * n_robots, -1, 2)
-        cast_range = (
-            self.scanner.max_range if self._reach is None else min(self._reach, self.scanner.max_range)
-        )
+        cast_range = self.scanner.max_range if self._reach is None else min(self._reach, self.scanner.max_range)
         returned = (ranges < cast_range) & r.present[..., None]
         footprint: float | NDArray[np.float64] | None = None
         if self.params.footprint:

@@ -80,8 +80,7 @@ def kit_registry(behavior_cls: type[Behavior]) -> tuple[PluginRegistry, list[str
     registry = load_registry(
         entry_points=False,
         extra_plugins=[
-            (f"pedsimkit.testing:{getattr(behavior_cls, '__name__', behavior_cls)!s}",
-             _Provider([behavior_cls])),
+            (f"pedsimkit.testing:{getattr(behavior_cls, '__name__', behavior_cls)!s}", _Provider([behavior_cls])),
             ("pedsimkit.testing:partners", _Provider(partners)),
         ],
     )
@@ -253,7 +252,9 @@ def compare_snapshot(before: Mapping[str, Any], world: WorldState) -> str:
         new = after.get(key)
         if isinstance(old, np.ndarray):
             same = (
-                isinstance(new, np.ndarray) and new.shape == old.shape and new.dtype == old.dtype
+                isinstance(new, np.ndarray)
+                and new.shape == old.shape
+                and new.dtype == old.dtype
                 and np.array_equal(new, old, equal_nan=new.dtype.kind in "fc")
             )
         else:
@@ -272,8 +273,14 @@ class RunResult:
     """Why the run stopped early (the behaviour raised, or the world refused its output)."""
 
 
-def run_world(world: World, name: str, steps: int, check_outputs: bool = True,
-              reset_at: int | None = None, reset: Callable[[World], None] | None = None) -> RunResult:
+def run_world(
+    world: World,
+    name: str,
+    steps: int,
+    check_outputs: bool = True,
+    reset_at: int | None = None,
+    reset: Callable[[World], None] | None = None,
+) -> RunResult:
     """Step ``world`` ``steps`` times with :func:`robot_commands`, recording behaviour ``name``.
 
     ``reset(world)`` is called before step ``reset_at``. An error of the behaviour, or of the world

@@ -67,8 +67,16 @@ __all__ = [
 ]
 
 CHECKS = (
-    "registers", "runs", "output", "finite", "max_speed", "read_only",
-    "deterministic", "batch_invariant", "reset_idempotent", "time_budget",
+    "registers",
+    "runs",
+    "output",
+    "finite",
+    "max_speed",
+    "read_only",
+    "deterministic",
+    "batch_invariant",
+    "reset_idempotent",
+    "time_budget",
 )
 """Every check, in the order they are reported."""
 
@@ -181,8 +189,9 @@ def check_behavior(
     Raises:
         ConformanceError: one or more checks failed (the message lists each with its reason).
     """
-    report = run_checks(behavior_cls, params, scenes=scenes, steps=steps, seed=seed, dt=dt,
-                        time_budget=time_budget, atol=atol)
+    report = run_checks(
+        behavior_cls, params, scenes=scenes, steps=steps, seed=seed, dt=dt, time_budget=time_budget, atol=atol
+    )
     report.raise_for_failures()
     return report
 
@@ -259,19 +268,26 @@ def _first_difference(a: list[np.ndarray], b: list[np.ndarray], atol: float) -> 
         diff = np.abs(x - y)
         if x.size and not (np.max(diff) <= atol if atol > 0 else np.array_equal(x, y)):
             worst = int(np.argmax(np.max(diff, axis=-1)))
-            return (f"call {k}: controlled pedestrian {worst} got {x[worst].tolist()} against "
-                    f"{y[worst].tolist()} (difference {float(np.max(diff)):.3g} m/s)")
+            return (
+                f"call {k}: controlled pedestrian {worst} got {x[worst].tolist()} against "
+                f"{y[worst].tolist()} (difference {float(np.max(diff)):.3g} m/s)"
+            )
     return ""
 
 
 def _controlled(run: RunResult, env: int | None = None, count: int | None = None) -> list[np.ndarray]:
-    """Per call, the controlled outputs (K, 2) of all environments, or of ``env`` (first ``count`` slots)."""
+    """Per call, the controlled outputs (K, 2) of all environments, or of ``env`` (first ``count`` slots).
+
+    With ``env``, calls in which that environment had no controlled pedestrian are left out: the
+    world calls a strategy when any environment has one of its pedestrians, so a batch holds calls
+    that environment alone would never get (pedestrians that enter later, for instance).
+    """
     assert run.recorder is not None
     out = []
     for velocity, mask in run.recorder.outputs:
         if env is None:
             out.append(velocity[mask])
-        else:
+        elif mask[env, :count].any():
             out.append(velocity[env, :count][mask[env, :count]])
     return out
 
@@ -283,7 +299,8 @@ def _check_deterministic(batch: Batch, main: RunResult, steps: int) -> CheckResu
     diff = _first_difference(_controlled(main), _controlled(again), 0.0)
     if diff:
         return CheckResult(
-            "deterministic", False,
+            "deterministic",
+            False,
             f"two fresh worlds from seed {batch.seed} differ at {diff}; draw random numbers from ctx.rngs, "
             "never from np.random or an unseeded generator",
         )
@@ -293,21 +310,23 @@ def _check_deterministic(batch: Batch, main: RunResult, steps: int) -> CheckResu
 def _check_batch(batch: Batch, main: RunResult, steps: int, atol: float) -> CheckResult:
     for env in range(len(batch.recipes)):
         single = run_world(batch.world([env]), batch.name, steps, check_outputs=False)
-        if single.recorder is None or not single.recorder.outputs:
+        if single.error.startswith("never called"):
             continue  # this environment has none of the strategy's pedestrians
-        if single.error:
+        if single.error:  # tested before the outputs: a first call that raised records none
             return CheckResult("batch_invariant", False, f"environment {env} alone: {single.error}")
+        if single.recorder is None or not single.recorder.outputs:
+            continue
         count = len(batch.scene(env).pedestrians)
         batched = [v for v in _controlled(main, env, count)]
         alone = _controlled(single, 0, count)
-        # A batched call for which this environment had no controlled pedestrian has no single twin.
         if len(batched) == len(alone):
             diff = _first_difference(batched, alone, atol)
         else:
             diff = f"{len(batched)} calls in the batch against {len(alone)} alone"
         if diff:
             return CheckResult(
-                "batch_invariant", False,
+                "batch_invariant",
+                False,
                 f"environment {env} ({batch.recipes[env].scenario}) alone differs from the batch at {diff}; "
                 "results of one environment must not depend on the others (use ctx.rngs[e] for env e)",
             )
@@ -335,7 +354,8 @@ def _check_reset(batch: Batch, steps: int) -> CheckResult:
     diff = _first_difference(_controlled(once), _controlled(twice), 0.0)
     if diff:
         return CheckResult(
-            "reset_idempotent", False,
+            "reset_idempotent",
+            False,
             f"resetting environment 0 twice differs from resetting it once at {diff}; reset() must only "
             "forget state (draw random numbers lazily in compute_velocities)",
         )
@@ -349,7 +369,8 @@ def _check_time(median: float, budget: float | None, main: RunResult) -> CheckRe
     shape = main.recorder.outputs[0][0].shape
     if median > budget:
         return CheckResult(
-            "time_budget", False,
+            "time_budget",
+            False,
             f"median {median * 1e3:.3g} ms per call over {len(main.recorder.times) - 1} calls exceeds the "
             f"budget of {budget * 1e3:.3g} ms (E={shape[0]}, N={shape[1]})",
         )
@@ -379,8 +400,16 @@ class BehaviorConformance:
         if cached is None:
             if cls.behavior is None:
                 raise TypeError(f"{cls.__name__} must set `behavior = YourBehaviorClass`")
-            cached = run_checks(cls.behavior, cls.params, scenes=cls.scenes, steps=cls.steps, seed=cls.seed,
-                                dt=cls.dt, time_budget=cls.time_budget, atol=cls.atol)
+            cached = run_checks(
+                cls.behavior,
+                cls.params,
+                scenes=cls.scenes,
+                steps=cls.steps,
+                seed=cls.seed,
+                dt=cls.dt,
+                time_budget=cls.time_budget,
+                atol=cls.atol,
+            )
             cls._conformance_report = cached  # type: ignore[attr-defined]
         return cached  # type: ignore[no-any-return]
 

@@ -33,7 +33,9 @@ def pytest_addoption(parser: pytest.Parser) -> None:
     group.addoption("--conformance-steps", type=int, default=30, help="world steps per conformance run")
     group.addoption("--conformance-seed", type=int, default=0, help="seed of the conformance scenes")
     group.addoption(
-        "--conformance-time-budget", type=float, default=0.05,
+        "--conformance-time-budget",
+        type=float,
+        default=0.05,
         help="seconds allowed per compute_velocities call (median); 0 turns the check off",
     )
 
@@ -52,9 +54,7 @@ def behavior_conformance(request: pytest.FixtureRequest) -> Callable[..., Confor
         "time_budget": budget if budget > 0 else None,
     }
 
-    def run(
-        behavior_cls: type[Behavior], params: Mapping[str, Any] | None = None, **kwargs: Any
-    ) -> ConformanceReport:
+    def run(behavior_cls: type[Behavior], params: Mapping[str, Any] | None = None, **kwargs: Any) -> ConformanceReport:
         try:
             return check_behavior(behavior_cls, params, **{**defaults, **kwargs})
         except ConformanceError as exc:

@@ -520,7 +520,8 @@ def _scans(sensors: Sequence[Any], state: WorldState, envs: Sequence[int]) -> di
             c, s = np.cos(r.heading[e])[:, None], np.sin(r.heading[e])[:, None]
             points = np.stack([c * local[..., 0] - s * local[..., 1], s * local[..., 0] + c * local[..., 1]], axis=-1)
             points += r.position[e][:, None, :]
-            out[e][sensor.name] = (points, (ranges[0] < scanner.max_range) & r.present[e][:, None])
+            returned = ranges[0] < getattr(scanner, "last_cast_range", scanner.max_range) - 1e-9
+            out[e][sensor.name] = (points, returned & r.present[e][:, None])
     return out
 
 
