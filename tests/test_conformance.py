@@ -200,16 +200,23 @@ class NotABehavior:
 FAULTS = [
     (RaisesAtOnce, "runs: step 0: compute_velocities raised ZeroDivisionError: division by zero"),
     (Raises, "runs: step 2: compute_velocities raised RuntimeError: boom"),
-    (ReturnsNaN, "finite: call 0: non-finite velocity for 1 controlled pedestrian(s), first env 0 "
-                 "pedestrian 0: [nan, nan]"),
+    (
+        ReturnsNaN,
+        "finite: call 0: non-finite velocity for 1 controlled pedestrian(s), first env 0 pedestrian 0: [nan, nan]",
+    ),
     (WrongShape, "output: call 0: returned shape (2, 4) float64, expected (2, 4, 2) float64"),
     (Float32, "output: call 0: returned shape (2, 4, 2) float32, expected (2, 4, 2) float64"),
     (ReturnsList, "output: call 0: returned list, expected a numpy array (2, 4, 2) float64"),
-    (TooFast, "max_speed: call 0: 8 controlled pedestrian(s) faster than their max_speed, worst env 0 "
-              "pedestrian 0: 1 m/s > 0.5 m/s"),
+    (
+        TooFast,
+        "max_speed: call 0: 8 controlled pedestrian(s) faster than their max_speed, worst env 0 "
+        "pedestrian 0: 1 m/s > 0.5 m/s",
+    ),
     (GlobalRandom, "deterministic: two fresh worlds from seed 0 differ at call 0: controlled pedestrian "),
-    (BatchDependent, "batch_invariant: environment 0 (random) alone differs from the batch at call 0: "
-                     "controlled pedestrian "),
+    (
+        BatchDependent,
+        "batch_invariant: environment 0 (random) alone differs from the batch at call 0: controlled pedestrian ",
+    ),
     # Velocities start at zero, so the first write changes nothing; the second call is caught.
     (Mutates, "read_only: call 1: compute_velocities changed the world state it reads: pedestrians.velocity"),
     (ResetDraws, "reset_idempotent: resetting environment 0 twice differs from resetting it once at call 3:"),
@@ -243,8 +250,16 @@ def test_first_call_raising_skips_the_output_checks() -> None:
     report = run_checks(RaisesAtOnce, **SMALL)
     assert [r.name for r in report.failures] == ["runs"]
     skipped = [r.name for r in report.results if r.passed is None]
-    assert skipped == ["output", "finite", "max_speed", "read_only", "deterministic", "batch_invariant",
-                       "reset_idempotent", "time_budget"]
+    assert skipped == [
+        "output",
+        "finite",
+        "max_speed",
+        "read_only",
+        "deterministic",
+        "batch_invariant",
+        "reset_idempotent",
+        "time_budget",
+    ]
 
 
 def test_only_controlled_entries_matter() -> None:
@@ -265,10 +280,13 @@ def test_time_budget_flags_a_slow_behavior() -> None:
 def test_registration_problems_are_reported() -> None:
     with pytest.raises(ConformanceError, match=re.escape("is not a subclass of pedsimkit Behavior")):
         check_behavior(NotABehavior)  # type: ignore[arg-type]
-    with pytest.raises(ConformanceError, match=re.escape(
-        "  - registers: behavior 'with-params' (<local>): speed: Input should be a valid number, "
-        "unable to parse string as a number (got 'fast')"
-    )):
+    with pytest.raises(
+        ConformanceError,
+        match=re.escape(
+            "  - registers: behavior 'with-params' (<local>): speed: Input should be a valid number, "
+            "unable to parse string as a number (got 'fast')"
+        ),
+    ):
         check_behavior(WithParams, {"speed": "fast"}, **SMALL)
     assert check_behavior(WithParams, {"speed": 0.5}, **SMALL).passed
 
@@ -319,7 +337,8 @@ def test_base_class_without_behavior() -> None:
 
 def test_pytest_plugin_fixture(tmp_path: Path) -> None:
     test_file = tmp_path / "test_third_party.py"
-    test_file.write_text(textwrap.dedent("""
+    test_file.write_text(
+        textwrap.dedent("""
         import numpy as np
         from pedsimkit.behaviors.simple import ConstantVelocity
         from pedsimkit.core.behavior import Behavior
@@ -335,11 +354,26 @@ def test_pytest_plugin_fixture(tmp_path: Path) -> None:
 
         def test_broken(behavior_conformance):
             behavior_conformance(Broken)
-    """))
+    """)
+    )
     result = subprocess.run(
-        [sys.executable, "-m", "pytest", "-p", "pedsimkit.testing.pytest_plugin", "-q",
-         "--conformance-steps", "5", "-p", "no:cacheprovider", str(test_file)],
-        capture_output=True, text=True, cwd=tmp_path, timeout=300,
+        [
+            sys.executable,
+            "-m",
+            "pytest",
+            "-p",
+            "pedsimkit.testing.pytest_plugin",
+            "-q",
+            "--conformance-steps",
+            "5",
+            "-p",
+            "no:cacheprovider",
+            str(test_file),
+        ],
+        capture_output=True,
+        text=True,
+        cwd=tmp_path,
+        timeout=300,
         env={**os.environ, "PYTHONWARNINGS": "ignore"},
     )
     out = result.stdout

@@ -29,8 +29,9 @@ def distribution() -> importlib.metadata.Distribution:
     try:
         return importlib.metadata.distribution("pedsimkit-distracted")
     except importlib.metadata.PackageNotFoundError:
-        pytest.fail("pedsimkit-distracted is not installed: run `make setup` "
-                    "(pip install -e plugins/pedsimkit-distracted)")
+        pytest.fail(
+            "pedsimkit-distracted is not installed: run `make setup` (pip install -e plugins/pedsimkit-distracted)"
+        )
 
 
 def test_entry_point_is_discovered_by_the_registry(distribution: importlib.metadata.Distribution) -> None:
@@ -49,7 +50,10 @@ def test_entry_point_is_discovered_by_the_registry(distribution: importlib.metad
 def test_cli_lists_it_with_distribution_and_version(distribution: importlib.metadata.Distribution) -> None:
     result = subprocess.run(
         [sys.executable, "-m", "pedsimkit.cli.main", "plugins", "--kind", "behavior"],
-        capture_output=True, text=True, timeout=120, env={**os.environ, "PYTHONWARNINGS": "ignore"},
+        capture_output=True,
+        text=True,
+        timeout=120,
+        env={**os.environ, "PYTHONWARNINGS": "ignore"},
     )
     assert result.returncode == 0, result.stderr
     rows = {line.split()[0]: line.split() for line in result.stdout.splitlines()[1:]}
@@ -73,7 +77,8 @@ def test_world_with_distracted_pedestrians_runs() -> None:
 
 def test_scenario_file_uses_it(tmp_path: Path) -> None:
     path = tmp_path / "phone.yaml"
-    path.write_text(textwrap.dedent("""
+    path.write_text(
+        textwrap.dedent("""
         bounds: [0.0, 0.0, 10.0, 6.0]
         pedestrians:
           - {position: [1.0, 3.0], goal: [9.0, 3.0], behavior: distracted}
@@ -82,7 +87,8 @@ def test_scenario_file_uses_it(tmp_path: Path) -> None:
           - {position: [5.0, 1.0], goal: [5.0, 5.0], heading: 1.5708}
         behaviors:
           distracted: {speed_factor: 0.8, base: orca}
-    """))
+    """)
+    )
     scene, dt = load_scenario_file(path)
     world = World([scene], config=WorldConfig(dt=dt), seed=0)
     assert world.behaviors["distracted"].params.base == "orca"
@@ -95,7 +101,10 @@ def test_the_plugins_own_tests_pass() -> None:
     # The plug-in's suite (conformance kit included) lives outside tests/; run it like its author would.
     result = subprocess.run(
         [sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", str(PLUGIN / "tests")],
-        capture_output=True, text=True, cwd=PLUGIN, timeout=600,
+        capture_output=True,
+        text=True,
+        cwd=PLUGIN,
+        timeout=600,
         env={**os.environ, "PYTHONWARNINGS": "ignore"},
     )
     assert result.returncode == 0, result.stdout[-3000:] + result.stderr[-2000:]
@@ -149,7 +158,10 @@ def test_tutorial_console_output_is_current() -> None:
     assert command == "$ pedsimkit plugins --kind behavior"
     result = subprocess.run(
         [sys.executable, "-m", "pedsimkit.cli.main", "plugins", "--kind", "behavior"],
-        capture_output=True, text=True, timeout=120, env={**os.environ, "PYTHONWARNINGS": "ignore"},
+        capture_output=True,
+        text=True,
+        timeout=120,
+        env={**os.environ, "PYTHONWARNINGS": "ignore"},
     )
     actual = {line.split()[0]: line.split() for line in result.stdout.splitlines()}
     for line in shown:

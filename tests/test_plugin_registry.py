@@ -27,8 +27,9 @@ from pedsimkit.errors import ConfigError, PluginError
 BUILT_INS = {"constant-velocity", "orca", "sfm", "static"}
 
 
-def make_distribution(site: Path, name: str, version: str, entry_points: dict[str, str],
-                      modules: dict[str, str]) -> None:
+def make_distribution(
+    site: Path, name: str, version: str, entry_points: dict[str, str], modules: dict[str, str]
+) -> None:
     """Write a minimal installed distribution (dist-info + modules) into ``site``."""
     site.mkdir(exist_ok=True)
     info = site / f"{name.replace('-', '_')}-{version}.dist-info"
@@ -73,7 +74,9 @@ def site(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Path:
 
 def test_failed_import_is_reported_and_the_others_still_load(site: Path) -> None:
     make_distribution(
-        site, "pedsimkit-broken", "1.0",
+        site,
+        "pedsimkit-broken",
+        "1.0",
         {"broken": "tmp_broken_mod", "good": "tmp_good_mod"},
         {"tmp_broken_mod": "import tmp_missing_dependency\n", "tmp_good_mod": GOOD_MODULE},
     )
@@ -96,10 +99,13 @@ def test_two_distributions_claiming_one_name(site: Path) -> None:
     clash = GOOD_MODULE.replace('name = "tmp-good"', 'name = "sfm"')
     make_distribution(site, "pedsimkit-clash", "2.0", {"clash": "tmp_clash_mod"}, {"tmp_clash_mod": clash})
     importlib.invalidate_caches()
-    with pytest.raises(PluginError, match=re.escape(
-        "two plug-ins claim the behavior name 'sfm': 'sfm = pedsimkit.behaviors.sfm' from pedsimkit 0.1.0 "
-        "and 'clash = tmp_clash_mod' from pedsimkit-clash 2.0; uninstall one of them"
-    )) as info:
+    with pytest.raises(
+        PluginError,
+        match=re.escape(
+            "two plug-ins claim the behavior name 'sfm': 'sfm = pedsimkit.behaviors.sfm' from pedsimkit 0.1.0 "
+            "and 'clash = tmp_clash_mod' from pedsimkit-clash 2.0; uninstall one of them"
+        ),
+    ) as info:
         load_registry()
     assert info.value.plugin == "sfm"
     # Blocking one of the two entry points resolves it.
@@ -118,9 +124,10 @@ def test_in_process_plugins_and_duplicates() -> None:
     assert registry.names("behavior") == ["twin"]
     assert registry.info("behavior", "twin").origin == "<local>"
     second = SimpleNamespace(pedsimkit_behaviors=hookimpl(lambda: [OtherTwin]))
-    with pytest.raises(PluginError, match=re.escape(
-        "two plug-ins claim the behavior name 'twin': 'first' from <local> and 'second' from <local>"
-    )):
+    with pytest.raises(
+        PluginError,
+        match=re.escape("two plug-ins claim the behavior name 'twin': 'first' from <local> and 'second' from <local>"),
+    ):
         load_registry(entry_points=False, extra_plugins=[("first", first), ("second", second)])
     # The same class twice (an installed plug-in also registered by hand) is no conflict.
     again = SimpleNamespace(pedsimkit_behaviors=hookimpl(lambda: [Twin]))
@@ -149,16 +156,21 @@ class Valid(ConstantVelocity):
     name = "valid"
 
 
-@pytest.mark.parametrize(("plugin", "expected"), [
-    (SimpleNamespace(pedsimkit_behaviors=hookimpl(lambda: 1 / 0)),
-     "pedsimkit_behaviors() raised ZeroDivisionError: division by zero"),
-    (_plugin(np.ndarray),
-     "pedsimkit_behaviors(): <class 'numpy.ndarray'> is not a subclass of pedsimkit Behavior"),
-    (_plugin(NoName), "pedsimkit_behaviors(): NoName sets no `name`"),
-    (_plugin(Abstract), "pedsimkit_behaviors(): Abstract does not implement compute_velocities"),
-    (_plugin(BadParams), "pedsimkit_behaviors(): BadParams.Params is not a pydantic model"),
-    (_plugin(Valid, np.ndarray), "is not a subclass of pedsimkit Behavior"),
-], ids=["hook-raises", "not-a-behavior", "no-name", "abstract", "bad-params", "one-bad-of-two"])
+@pytest.mark.parametrize(
+    ("plugin", "expected"),
+    [
+        (
+            SimpleNamespace(pedsimkit_behaviors=hookimpl(lambda: 1 / 0)),
+            "pedsimkit_behaviors() raised ZeroDivisionError: division by zero",
+        ),
+        (_plugin(np.ndarray), "pedsimkit_behaviors(): <class 'numpy.ndarray'> is not a subclass of pedsimkit Behavior"),
+        (_plugin(NoName), "pedsimkit_behaviors(): NoName sets no `name`"),
+        (_plugin(Abstract), "pedsimkit_behaviors(): Abstract does not implement compute_velocities"),
+        (_plugin(BadParams), "pedsimkit_behaviors(): BadParams.Params is not a pydantic model"),
+        (_plugin(Valid, np.ndarray), "is not a subclass of pedsimkit Behavior"),
+    ],
+    ids=["hook-raises", "not-a-behavior", "no-name", "abstract", "bad-params", "one-bad-of-two"],
+)
 def test_invalid_plugins_are_recorded_and_leave_nothing_behind(plugin: object, expected: str) -> None:
     registry = load_registry(extra_plugins=[("tmp-bad", plugin), ("tmp-valid-only", _plugin(Valid))])
     failure = next(f for f in registry.failures if f.entry_point == "tmp-bad")
@@ -204,13 +216,15 @@ def test_unknown_name_lists_the_known_ones_with_a_suggestion() -> None:
 
 def test_creation_errors_name_the_plugin_and_field() -> None:
     registry = load_registry()
-    with pytest.raises(ConfigError, match=re.escape(
-        "behavior 'sfm' (pedsimkit 0.1.0): gamma: Input should be greater than 0 (got -1.0)"
-    )):
+    with pytest.raises(
+        ConfigError,
+        match=re.escape("behavior 'sfm' (pedsimkit 0.1.0): gamma: Input should be greater than 0 (got -1.0)"),
+    ):
         registry.behavior("sfm", {"gamma": -1.0})
-    with pytest.raises(ConfigError, match=re.escape(
-        "behavior 'sfm' (pedsimkit 0.1.0): integraton: Extra inputs are not permitted (got 'pedsim')"
-    )):
+    with pytest.raises(
+        ConfigError,
+        match=re.escape("behavior 'sfm' (pedsimkit 0.1.0): integraton: Extra inputs are not permitted (got 'pedsim')"),
+    ):
         registry.behavior("sfm", {"integraton": "pedsim"})
 
     class Explodes(ConstantVelocity):

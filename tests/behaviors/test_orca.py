@@ -61,13 +61,15 @@ def _random_scene(rng: np.random.Generator, n: int, obstacles: bool = True) -> S
             continue
         if any(np.hypot(*(p - q.position)) < 0.6 for q in scene.pedestrians):
             continue
-        scene.pedestrians.append(PedestrianSpec(position=tuple(p), goal=tuple(rng.uniform(-8, 8, 2)),
-                                                behavior="orca", radius=0.3, max_speed=1.0))
+        scene.pedestrians.append(
+            PedestrianSpec(
+                position=tuple(p), goal=tuple(rng.uniform(-8, 8, 2)), behavior="orca", radius=0.3, max_speed=1.0
+            )
+        )
     return scene
 
 
-def _rvo_sim(pyrvo: Any, world: World, env: int, params: dict[str, Any], dt: float,
-             with_robots: bool = False) -> Any:
+def _rvo_sim(pyrvo: Any, world: World, env: int, params: dict[str, Any], dt: float, with_robots: bool = False) -> Any:
     """An RVO2 simulator holding environment ``env``: its valid pedestrians in order, then (if asked)
     its robots as agents, then its obstacles as :func:`obstacle_polygons` lists them."""
     st = world.state
@@ -75,22 +77,25 @@ def _rvo_sim(pyrvo: Any, world: World, env: int, params: dict[str, Any], dt: flo
     nd, mn = params["neighbor_dist"], params["max_neighbors"]
     th, tho = params["time_horizon"], params["time_horizon_obst"]
     sim = pyrvo.RVOSimulator(dt, nd, mn, th, tho, 0.3, 1.0)
-    agents = [(p.position[env, i], p.velocity[env, i], p.radius[env, i], p.max_speed[env, i])
-              for i in np.nonzero(p.valid[env])[0]]
+    agents = [
+        (p.position[env, i], p.velocity[env, i], p.radius[env, i], p.max_speed[env, i])
+        for i in np.nonzero(p.valid[env])[0]
+    ]
     if with_robots:
-        agents += [(r.position[env, k], r.velocity[env, k], r.radius[env, k], 1.0)
-                   for k in np.nonzero(r.present[env])[0]]
+        agents += [
+            (r.position[env, k], r.velocity[env, k], r.radius[env, k], 1.0) for k in np.nonzero(r.present[env])[0]
+        ]
     for pos, vel, radius, vmax in agents:
-        sim.add_agent(tuple(map(float, pos)), nd, mn, th, tho, float(radius), float(vmax),
-                      tuple(map(float, vel)))
+        sim.add_agent(tuple(map(float, pos)), nd, mn, th, tho, float(radius), float(vmax), tuple(map(float, vel)))
     for polygon in obstacle_polygons(st.obstacles, env, 8):
         sim.add_obstacle([tuple(map(float, v)) for v in polygon])
     sim.process_obstacles()
     return sim
 
 
-def _rvo_one_step(pyrvo: Any, world: World, preferred: np.ndarray, params: dict[str, Any],
-                  with_robots: bool = False) -> tuple[np.ndarray, Any]:
+def _rvo_one_step(
+    pyrvo: Any, world: World, preferred: np.ndarray, params: dict[str, Any], with_robots: bool = False
+) -> tuple[np.ndarray, Any]:
     """RVO2's new velocities (n, 2) of environment 0's pedestrians from the world's current state."""
     sim = _rvo_sim(pyrvo, world, 0, params, world.config.dt, with_robots)
     n = int(world.state.pedestrians.valid[0].sum())
@@ -214,8 +219,10 @@ def test_passes_the_conformance_kit_with_robots_avoided() -> None:
 def test_obstacle_tree_splits_edges_like_rvo2(pyrvo: Any) -> None:
     rng = np.random.default_rng(1)
     for _ in range(10):
-        polygons = [circle_polygon(rng.uniform(-8, 8, 2), rng.uniform(0.3, 1.5), int(rng.integers(3, 7)))
-                    for _ in range(int(rng.integers(1, 8)))]
+        polygons = [
+            circle_polygon(rng.uniform(-8, 8, 2), rng.uniform(0.3, 1.5), int(rng.integers(3, 7)))
+            for _ in range(int(rng.integers(1, 8)))
+        ]
         # Room walls: clockwise, an inside-out obstacle.
         walls = np.array([[-10.0, -10.0], [-10.0, 10.0], [10.0, 10.0], [10.0, -10.0]])
         polygons.append(walls)
@@ -234,8 +241,12 @@ def test_obstacle_tree_splits_edges_like_rvo2(pyrvo: Any) -> None:
 
 def test_obstacle_polygons_order_and_orientation() -> None:
     box = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]])
-    scene = Scene(polygons=[box], circles=[(4.0, 0.0, 0.5)], bounds=(-5.0, -5.0, 6.0, 5.0),
-                  pedestrians=[PedestrianSpec(position=(-3.0, 0.0), goal=(3.0, 3.0), behavior="orca")])
+    scene = Scene(
+        polygons=[box],
+        circles=[(4.0, 0.0, 0.5)],
+        bounds=(-5.0, -5.0, 6.0, 5.0),
+        pedestrians=[PedestrianSpec(position=(-3.0, 0.0), goal=(3.0, 3.0), behavior="orca")],
+    )
     world = _world([scene])
     polygons = obstacle_polygons(world.state.obstacles, 0, 6)
     assert [len(p) for p in polygons] == [4, 6, 4]
@@ -282,10 +293,12 @@ def test_one_step_matches_rvo2_in_dense_overlapping_crowds(pyrvo: Any) -> None:
     rng = np.random.default_rng(5)
     errors, strays = [], 0
     for _ in range(60):
-        params = {"neighbor_dist": float(rng.choice([3.0, 10.0])),
-                  "max_neighbors": int(rng.choice([3, 10, 16])),
-                  "time_horizon": float(rng.choice([2.0, 5.0])),
-                  "time_horizon_obst": float(rng.choice([1.0, 5.0]))}
+        params = {
+            "neighbor_dist": float(rng.choice([3.0, 10.0])),
+            "max_neighbors": int(rng.choice([3, 10, 16])),
+            "time_horizon": float(rng.choice([2.0, 5.0])),
+            "time_horizon_obst": float(rng.choice([1.0, 5.0])),
+        }
         n = int(rng.integers(10, 40))
         world = _world([_random_scene(rng, n)], params)
         _scramble(world, rng, squeeze=float(rng.uniform(0.3, 1.0)), vary=True)
@@ -331,32 +344,50 @@ def test_reciprocal_robot_matches_rvo2_robot_agent(pyrvo: Any) -> None:
 def _corridor() -> Scene:
     peds = []
     for k in range(5):
-        peds.append(PedestrianSpec(position=(-6.0 - 0.4 * (k % 2), -1.5 + 0.8 * k + 0.05 * k * k),
-                                   goal=(6.0, -1.0 + 0.7 * k), behavior="orca"))
-        peds.append(PedestrianSpec(position=(6.0 + 0.3 * (k % 2), -1.3 + 0.75 * k),
-                                   goal=(-6.0, -1.6 + 0.8 * k), behavior="orca"))
+        peds.append(
+            PedestrianSpec(
+                position=(-6.0 - 0.4 * (k % 2), -1.5 + 0.8 * k + 0.05 * k * k),
+                goal=(6.0, -1.0 + 0.7 * k),
+                behavior="orca",
+            )
+        )
+        peds.append(
+            PedestrianSpec(
+                position=(6.0 + 0.3 * (k % 2), -1.3 + 0.75 * k), goal=(-6.0, -1.6 + 0.8 * k), behavior="orca"
+            )
+        )
     bump = np.array([[-0.5, -2.0], [0.5, -2.0], [0.3, -1.3], [-0.4, -1.4]])
     return Scene(pedestrians=peds, bounds=(-8.0, -2.2, 8.0, 2.9), polygons=[bump])
 
 
 def _crowd(seed: int) -> Scene:
     rng = np.random.default_rng(seed)
-    scene = Scene(circles=[(1.0, -1.0, 0.8)], polygons=[np.array([[-3.0, 1.0], [-1.5, 1.2], [-2.2, 2.5]])],
-                  bounds=(-7.0, -7.0, 7.0, 7.0))
+    scene = Scene(
+        circles=[(1.0, -1.0, 0.8)],
+        polygons=[np.array([[-3.0, 1.0], [-1.5, 1.2], [-2.2, 2.5]])],
+        bounds=(-7.0, -7.0, 7.0, 7.0),
+    )
     while len(scene.pedestrians) < 16:
         p, g = rng.uniform(-6.5, 6.5, 2), rng.uniform(-6.5, 6.5, 2)
         if scene.obstacle_overlap(p, 0.3) or scene.obstacle_overlap(g, 0.3):
             continue
         if any(np.hypot(*(p - q.position)) < 0.7 for q in scene.pedestrians):
             continue
-        scene.pedestrians.append(PedestrianSpec(position=tuple(p), goal=tuple(g), behavior="orca",
-                                                radius=float(rng.uniform(0.25, 0.35)),
-                                                max_speed=float(rng.uniform(0.8, 1.2))))
+        scene.pedestrians.append(
+            PedestrianSpec(
+                position=tuple(p),
+                goal=tuple(g),
+                behavior="orca",
+                radius=float(rng.uniform(0.25, 0.35)),
+                max_speed=float(rng.uniform(0.8, 1.2)),
+            )
+        )
     return scene
 
 
-@pytest.mark.parametrize("make_scene", [_corridor, lambda: _crowd(0), lambda: _crowd(2)],
-                         ids=["corridor", "crowd0", "crowd2"])
+@pytest.mark.parametrize(
+    "make_scene", [_corridor, lambda: _crowd(0), lambda: _crowd(2)], ids=["corridor", "crowd0", "crowd2"]
+)
 def test_trajectories_match_rvo2_over_100_steps(pyrvo: Any, make_scene: Any) -> None:
     world = _world([make_scene()])
     starts = world.state.pedestrians.position[0].copy()
@@ -372,21 +403,68 @@ def test_trajectories_match_rvo2_over_100_steps(pyrvo: Any, make_scene: Any) -> 
 
 # --- circle8+box: the reference of /work/shared/notes/libs.md 1a ---------------------------------
 
-_BOX = [(0.501163781, -1.24085641), (1.44085634, -0.898836255), (1.09883618, 0.0408563837),
-        (0.159143612, -0.301163763)]
+_BOX = [(0.501163781, -1.24085641), (1.44085634, -0.898836255), (1.09883618, 0.0408563837), (0.159143612, -0.301163763)]
 _REFERENCE = {  # RVO2 positions of agents 0..7 after t steps (libs.md, 3 decimals)
-    25: [(3.276, 0.151), (2.176, 2.200), (0.024, 3.307), (-2.334, 2.346), (-3.330, 0.008), (-2.244, -2.217),
-         (-0.276, -3.276), (2.032, -2.566)],
-    50: [(2.204, 0.245), (1.185, 1.283), (0.133, 2.360), (-1.522, 1.811), (-2.333, 0.307), (-1.543, -1.207),
-         (-1.029, -1.929), (0.519, -1.681)],
-    75: [(1.781, 0.272), (-0.070, -0.060), (0.489, 1.781), (-0.697, 1.594), (-1.411, 0.812), (-1.020, -0.285),
-         (-1.575, -0.525), (-0.834, -0.875)],
-    100: [(1.626, 0.209), (-1.832, -1.833), (1.194, 1.181), (0.297, 1.257), (-0.315, 1.249), (-0.228, 0.407),
-          (-1.064, 1.789), (-2.109, 1.014)],
-    150: [(0.140, 0.292), (-3.519, -3.519), (1.465, -1.658), (2.548, -0.938), (3.639, 0.535), (2.624, 2.724),
-          (-0.020, 4.940), (-3.517, 3.502)],
-    200: [(-4.592, 0.023), (-3.535, -3.535), (0.034, -4.923), (3.524, -3.504), (4.992, 0.003), (3.531, 3.531),
-          (-0.000, 5.000), (-3.535, 3.535)],
+    25: [
+        (3.276, 0.151),
+        (2.176, 2.200),
+        (0.024, 3.307),
+        (-2.334, 2.346),
+        (-3.330, 0.008),
+        (-2.244, -2.217),
+        (-0.276, -3.276),
+        (2.032, -2.566),
+    ],
+    50: [
+        (2.204, 0.245),
+        (1.185, 1.283),
+        (0.133, 2.360),
+        (-1.522, 1.811),
+        (-2.333, 0.307),
+        (-1.543, -1.207),
+        (-1.029, -1.929),
+        (0.519, -1.681),
+    ],
+    75: [
+        (1.781, 0.272),
+        (-0.070, -0.060),
+        (0.489, 1.781),
+        (-0.697, 1.594),
+        (-1.411, 0.812),
+        (-1.020, -0.285),
+        (-1.575, -0.525),
+        (-0.834, -0.875),
+    ],
+    100: [
+        (1.626, 0.209),
+        (-1.832, -1.833),
+        (1.194, 1.181),
+        (0.297, 1.257),
+        (-0.315, 1.249),
+        (-0.228, 0.407),
+        (-1.064, 1.789),
+        (-2.109, 1.014),
+    ],
+    150: [
+        (0.140, 0.292),
+        (-3.519, -3.519),
+        (1.465, -1.658),
+        (2.548, -0.938),
+        (3.639, 0.535),
+        (2.624, 2.724),
+        (-0.020, 4.940),
+        (-3.517, 3.502),
+    ],
+    200: [
+        (-4.592, 0.023),
+        (-3.535, -3.535),
+        (0.034, -4.923),
+        (3.524, -3.504),
+        (4.992, 0.003),
+        (3.531, 3.531),
+        (-0.000, 5.000),
+        (-3.535, 3.535),
+    ],
 }
 _REFERENCE_ARRIVAL = [220, 143, 205, 197, 184, 181, 153, 148]
 
@@ -411,9 +489,13 @@ def test_circle8_box_reproduces_the_recorded_rvo2_run() -> None:
     plugin = types.SimpleNamespace(pedsimkit_behaviors=pedsimkit_behaviors)
     registry = load_registry(entry_points=False, extra_plugins=[("example", plugin)])
     starts = [(5 * math.cos(2 * math.pi * i / 8), 5 * math.sin(2 * math.pi * i / 8)) for i in range(8)]
-    scene = Scene(pedestrians=[PedestrianSpec(position=s, goal=(-s[0], -s[1]), behavior="orca-rvo2-example",
-                                              radius=0.3, max_speed=1.0) for s in starts],
-                  polygons=[np.array(_BOX)])
+    scene = Scene(
+        pedestrians=[
+            PedestrianSpec(position=s, goal=(-s[0], -s[1]), behavior="orca-rvo2-example", radius=0.3, max_speed=1.0)
+            for s in starts
+        ],
+        polygons=[np.array(_BOX)],
+    )
     world = World([scene], WorldConfig(dt=0.1), seed=0, registry=registry)
     trajectory = _run(world, 300)
     goals = -np.array(starts)
@@ -434,8 +516,12 @@ def test_no_collision_in_a_20_agent_circle_swap() -> None:
     rng = np.random.default_rng(0)
     angle = 2 * np.pi * np.arange(20) / 20 + rng.uniform(-0.05, 0.05, 20)  # break RVO2's symmetric jam
     starts = 6.0 * np.stack([np.cos(angle), np.sin(angle)], axis=-1)
-    scene = Scene(pedestrians=[PedestrianSpec(position=tuple(s), goal=tuple(-s), behavior="orca", radius=0.3,
-                                              max_speed=1.0) for s in starts])
+    scene = Scene(
+        pedestrians=[
+            PedestrianSpec(position=tuple(s), goal=tuple(-s), behavior="orca", radius=0.3, max_speed=1.0)
+            for s in starts
+        ]
+    )
     trajectory = _run(_world([scene]), 300)
     distances = np.linalg.norm(trajectory[:, :, None] - trajectory[:, None], axis=-1) + 9 * np.eye(20)
     assert distances.min() >= 0.6 - 0.01  # RVO2 itself comes to 0.5946 m here (its fallback program)
@@ -443,8 +529,10 @@ def test_no_collision_in_a_20_agent_circle_swap() -> None:
 
 
 def test_walls_and_circles_keep_pedestrians_out() -> None:
-    peds = [PedestrianSpec(position=(-3.0, y), goal=(12.0, -y), behavior="orca", radius=0.3, max_speed=1.0)
-            for y in (-2.0, -1.0, 0.0, 1.0, 2.0)]
+    peds = [
+        PedestrianSpec(position=(-3.0, y), goal=(12.0, -y), behavior="orca", radius=0.3, max_speed=1.0)
+        for y in (-2.0, -1.0, 0.0, 1.0, 2.0)
+    ]
     scene = Scene(pedestrians=peds, circles=[(0.0, 0.0, 0.7)], bounds=(-4.0, -3.0, 4.0, 3.0))
     trajectory = _run(_world([scene]), 150)
     margin = 0.3 - 1e-3
@@ -455,9 +543,10 @@ def test_walls_and_circles_keep_pedestrians_out() -> None:
 
 
 def _robot_scene(mode: str) -> World:
-    scene = Scene(pedestrians=[PedestrianSpec(position=(-3.0, 0.0), goal=(3.0, 0.05), behavior="orca",
-                                              max_speed=1.0)],
-                  robots=[RobotSpec(position=(0.0, 0.0), goal=(0.0, 3.0), radius=0.3)])
+    scene = Scene(
+        pedestrians=[PedestrianSpec(position=(-3.0, 0.0), goal=(3.0, 0.05), behavior="orca", max_speed=1.0)],
+        robots=[RobotSpec(position=(0.0, 0.0), goal=(0.0, 3.0), radius=0.3)],
+    )
     return _world([scene], {**PARAMS, "robot_mode": mode})
 
 
@@ -492,8 +581,10 @@ def test_ignore_equals_no_robot_and_parked_robots_are_not_seen() -> None:
 
 
 def test_pedestrians_of_other_strategies_are_neighbours_but_not_driven() -> None:
-    peds = [PedestrianSpec(position=(-3.0, 0.0), goal=(3.0, 0.0), behavior="orca", max_speed=1.0),
-            PedestrianSpec(position=(0.0, 0.02), goal=(0.0, 0.02), behavior="static")]
+    peds = [
+        PedestrianSpec(position=(-3.0, 0.0), goal=(3.0, 0.0), behavior="orca", max_speed=1.0),
+        PedestrianSpec(position=(0.0, 0.02), goal=(0.0, 0.02), behavior="static"),
+    ]
     world = _world([Scene(pedestrians=peds)])
     velocity, debug = _solve(world)
     assert debug["orca/num_lines"][0].tolist() == [1.0, 0.0]

@@ -19,8 +19,11 @@ from pedsimkit.errors import ConfigError
 def _world(peds, robots=(), polygons=(), circles=(), bounds=None, params=None, dt=0.1) -> World:
     scene = Scene(
         pedestrians=[PedestrianSpec(*p) if isinstance(p, tuple) else p for p in peds],
-        robots=list(robots), polygons=[np.asarray(p, float) for p in polygons], circles=list(circles),
-        bounds=bounds, behavior_params={"sfm": params or {}},
+        robots=list(robots),
+        polygons=[np.asarray(p, float) for p in polygons],
+        circles=list(circles),
+        bounds=bounds,
+        behavior_params={"sfm": params or {}},
     )
     return World([scene], config=WorldConfig(dt=dt), seed=0)
 
@@ -96,8 +99,12 @@ def oracle_obstacle(p, radius, segments) -> np.ndarray:
 def test_forces_match_a_scalar_restatement_of_libpedsim() -> None:
     rng = np.random.default_rng(7)
     box = [(4.0, 4.0), (5.0, 4.0), (5.0, 5.5), (4.0, 5.5)]
-    peds = [PedestrianSpec(tuple(rng.uniform(1, 9, 2)), tuple(rng.uniform(1, 9, 2)), "sfm",
-                           velocity=tuple(rng.uniform(-0.3, 0.3, 2))) for _ in range(12)]
+    peds = [
+        PedestrianSpec(
+            tuple(rng.uniform(1, 9, 2)), tuple(rng.uniform(1, 9, 2)), "sfm", velocity=tuple(rng.uniform(-0.3, 0.3, 2))
+        )
+        for _ in range(12)
+    ]
     peds = [p for p in peds if not (3.6 < p.position[0] < 5.4 and 3.6 < p.position[1] < 5.9)]
     keep = []
     for p in peds:  # no overlapping starts
@@ -156,16 +163,22 @@ def test_social_force_is_antisymmetric_between_two_walkers() -> None:
     np.testing.assert_array_equal(social[0], -social[1])
 
 
-@pytest.mark.parametrize(("position", "direction"), [
-    ((1.0, 0.6), (0.0, 1.0)),    # near the bottom wall: pushed up
-    ((9.5, 5.0), (-1.0, 0.0)),   # near the right wall: pushed left
-    ((3.4, 5.0), (-1.0, 0.0)),   # left of the box: pushed left
-    ((7.0, 4.9), (1.0, 0.0)),    # right of the circle at (6, 4.9) r 0.5: pushed right
-])
+@pytest.mark.parametrize(
+    ("position", "direction"),
+    [
+        ((1.0, 0.6), (0.0, 1.0)),  # near the bottom wall: pushed up
+        ((9.5, 5.0), (-1.0, 0.0)),  # near the right wall: pushed left
+        ((3.4, 5.0), (-1.0, 0.0)),  # left of the box: pushed left
+        ((7.0, 4.9), (1.0, 0.0)),  # right of the circle at (6, 4.9) r 0.5: pushed right
+    ],
+)
 def test_repulsion_away_from_walls_and_obstacles(position, direction) -> None:
-    world = _world([(position, (position[0], 5.0 if position[1] < 1 else position[1]), "sfm")],
-                   polygons=[[(4.0, 4.0), (5.0, 4.0), (5.0, 6.0), (4.0, 6.0)]], circles=[(6.0, 4.9, 0.5)],
-                   bounds=(0.0, 0.0, 10.0, 10.0))
+    world = _world(
+        [(position, (position[0], 5.0 if position[1] < 1 else position[1]), "sfm")],
+        polygons=[[(4.0, 4.0), (5.0, 4.0), (5.0, 6.0), (4.0, 6.0)]],
+        circles=[(6.0, 4.9, 0.5)],
+        bounds=(0.0, 0.0, 10.0, 10.0),
+    )
     force = _decide(world)[1]["sfm/obstacle"][0, 0]
     np.testing.assert_allclose(force / np.linalg.norm(force), direction, atol=1e-12)
 
@@ -175,16 +188,20 @@ def test_obstacle_force_uses_the_nearest_obstacle_only_with_libpedsim_decay() ->
     world = _world([((2.0, 1.0), (2.0, 8.0), "sfm")], bounds=(0.0, 0.0, 10.0, 10.0))
     force = _decide(world)[1]["sfm/obstacle"][0, 0]
     np.testing.assert_allclose(force, (0.0, math.exp(-0.7 / 0.8)), rtol=1e-14)
-    world = _world([((2.0, 1.0), (2.0, 8.0), "sfm")], bounds=(0.0, 0.0, 10.0, 10.0),
-                   params={"obstacle_radius": 0.2, "obstacle_factor": 2.0})
+    world = _world(
+        [((2.0, 1.0), (2.0, 8.0), "sfm")],
+        bounds=(0.0, 0.0, 10.0, 10.0),
+        params={"obstacle_radius": 0.2, "obstacle_factor": 2.0},
+    )
     expected = (0.0, 2 * math.exp(-0.8 / 0.8))
     np.testing.assert_allclose(_decide(world)[1]["sfm/obstacle"][0, 0], expected, rtol=1e-14)
 
 
 def test_inside_an_obstacle_is_pushed_out() -> None:
     box = [(4.0, 4.0), (5.0, 4.0), (5.0, 6.0), (4.0, 6.0)]
-    world = _world([((1.0, 3.0), (9.0, 9.0), "sfm")], polygons=[box], circles=[(8.0, 2.0, 1.0)],
-                   bounds=(0.0, 0.0, 10.0, 10.0))
+    world = _world(
+        [((1.0, 3.0), (9.0, 9.0), "sfm")], polygons=[box], circles=[(8.0, 2.0, 1.0)], bounds=(0.0, 0.0, 10.0, 10.0)
+    )
     p = world.state.pedestrians
     for inside, outward in (((4.2, 5.0), (-1.0, 0.0)), ((8.0, 2.9), (0.0, 1.0)), ((4.5, 4.0), (0.0, -1.0))):
         p.position[0, 0] = inside
@@ -238,9 +255,12 @@ def test_pedsim_free_speed_is_min_of_max_speed_and_2h_max_speed(dt: float, expec
 
 def test_unstable_relaxation_is_refused() -> None:
     world = _world([((0.0, 0.0), (5.0, 0.0), "sfm")], dt=0.5, params={"relaxation_time": 0.2})
-    with pytest.raises(ConfigError, match=re.escape(
-        "behavior 'sfm': dt = 0.5 s is unstable for relaxation_time = 0.2 s (need dt < 2 relaxation_time)"
-    )):
+    with pytest.raises(
+        ConfigError,
+        match=re.escape(
+            "behavior 'sfm': dt = 0.5 s is unstable for relaxation_time = 0.2 s (need dt < 2 relaxation_time)"
+        ),
+    ):
         _decide(world)
 
 

@@ -12,6 +12,7 @@ def test_same_seed_same_scene(name):
     a = make_scene(name, np.random.default_rng(7), "static")
     b = make_scene(name, np.random.default_rng(7), "static")
     c = make_scene(name, np.random.default_rng(8), "static")
+
     def key(s):
         return [p.position for p in s.pedestrians] + [r.position for r in s.robots] + [r.goal for r in s.robots]
 

@@ -71,12 +71,13 @@ def mutated(draw, base):
         for part in path[:-1]:
             parent = parent[part]
         action = draw(st.sampled_from(["replace", "delete", "extra"]))
+        # Copies: st.just() hands out one shared object, and editing it in place could make a cycle.
         if action == "replace":
-            parent[path[-1]] = draw(JUNK)
+            parent[path[-1]] = copy.deepcopy(draw(JUNK))
         elif action == "delete" and isinstance(parent, dict):
             del parent[path[-1]]
         elif isinstance(parent, dict):
-            parent[draw(st.text(min_size=1, max_size=6))] = draw(JUNK)
+            parent[draw(st.text(min_size=1, max_size=6))] = copy.deepcopy(draw(JUNK))
     return data
 
 
@@ -211,6 +212,7 @@ def checkpoint(tmp_path_factory) -> bytes:
         REPO / "configs" / "smoke.yaml",
         {
             "runner.iterations": 1,
+            "algorithm.num_learning_epochs": 1,
             "runner.transitions_per_update": 64,
             "logging.progress_bar": False,
             "logging.tensorboard": False,

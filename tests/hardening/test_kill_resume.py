@@ -20,6 +20,7 @@ REPO = Path(__file__).resolve().parents[2]
 def write_config(tmp_path: Path, iterations: int) -> Path:
     config = yaml.safe_load((REPO / "configs" / "smoke.yaml").read_text())
     config["runner"].update({"iterations": iterations, "save_interval": 2, "transitions_per_update": 128})
+    config["algorithm"].update({"num_learning_epochs": 1, "num_mini_batches": 1})
     config["env"]["groups"][0]["count"] = 4
     config["logging"] = {"progress_bar": False, "tensorboard": False}
     path = tmp_path / "cfg.yaml"

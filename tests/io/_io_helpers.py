@@ -68,9 +68,7 @@ class Scenario:
     def robot(self, t: np.ndarray) -> np.ndarray:
         """(K, 3) x, y, yaw at times t (s since start)."""
         t = np.asarray(t, np.float64)
-        return np.column_stack(
-            [self.p0[0] + self.v[0] * t, self.p0[1] + self.v[1] * t, self.yaw0 + self.w * t]
-        )
+        return np.column_stack([self.p0[0] + self.v[0] * t, self.p0[1] + self.v[1] * t, self.yaw0 + self.w * t])
 
     def peds(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """ids (P,), positions (P, 2), velocities (P, 2), occluded (P,) present at time t."""
@@ -113,9 +111,7 @@ def _tf_msg(store: Typestore, ros2: bool, t_ns: int, parent: str, child: str, xy
                 child_frame_id=child,
                 transform=T["geometry_msgs/msg/Transform"](
                     translation=T["geometry_msgs/msg/Vector3"](x=xyz[0], y=xyz[1], z=xyz[2]),
-                    rotation=T["geometry_msgs/msg/Quaternion"](
-                        x=0.0, y=0.0, z=np.sin(yaw / 2), w=np.cos(yaw / 2)
-                    ),
+                    rotation=T["geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=np.sin(yaw / 2), w=np.cos(yaw / 2)),
                 ),
             )
         ]
@@ -199,16 +195,12 @@ def write_scenario(
                 break
             t_ns = T0_NS + round(k * 1e9 / 30)
             x, y, yaw = sc.robot(np.array([k / 30]))[0]
-            writer.write(
-                c_tf, t_ns + 2_000_000, ser(_tf_msg(store, ros2, t_ns, odom, base_id, (x, y, 0.0), yaw), TF)
-            )
+            writer.write(c_tf, t_ns + 2_000_000, ser(_tf_msg(store, ros2, t_ns, odom, base_id, (x, y, 0.0), yaw), TF))
         for k in range(int(sc.duration * 10) + 1):
             t_ns = T0_NS + round(k * 1e8)
             v, w = (0.4, 0.1) if k < 15 else (0.2, -0.1)
             V3 = T["geometry_msgs/msg/Vector3"]
-            writer.write(
-                c_cmd, t_ns, ser(T[TWIST](linear=V3(x=v, y=0.0, z=0.0), angular=V3(x=0.0, y=0.0, z=w)), TWIST)
-            )
+            writer.write(c_cmd, t_ns, ser(T[TWIST](linear=V3(x=v, y=0.0, z=0.0), angular=V3(x=0.0, y=0.0, z=w)), TWIST))
         for k in range(int((sc.duration - 0.1) * 15) + 1):
             t_scan = T0_NS + round(k * 1e9 / 15)
             scan = T[SCAN](
@@ -227,9 +219,7 @@ def write_scenario(
             t_tr = t_scan + 33_000_000  # tracks 33 ms after each scan, between tf samples
             ids, pos, vel, occ = sc.peds((t_tr - T0_NS) * 1e-9)
             stamp = t_tr + (track_shift_ns or {}).get(k, 0)  # the record time keeps its order
-            writer.write(
-                c_tr, t_tr + 8_000_000, ser(_tracks_msg(store, ros2, stamp, k, ids, pos, vel, occ), TP)
-            )
+            writer.write(c_tr, t_tr + 8_000_000, ser(_tracks_msg(store, ros2, stamp, k, ids, pos, vel, occ), TP))
 
 
 def expected_scan_points(sc: Scenario, k: int, robot_at_frame: np.ndarray) -> np.ndarray:

@@ -29,9 +29,7 @@ def ros1_bag(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return path
 
 
-def _copy_bag(
-    src: Path, dst: Path, compress: bool = False, blank_definition_of: str = "", md5: str = ""
-) -> Path:
+def _copy_bag(src: Path, dst: Path, compress: bool = False, blank_definition_of: str = "", md5: str = "") -> Path:
     """Copy a ROS1 bag message by message (notes snippet D), optionally LZ4 or with one definition blanked."""
     w = Writer1(dst)
     if compress:
@@ -94,9 +92,7 @@ def test_corrupted_compressed_chunk(ros1_bag: Path, tmp_path: Path) -> None:
     packed = _copy_bag(ros1_bag, tmp_path / "lz4.bag", compress=True)
     broken = tmp_path / "broken.bag"
     broken.write_bytes(_flip(packed.read_bytes(), len(packed.read_bytes()) // 2))
-    with pytest.raises(
-        DataError, match=r"broken\.bag: unreadable after \d+ messages of .*/tf.*truncated or corrupted"
-    ):
+    with pytest.raises(DataError, match=r"broken\.bag: unreadable after \d+ messages of .*/tf.*truncated or corrupted"):
         import_bag([broken])
 
 
@@ -137,9 +133,7 @@ def test_bag_without_the_needed_topics_lists_what_it_has(tmp_path: Path) -> None
 def test_unknown_type_without_definition(tmp_path: Path) -> None:
     path = tmp_path / "unknown.bag"
     with Writer1(path) as w:
-        conn = w.add_connection(
-            "/crowd", "my_msgs/msg/Crowd", msgdef="", md5sum="0123456789abcdef0123456789abcdef"
-        )
+        conn = w.add_connection("/crowd", "my_msgs/msg/Crowd", msgdef="", md5sum="0123456789abcdef0123456789abcdef")
         w.write(conn, 10**18, b"\x00\x00\x00\x00")
     topics, _ = list_topics([path])
     assert not topics[0].decodable
@@ -196,9 +190,7 @@ def test_tf_chain_missing(tmp_path: Path) -> None:
 def test_laser_mount_missing_then_given(tmp_path: Path) -> None:
     path = tmp_path / "no_static.bag"
     write_scenario(path, "ros1", TEXTS, static=False)
-    with pytest.raises(
-        DataError, match=re.escape("no transform chain from 'odom' to 'laser_front_link'")
-    ) as info:
+    with pytest.raises(DataError, match=re.escape("no transform chain from 'odom' to 'laser_front_link'")) as info:
         import_bag([path])
     assert "--laser-mount" in str(info.value)
     sc = Scenario()
@@ -232,12 +224,8 @@ def test_cli_errors_are_one_line_and_leave_nothing(cli, ros1_bag: Path, tmp_path
     cut = tmp_path / "cut.bag"
     cut.write_bytes(ros1_bag.read_bytes()[:5000])
     _assert_cli_fails_cleanly(cli, tmp_path, str(cut), expect="not a readable ROS1 bag")
-    _assert_cli_fails_cleanly(
-        cli, tmp_path, str(ros1_bag), "--base-frame", "base_link", expect="no transform chain"
-    )
-    _assert_cli_fails_cleanly(
-        cli, tmp_path, str(tmp_path / "missing.bag"), expect="no such file or directory"
-    )
+    _assert_cli_fails_cleanly(cli, tmp_path, str(ros1_bag), "--base-frame", "base_link", expect="no transform chain")
+    _assert_cli_fails_cleanly(cli, tmp_path, str(tmp_path / "missing.bag"), expect="no such file or directory")
 
 
 def test_option_errors_name_the_flag() -> None:

@@ -18,9 +18,7 @@ def test_convert_then_import_through_the_cli(cli, shared_data: Path, tmp_path: P
     assert f"wrote {bag} (mcap)" in converted.stdout and "frames      197 (78.4 s)" in converted.stdout
     listed = cli("import-bag", "--list", str(bag))
     assert listed.returncode == 0, listed.stderr
-    assert (
-        "/spencer/perception/tracked_persons  spencer_tracking_msgs/msg/TrackedPersons  197" in listed.stdout
-    )
+    assert "/spencer/perception/tracked_persons  spencer_tracking_msgs/msg/TrackedPersons  197" in listed.stdout
     out = tmp_path / "zara.npz"
     imported = cli("import-bag", str(bag), "--out", str(out), "--rate", "5", "--goal-horizon", "1.5")
     assert imported.returncode == 0, imported.stderr
@@ -40,10 +38,7 @@ def test_import_with_flags_and_warnings(cli, tmp_path: Path) -> None:
         "/spencer/sensors/laser_front/echo0", "--cmd-vel-topic", "/cmd_vel", "--map-size", "32",
     )  # fmt: skip
     assert result.returncode == 0, result.stderr
-    assert (
-        "warning: " in result.stderr
-        and "skipped 1 messages whose header stamps went backwards" in result.stderr
-    )
+    assert "warning: " in result.stderr and "skipped 1 messages whose header stamps went backwards" in result.stderr
     d = load_dataset(out)
     assert d.sensor_map.shape[1:] == (1, 32, 32) and d.meta["options"]["keep_occluded"] is True
     assert np.isfinite(d.cmd_vel).all()
@@ -57,9 +52,7 @@ def test_usage_errors(cli, tmp_path: Path) -> None:
     mount = cli("import-bag", str(bag), "--out", str(tmp_path / "x.npz"), "--laser-mount", "1,2")
     assert mount.returncode == 2 and "--laser-mount: expected 3 comma-separated" in mount.stderr
     nowhere = cli("import-bag", str(bag), "--out", str(tmp_path / "missing" / "x.npz"))
-    assert (
-        nowhere.returncode == 2 and f"error: --out: {tmp_path / 'missing'} does not exist" in nowhere.stderr
-    )
+    assert nowhere.returncode == 2 and f"error: --out: {tmp_path / 'missing'} does not exist" in nowhere.stderr
     none = cli("convert-trajectories", str(tmp_path / "t.txt"), "--out", str(tmp_path / "t.bag"))
     assert none.returncode == 2 and "give exactly one of --ego-id" in none.stderr
     assert sorted(p.name for p in tmp_path.iterdir()) == ["s.bag"]

@@ -77,9 +77,7 @@ def test_newer_version_and_non_npz(saved: Path, tmp_path: Path) -> None:
     meta = json.loads(str(np.load(saved)["meta"]))
     meta["version"] = 99
     bad = _rewrite(saved, tmp_path / "bad.npz", meta=np.array(json.dumps(meta)))
-    with pytest.raises(
-        DataError, match=re.escape("dataset version 99 is newer than this pedsimkit reads (1)")
-    ):
+    with pytest.raises(DataError, match=re.escape("dataset version 99 is newer than this pedsimkit reads (1)")):
         load_dataset(bad)
     junk = tmp_path / "junk.npz"
     junk.write_bytes(b"not a zip")

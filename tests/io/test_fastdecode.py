@@ -49,9 +49,7 @@ def _message(ros2: bool, count: int, frame: str, seed: int) -> tuple[object, lis
 def test_fast_decode_matches_the_fields(ros2: bool, count: int, frame: str) -> None:
     msg, tracks = _message(ros2, count, frame, seed=count)
     store = builtin_typestore(ros2)
-    raw = bytes(
-        store.serialize_cdr(msg, TRACKED_PERSONS) if ros2 else store.serialize_ros1(msg, TRACKED_PERSONS)
-    )
+    raw = bytes(store.serialize_cdr(msg, TRACKED_PERSONS) if ros2 else store.serialize_ros1(msg, TRACKED_PERSONS))
     got = spencer_tracks_cdr(raw) if ros2 else spencer_tracks_ros1(raw)
     assert got.frame_id == frame and got.stamp_ns == 1_400_000_123 * 10**9 + 456_789
     np.testing.assert_array_equal(got.ids, [t.track_id for t in tracks])

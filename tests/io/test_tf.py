@@ -46,9 +46,7 @@ def test_composes_down_and_up_the_tree() -> None:
     ) @ [0.5, 0.2]
     in_map = np.array([3.0, 4.0]) + np.array([[0.0, -1.0], [1.0, 0.0]]) @ laser_in_odom
     np.testing.assert_allclose(trans[0, :2], in_map, atol=1e-12)
-    np.testing.assert_allclose(
-        np.angle(np.exp(1j * yaw_of(rot)[0])), np.angle(np.exp(1j * (np.pi / 2 + 0.5 + np.pi)))
-    )
+    np.testing.assert_allclose(np.angle(np.exp(1j * yaw_of(rot)[0])), np.angle(np.exp(1j * (np.pi / 2 + 0.5 + np.pi))))
     # The inverse path gives the inverse transform.
     back_t, back_q, _ = tf.lookup("laser_rear_link", "map", t_ns)
     np.testing.assert_allclose(quat_rotate(rot, back_t) + trans, 0.0, atol=1e-12)

@@ -104,9 +104,8 @@ def test_odometry_in_another_frame_becomes_the_world(tmp_path: Path) -> None:
             w.odometry("/robot/odom", t, "odom_combined", "base_footprint", (0.1 * k, 0.0, 0.0), 1.0, 0.0)
             w.tracked_persons(t, [1], [[1.0, 2.0]], [[0.0, 0.0]], frame_id="odom_combined")
     result = import_bag([path], ImportOptions(rate_hz=0))
-    assert (
-        f"{path}: odometry is in 'odom_combined', not 'odom': using 'odom_combined' as the world frame"
-        in (result.warnings)
+    assert f"{path}: odometry is in 'odom_combined', not 'odom': using 'odom_combined' as the world frame" in (
+        result.warnings
     )
     d = result.dataset
     assert d.meta["frames"]["world"] == "odom_combined" and d.meta["topics"]["odom"] == "/robot/odom"

@@ -112,13 +112,9 @@ def test_ego_pedestrian_conversion_then_import(shared_data: Path, tmp_path: Path
         got = d.track_mask[k]
         assert sorted(d.track_ids[k][got]) == sorted(traj.ids[at])
         order = np.argsort(d.track_ids[k][got])
-        np.testing.assert_allclose(
-            d.track_positions[k][got][order], traj.positions[at][np.argsort(traj.ids[at])]
-        )
+        np.testing.assert_allclose(d.track_positions[k][got][order], traj.positions[at][np.argsort(traj.ids[at])])
         x, y, yaw = d.robot_pose[k]
-        rel = (traj.positions[at] - [x, y]) @ np.array(
-            [[np.cos(yaw), -np.sin(yaw)], [np.sin(yaw), np.cos(yaw)]]
-        )
+        rel = (traj.positions[at] - [x, y]) @ np.array([[np.cos(yaw), -np.sin(yaw)], [np.sin(yaw), np.cos(yaw)]])
         rows, cols = GEOMETRY.cell_of(rel)
         inside = GEOMETRY.contains(rows, cols)
         assert np.all(d.ped_map[k, 0, rows[inside], cols[inside]] == 1.0)

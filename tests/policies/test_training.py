@@ -21,6 +21,8 @@ def tiny(tmp_path, iterations=3, **extra):
         "runner.iterations": iterations,
         "runner.transitions_per_update": 128,
         "runner.save_interval": 2,
+        "algorithm.num_learning_epochs": 1,
+        "algorithm.num_mini_batches": 1,
         "env.groups": [{"scenario": "empty", "behavior": "static", "count": 4, "scenario_params": {"pedestrians": 1}}],
         "logging.progress_bar": False,
         **extra,

@@ -22,9 +22,7 @@ G = MapGeometry()
 
 def test_forward_up_orientation():
     # Row 0 farthest ahead (+x), column 0 farthest left (+y); the robot at the centre of a 6 m map.
-    rows, cols = G.cell_of(
-        np.array([[2.94, 2.94], [-2.94, -2.94], [0.06, 0.06], [-0.06, -0.06], [1.06, -0.4]])
-    )
+    rows, cols = G.cell_of(np.array([[2.94, 2.94], [-2.94, -2.94], [0.06, 0.06], [-0.06, -0.06], [1.06, -0.4]]))
     assert rows.tolist() == [0, 47, 23, 24, 15]
     assert cols.tolist() == [0, 47, 23, 24, 27]
     rows, cols = G.cell_of(np.array([[3.1, 0.0], [0.0, -3.1]]))
@@ -71,9 +69,7 @@ def test_to_robot_frame_hand_computed():
     pos = np.arange(12.0).reshape(2, 3, 2)
     out = to_robot_frame(pts, pos, np.zeros((2, 3)))
     assert np.allclose(out, -pos[:, :, None, :] * np.ones((1, 1, 4, 1)))
-    assert np.allclose(
-        to_robot_frame(np.array([[1.0, 0.0]]), np.array([[0.0, 0.0]]), np.array([np.pi])), [[-1, 0]]
-    )
+    assert np.allclose(to_robot_frame(np.array([[1.0, 0.0]]), np.array([[0.0, 0.0]]), np.array([np.pi])), [[-1, 0]])
     assert np.allclose(rotate_to_robot_frame(np.array([[0.3, 0.0]]), np.array([np.pi / 2])), [[0.0, -0.3]])
 
 
@@ -160,6 +156,4 @@ def test_map_functions_reject_bad_arrays():
     with pytest.raises(ValueError, match="valid has leading shape"):
         rasterize_sensor_map(np.zeros((1, 4, 2)), np.zeros((1, 3), bool))
     with pytest.raises(ValueError, match="velocity_scale"):
-        rasterize_pedestrian_map(
-            np.zeros((1, 1, 2)), np.zeros((1, 1, 2)), np.ones((1, 1), bool), velocity_scale=0.0
-        )
+        rasterize_pedestrian_map(np.zeros((1, 1, 2)), np.zeros((1, 1, 2)), np.ones((1, 1), bool), velocity_scale=0.0)

@@ -21,6 +21,7 @@ def _train(folder: Path, variant: str) -> Path:
         {
             "runner.iterations": 1,
             "runner.transitions_per_update": 64,
+            "algorithm.num_learning_epochs": 1,
             "runner.save_interval": 1,
             "env.groups": [
                 {"scenario": "empty", "behavior": "static", "count": 4, "scenario_params": {"pedestrians": 1}}
