@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from _io_helpers import spencer_texts, write_scenario
 
-from pedsimkit.errors import DataError
+from pedsimkit.errors import DataError, PedsimkitError
 from pedsimkit.io import DATASET_KEYS, ImportOptions, import_bag, load_dataset
 
 
@@ -107,6 +107,7 @@ def test_a_write_failing_midway_leaves_the_old_file(saved: Path, tmp_path: Path,
         raise OSError("disk full")
 
     monkeypatch.setattr(np, "savez", broken_savez)
-    with pytest.raises(OSError, match="disk full"):
+    # The OS error becomes a one-line pedsimkit error naming the file (no traceback from the CLI).
+    with pytest.raises(PedsimkitError, match=re.escape(f"{target}: cannot write: disk full")):
         d.save(target)
     assert target.read_bytes() == b"previous" and list(tmp_path.iterdir()) == [target]
