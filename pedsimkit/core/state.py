@@ -121,6 +121,23 @@ class RobotState:
     valid: BoolArray
     active: BoolArray
 
+    @classmethod
+    def empty(cls, num_envs: int) -> RobotState:
+        """No robot slots in ``num_envs`` environments (R = 0)."""
+        e = num_envs
+        return cls(
+            position=np.zeros((e, 0, 2)),
+            heading=np.zeros((e, 0)),
+            velocity=np.zeros((e, 0, 2)),
+            linear=np.zeros((e, 0)),
+            angular=np.zeros((e, 0)),
+            radius=np.zeros((e, 0)),
+            goal=np.zeros((e, 0, 2)),
+            goal_heading=np.zeros((e, 0)),
+            valid=np.zeros((e, 0), bool),
+            active=np.zeros((e, 0), bool),
+        )
+
     @property
     def count(self) -> int:
         """R, the number of robot slots per environment (padding included)."""

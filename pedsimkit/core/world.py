@@ -166,18 +166,7 @@ class World:
             appear_time=np.zeros((e, 0)),
             leave_time=np.full((e, 0), np.inf),
         )
-        robots = RobotState(
-            position=np.zeros((e, 0, 2)),
-            heading=np.zeros((e, 0)),
-            velocity=np.zeros((e, 0, 2)),
-            linear=np.zeros((e, 0)),
-            angular=np.zeros((e, 0)),
-            radius=np.zeros((e, 0)),
-            goal=np.zeros((e, 0, 2)),
-            goal_heading=np.zeros((e, 0)),
-            valid=np.zeros((e, 0), bool),
-            active=np.zeros((e, 0), bool),
-        )
+        robots = RobotState.empty(e)
         obstacles = ObstacleState(
             vertices=np.zeros((e, 0, 2)),
             next_index=np.zeros((e, 0), np.int64),

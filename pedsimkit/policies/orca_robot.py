@@ -45,20 +45,7 @@ def _agents_view(world: WorldState, robot_speed: float) -> tuple[WorldState, int
         goal_mode=np.concatenate([p.goal_mode, np.zeros(present.shape, np.int64)], axis=1),
         gait_phase=np.concatenate([p.gait_phase, np.zeros(present.shape)], axis=1),
     )
-    e = present.shape[0]
-    no_robots = RobotState(
-        position=np.zeros((e, 0, 2)),
-        heading=np.zeros((e, 0)),
-        velocity=np.zeros((e, 0, 2)),
-        linear=np.zeros((e, 0)),
-        angular=np.zeros((e, 0)),
-        radius=np.zeros((e, 0)),
-        goal=np.zeros((e, 0, 2)),
-        goal_heading=np.zeros((e, 0)),
-        valid=np.zeros((e, 0), bool),
-        active=np.zeros((e, 0), bool),
-    )
-    return replace(world, pedestrians=peds, robots=no_robots), n
+    return replace(world, pedestrians=peds, robots=RobotState.empty(present.shape[0])), n
 
 
 class OrcaRobot(Policy):
