@@ -240,7 +240,7 @@ def check_observations(loaded: Any, dataset: Dataset, source: str) -> list[str]:
                 f"{source}: no frame has a laser scan and the policy {loaded.path} reads only the sensor map: it would "
                 "see nobody; use a policy with the pedestrian map (PPO-PSD/PSC) or a recording with laser"
             )
-        notes.append("the recording has no laser scans: the sensor map holds only the robot footprint")
+        notes.append("the recording has no laser scans: its sensor maps are all zero (no obstacles, no footprint)")
     return notes
 
 
