@@ -3,8 +3,9 @@
 Forces (full formulas and constants in docs/behaviors/sfm.md), for pedestrian i with desired
 direction e (unit vector to the goal) and max speed v_max (``world.pedestrians.max_speed``):
 
-- desired force: libpedsim's v_max·e (``integration="pedsim"``), or the relaxation
-  (v0·e - v)/τ (``integration="relaxation"``, the default), v0 = min(v_max, |g - p| / t_slow);
+- desired force: libpedsim's v·e (``integration="pedsim"``), or the relaxation (v·e - u)/τ of the
+  current velocity u (``integration="relaxation"``, the default); in both, the desired speed is
+  v = min(v_max, |g - p| / t_slow) so that a pedestrian slows down at its goal (libpedsim uses v_max);
 - social force: Moussaïd et al. (2009) in libpedsim's form (λ 2.0, γ 0.35, n 2, n' 3, factor 2.1),
   summed over every valid pedestrian of the environment within 8 m, whatever its strategy, and
   over the present robots when ``robot_mode="agent"``;
@@ -14,7 +15,8 @@ direction e (unit vector to the goal) and max speed v_max (``world.pedestrians.m
 
 Velocity update, from the pre-step state (h = dt):
 
-- ``"pedsim"``: v' = 0.5·v + h·a, |v'| <= v_max (libpedsim's ``Tagent::move``);
+- ``"pedsim"``: v' = 0.5·v + h·a, |v'| <= v_max (libpedsim's ``Tagent::move`` velocity recursion;
+  libpedsim moves p with the old v before this update, pedsimkit's world moves it with v' after it);
 - ``"relaxation"``: v' = v + h·a (semi-implicit Euler: the world then moves p by h·v'), |v'| <= v_max.
 """
 
