@@ -40,10 +40,11 @@ def _state(dataset: Any, t: int, dt: float) -> WorldState:
     )
     pose = dataset.robot_pose[t]
     goal = dataset.goal_pose[t]
+    v = float(dataset.robot_velocity[t, 0])
     robots = RobotState(
         position=pose[None, None, :2].copy(),
         heading=np.array([[pose[2]]]),
-        velocity=np.zeros((1, 1, 2)),
+        velocity=np.array([[[v * np.cos(pose[2]), v * np.sin(pose[2])]]]),
         linear=np.array([[dataset.robot_velocity[t, 0]]]),
         angular=np.array([[dataset.robot_velocity[t, 1]]]),
         radius=np.full((1, 1), 0.17),
@@ -70,7 +71,9 @@ def _state(dataset: Any, t: int, dt: float) -> WorldState:
 def record_dataset(dataset: Any, path: str | Path, max_frames: int | None = None) -> Path:
     """Write ``dataset`` (a :class:`pedsimkit.io.Dataset`) to a rerun recording at ``path``."""
     frames = len(dataset) if max_frames is None else min(len(dataset), max_frames)
-    dt = float(np.median(np.diff(dataset.time))) if len(dataset) > 1 else 0.1
+    # Each frame advances the timeline by its own interval, so it follows `time` even at an uneven rate.
+    steps = np.diff(dataset.time, prepend=dataset.time[0] - 0.1) if len(dataset) else np.zeros(0)
+    steps = np.where(steps > 0, steps, 1e-3)
     recorder = open_recorder(path, RecorderConfig(envs=[0], legs=False))
     try:
         for t in range(frames):
@@ -83,7 +86,7 @@ def record_dataset(dataset: Any, path: str | Path, max_frames: int | None = None
                 },
                 specs=_SPECS,
             )
-            recorder.log_state(_state(dataset, t, dt), robot_rows={0: rows}, scene_names=["recording"])
+            recorder.log_state(_state(dataset, t, float(steps[t])), robot_rows={0: rows}, scene_names=["recording"])
     finally:
         recorder.close()
     return Path(path)
