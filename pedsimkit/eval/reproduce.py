@@ -132,6 +132,17 @@ def reproduce(
     return result
 
 
+def _shown(reference: str) -> str:
+    """A policy path relative to the working directory when it lies below it (reports move with a repo)."""
+    path = Path(reference)
+    if path.is_absolute():
+        try:
+            return str(path.relative_to(Path.cwd()))
+        except ValueError:
+            return str(path)
+    return reference
+
+
 def _report_text(result: ReproduceResult, episodes: int, seed: int, table: str, fig5: bool = True) -> str:
     lines = [
         "# Reproduction of Table 2 and Fig. 5",
@@ -139,7 +150,7 @@ def _report_text(result: ReproduceResult, episodes: int, seed: int, table: str, 
         f"{episodes} episodes per scenario, scene seeds {seed}/0..; means with 95 % intervals "
         "(Wilson for rates, normal for means). The paper's numbers are in the columns beside ours.",
         "",
-        "Policies: " + ", ".join(f"{m} = `{p}`" for m, p in result.policies.items()),
+        "Policies: " + ", ".join(f"{m} = `{_shown(p)}`" for m, p in result.policies.items()),
         "",
     ]
     if result.missing:
