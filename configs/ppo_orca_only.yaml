@@ -13,7 +13,7 @@ env:
   reward: {arrival: 500, collision: -500, eps1: 50, eps2: 200, step: -5}   # paper, Sec. IV-A
 policy:
   variant: psd
-  network: {channels: [16, 32, 32], kernel_sizes: [3, 3, 3], feature_dim: 512, hidden_dims: [512, 512]}
+  network: {channels: [16, 32, 32], kernel_sizes: [3, 3, 3], strides: [2, 1, 1], feature_dim: 512, hidden_dims: [512, 512]}
 algorithm:
   learning_rate: 2.5e-4           # paper, Table I: 5e-5; raised 5x because a 2-core CPU affords a tiny fraction of the paper's training (docs/training.md)
   critic_learning_rate: 1.0e-3    # paper, Table I (value)

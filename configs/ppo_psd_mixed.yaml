@@ -15,17 +15,17 @@ env:
   reward: {arrival: 500, collision: -500, eps1: 50, eps2: 200, step: -5}   # paper, Sec. IV-A
 policy:
   variant: psd
-  network: {channels: [16, 32, 32], kernel_sizes: [3, 3, 3], feature_dim: 512, hidden_dims: [512, 512]}
+  network: {channels: [16, 32, 32], kernel_sizes: [3, 3, 3], strides: [2, 1, 1], feature_dim: 512, hidden_dims: [512, 512]}
 algorithm:
   learning_rate: 2.5e-4           # paper, Table I: 5e-5; raised 5x because a 2-core CPU affords a tiny fraction of the paper's training (docs/training.md)
   critic_learning_rate: 1.0e-3    # paper, Table I (value)
   gamma: 0.99                     # paper, Table I
   lam: 0.95
-  num_learning_epochs: 3
+  num_learning_epochs: 4
   num_mini_batches: 4
   entropy_coef: 0.01
 runner:
-  iterations: 600
+  iterations: 1200
   transitions_per_update: 2048    # paper, Table I: buffer size
   save_interval: 10
   learn_threads: 1                # 2-core machine shared with other work: one thread each is faster

@@ -5,7 +5,8 @@ The contract (notes/rsl_rl.md): TensorDict observations with ``batch_size=[num_e
 truncations only (PPO bootstraps them), ``extras["log"]`` holds per-episode values of the episodes
 that ended in this step (rsl-rl concatenates them over the iteration and logs the mean, so these
 are true rates over finished episodes). Discrete actions arrive as one float index per agent
-(``num_actions = 1``).
+(``num_actions = 1``). ``reward_scale`` multiplies the rewards the learner sees; the logged
+``/nav/episode_return`` stays in the environment's (the paper's) units.
 
 Every step returns *new* tensors: PPO keeps a reference to the observation it acted on until the
 step is recorded, so updating one buffer in place would store the next observation instead.
@@ -33,14 +34,20 @@ class RslRlNavEnv(VecEnv):
         num_envs: A, the number of robot agents.
         num_actions: 1 for discrete (an index carried as float), 2 for continuous (v, w).
         max_episode_length: steps before a time-out.
+        reward_scale: the rewards returned by :meth:`step` are the environment's times this.
         episode_length_buf: (A,) int64 on ``device``; the runner may overwrite it
             (``init_at_random_ep_len``), and the next step honours that.
     """
 
     def __init__(
-        self, config: EnvConfig, device: str | torch.device = "cpu", env: CrowdNavVecEnv | None = None
+        self,
+        config: EnvConfig,
+        device: str | torch.device = "cpu",
+        env: CrowdNavVecEnv | None = None,
+        reward_scale: float = 1.0,
     ) -> None:
         self.env = env or CrowdNavVecEnv(config)
+        self.reward_scale = reward_scale
         self.cfg = config.model_dump(mode="json")
         self.device = torch.device(device)
         self.num_envs = self.env.num_agents
@@ -69,7 +76,7 @@ class RslRlNavEnv(VecEnv):
             self.env.episode_length = lengths.astype(np.int64).copy()
         observation, reward, terminated, truncated, info = self.env.step(actions.detach().cpu().numpy())
         self._obs = self._to_tensordict(observation)
-        rewards = torch.from_numpy(reward.astype(np.float32)).to(self.device)
+        rewards = torch.from_numpy((reward * self.reward_scale).astype(np.float32)).to(self.device)
         dones = torch.from_numpy(terminated | truncated).to(self.device)
         time_outs = torch.from_numpy(truncated.copy()).to(self.device)
         self._synced_lengths = self.env.episode_length.copy()

@@ -49,6 +49,12 @@ class AlgorithmConfig(BaseModel):
     critic_learning_rate: float | None = Field(
         1e-3, gt=0, description="value learning rate (paper: 1e-3); None: one rate"
     )
+    reward_scale: float = Field(
+        0.01,
+        gt=0,
+        description="the learner sees reward x this (the paper is silent on normalisation): 0.01 keeps value "
+        "targets near +-10 instead of +-1000; logged returns stay in the paper's units",
+    )
     gamma: float = Field(0.99, gt=0, le=1, description="discount (paper: 0.99)")
     lam: float = Field(0.95, ge=0, le=1, description="GAE lambda")
     clip_param: float = Field(0.2, gt=0)

@@ -5,12 +5,13 @@
     target pose (3,) ───────────────────────────────────── linear 3 -> 3 ───────────────────┴─ concat (515)
         -> FC 512 -> FC 512 -> head (28 logits | 2 means | 1 value)
 
-What the figure leaves open is a :class:`NetworkConfig` field (documented in docs/policy.md):
-kernel sizes and channels (default 3/3/3 with 16/32/32 channels, "same" padding, so the 48x48
-input becomes 32 x 6 x 6 after the three pools; chosen to make CPU training affordable: 32/64/64
-with 5/3/3 costs 3.6x more per update here), and whether the two maps are stacked into one
-4-channel trunk (``fusion="stack"``, default, half the convolution cost) or go through separate
-trunks whose features are concatenated before the FC 512 (``fusion="separate"``).
+What the figure leaves open is a :class:`NetworkConfig` field (documented in docs/training.md):
+kernel sizes, channels and strides (default 3/3/3 kernels with 16/32/32 channels, stride 1, "same"
+padding, so the 48x48 input becomes 32 x 6 x 6 after the three pools; the shipped configs use a
+stride-2 first conv, 32 x 3 x 3, which makes a PPO update about 5x cheaper on CPU), and whether the
+two maps are stacked into one 4-channel trunk (``fusion="stack"``, default, half the convolution
+cost) or go through separate trunks whose features are concatenated before the FC 512
+(``fusion="separate"``).
 """
 
 from __future__ import annotations
@@ -31,6 +32,9 @@ class NetworkConfig(BaseModel):
 
     channels: tuple[int, int, int] = Field((16, 32, 32), description="output channels of the three conv layers")
     kernel_sizes: tuple[int, int, int] = Field((3, 3, 3), description="odd kernel sizes ('same' padding)")
+    strides: tuple[int, int, int] = Field(
+        (1, 1, 1), description="conv strides; (2, 1, 1) makes the first, full-resolution conv 4x cheaper"
+    )
     feature_dim: int = Field(512, ge=1, description="units of the FC layer after the conv trunk")
     goal_dim: int = Field(3, ge=1, description="the target pose is projected to this many units")
     hidden_dims: tuple[int, ...] = Field((512, 512), description="FC layers after the concatenation")
@@ -41,7 +45,17 @@ class NetworkConfig(BaseModel):
     def _odd_kernels(self) -> NetworkConfig:
         if any(k % 2 == 0 or k < 1 for k in self.kernel_sizes):
             raise ValueError(f"kernel_sizes must be odd and positive, got {self.kernel_sizes}")
+        if any(s < 1 for s in self.strides):
+            raise ValueError(f"strides must be positive, got {self.strides}")
         return self
+
+    def output_side(self, map_size: int) -> int:
+        """Side of the last conv trunk feature map for a ``map_size`` input (0: the map is too small)."""
+        side = map_size
+        for stride in self.strides:
+            side = (side - 1) // stride + 1  # "same"-padded conv with this stride
+            side //= 2  # max-pool 2
+        return side
 
 
 def activation_module(name: str) -> nn.Module:
@@ -51,9 +65,9 @@ def activation_module(name: str) -> nn.Module:
 
 def _trunk(in_channels: int, config: NetworkConfig) -> nn.Sequential:
     layers: list[nn.Module] = []
-    for out_channels, kernel in zip(config.channels, config.kernel_sizes, strict=True):
+    for out_channels, kernel, stride in zip(config.channels, config.kernel_sizes, config.strides, strict=True):
         layers += [
-            nn.Conv2d(in_channels, out_channels, kernel, padding=kernel // 2),
+            nn.Conv2d(in_channels, out_channels, kernel, stride=stride, padding=kernel // 2),
             activation_module(config.activation),
             nn.MaxPool2d(2),
         ]
@@ -67,16 +81,17 @@ class MapEncoder(nn.Module):
 
     Args:
         map_channels: channels of each map group, in order (e.g. [1, 3] for sensor and pedestrian map).
-        map_size: H = W of the maps (48); must be divisible by 8 for the three pools.
+        map_size: H = W of the maps (48); must survive the strides and three 2x2 pools.
         config: the open architecture details.
     """
 
     def __init__(self, map_channels: list[int], map_size: int, config: NetworkConfig) -> None:
         super().__init__()
-        if map_size % 8:
-            raise ValueError(f"map size {map_size} must be divisible by 8 (three 2x2 max-pools)")
+        side = config.output_side(map_size)
+        if side < 1:
+            raise ValueError(f"map size {map_size} is too small for strides {config.strides} and three 2x2 max-pools")
         self.fusion = config.fusion
-        cells = (map_size // 8) ** 2 * config.channels[-1]
+        cells = side**2 * config.channels[-1]
         if config.fusion == "stack":
             self.trunks = nn.ModuleList([_trunk(sum(map_channels), config)])
             flat = cells
@@ -87,11 +102,14 @@ class MapEncoder(nn.Module):
 
     def forward(self, maps: list[torch.Tensor]) -> torch.Tensor:
         """``maps``: one (B, C_i, H, W) tensor per group -> (B, feature_dim)."""
-        # Written for TorchScript: a loop over the ModuleList, no zip.
+        # Written for TorchScript: a loop over the ModuleList, no zip. Channels-last halves the
+        # convolution time on CPU (measured with oneDNN, 1 thread); the values are the same.
         if self.fusion == "stack":
-            stacked = torch.cat(maps, dim=1)
+            stacked = torch.cat(maps, dim=1).contiguous(memory_format=torch.channels_last)
             parts = [trunk(stacked) for trunk in self.trunks]
         else:
-            parts = [trunk(maps[i]) for i, trunk in enumerate(self.trunks)]
+            parts = [
+                trunk(maps[i].contiguous(memory_format=torch.channels_last)) for i, trunk in enumerate(self.trunks)
+            ]
         features: torch.Tensor = self.fc(torch.cat(parts, dim=1))
         return features

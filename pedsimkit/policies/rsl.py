@@ -15,6 +15,7 @@ Behaviour and sensor plug-ins never import rsl_rl; only this module, the VecEnv 
 
 from __future__ import annotations
 
+import collections
 import contextlib
 import io
 import statistics
@@ -295,6 +296,9 @@ class NavRunner(OnPolicyRunner):
         is_main = not self.is_distributed or self.gpu_global_rank == 0
         bar = tqdm(range(start_it, total_it), desc="train", unit="it", disable=not (show_progress and is_main))
         successes: list[float] = []
+        # Mean return of the last 100 episodes in the environment's units (rsl-rl's own buffer holds
+        # the scaled rewards the learner saw).
+        returns: collections.deque[float] = collections.deque(maxlen=100)
         default_threads = torch.get_num_threads()
         for it in bar:
             start = time.time()
@@ -312,6 +316,7 @@ class NavRunner(OnPolicyRunner):
                     log = extras.get("log", {})
                     if "/nav/success_rate" in log:
                         successes.extend(log["/nav/success_rate"].tolist())
+                        returns.extend(log["/nav/episode_return"].tolist())
                 collect_time = time.time() - start
                 start = time.time()
                 self.alg.compute_returns(obs)
@@ -320,7 +325,7 @@ class NavRunner(OnPolicyRunner):
             learn_time = time.time() - start
             self.current_learning_iteration = it
             self.next_iteration = it + 1
-            mean_reward = statistics.mean(self.logger.rewbuffer) if self.logger.rewbuffer else float("nan")
+            mean_reward = statistics.mean(returns) if returns else float("nan")
             success = sum(successes) / len(successes) if successes else float("nan")
             with contextlib.redirect_stdout(io.StringIO()):
                 self.logger.log(

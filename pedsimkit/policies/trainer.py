@@ -203,7 +203,7 @@ def train(
     torch.manual_seed(seed)
     env_config = env_config_for(config)
     env_config.seed = seed
-    env = RslRlNavEnv(env_config, device=device)
+    env = RslRlNavEnv(env_config, device=device, reward_scale=config.algorithm.reward_scale)
     rsl_cfg = build_rsl_config(config, env.num_envs)
     runner = NavRunner(
         env,
