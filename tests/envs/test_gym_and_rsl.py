@@ -71,3 +71,21 @@ def test_rsl_vecenv_contract():
     env.episode_length_buf[:] = 19
     _, _, dones, extras = env.step(torch.full((4, 1), 3.0))
     assert bool(extras["time_outs"].all()) or bool(dones.all())
+
+
+def test_rsl_vecenv_scales_rewards_but_logs_paper_returns():
+    cfg = EnvConfig.model_validate(
+        {"groups": [{"scenario": "random", "behavior": "sfm", "count": 2}], "max_episode_steps": 15, "seed": 4}
+    )
+    plain, scaled = RslRlNavEnv(cfg), RslRlNavEnv(cfg, reward_scale=0.01)
+    actions = torch.from_numpy(np.random.default_rng(0).integers(0, 28, (15, 4, 1))).float()
+    totals = torch.zeros(2, 4)
+    for step in range(15):
+        _, reward_plain, _, extras_plain = plain.step(actions[step])
+        _, reward_scaled, _, extras_scaled = scaled.step(actions[step])
+        torch.testing.assert_close(reward_scaled, reward_plain * 0.01)
+        totals += torch.stack([reward_plain, reward_scaled])
+    # Every episode ended by the 15th step at the latest; the logged returns are the env's, unscaled.
+    assert extras_plain["log"] and extras_scaled["log"]
+    torch.testing.assert_close(extras_scaled["log"]["/nav/episode_return"], extras_plain["log"]["/nav/episode_return"])
+    assert float(totals[0].abs().max()) > 100.0  # paper-scale rewards, so the scaling is visible
