@@ -1,6 +1,9 @@
 # PPO-PSD (discrete actions, sensor map + pedestrian map) on the paper's training mixture:
 # {random, circular} x {ORCA, SFM}. The shipped pretrained policy (pedsimkit/data/ppo_psd_mixed.pt)
 # was trained with exactly this file: `pedsimkit train configs/ppo_psd_mixed.yaml`.
+# Unlike the paper, which trains from scratch on a GPU, the run starts by cloning a unicycle ORCA
+# expert (the `pretrain` section): from scratch, 2 CPU cores reach about 5 % success in 2 hours
+# (docs/training.md, "Demonstration pretraining"). Delete the section to train from scratch.
 name: ppo_psd_mixed
 seed: 0
 device: cpu
@@ -17,15 +20,20 @@ policy:
   variant: psd
   network: {channels: [16, 32, 32], kernel_sizes: [3, 3, 3], strides: [2, 1, 1], feature_dim: 512, hidden_dims: [512, 512]}
 algorithm:
-  learning_rate: 2.5e-4           # paper, Table I: 5e-5; raised 5x because a 2-core CPU affords a tiny fraction of the paper's training (docs/training.md)
+  learning_rate: 5.0e-5           # paper, Table I (fine-tuning the cloned policy)
   critic_learning_rate: 1.0e-3    # paper, Table I (value)
   gamma: 0.99                     # paper, Table I
   lam: 0.95
   num_learning_epochs: 4
   num_mini_batches: 4
-  entropy_coef: 0.01
+  entropy_coef: 0.005
 runner:
-  iterations: 1200
+  iterations: 1000
   transitions_per_update: 2048    # paper, Table I: buffer size
   save_interval: 10
   learn_threads: 1                # 2-core machine shared with other work: one thread each is faster
+pretrain:
+  expert: orca-unicycle           # ORCA with perfect sensing, steered by the unicycle robot
+  transitions: 100000
+  epochs: 10
+  critic_only_iterations: 10

@@ -17,6 +17,7 @@ from pedsimkit.core.plugins import format_validation_error
 from pedsimkit.envs.config import EnvConfig
 from pedsimkit.errors import ConfigError
 from pedsimkit.policies.network import NetworkConfig
+from pedsimkit.policies.pretrain import PretrainConfig
 
 __all__ = ["VARIANTS", "AlgorithmConfig", "PolicyConfig", "RunnerConfig", "TrainConfig", "load_train_config"]
 
@@ -121,6 +122,7 @@ class TrainConfig(BaseModel):
     policy: PolicyConfig = Field(default_factory=PolicyConfig)
     algorithm: AlgorithmConfig = Field(default_factory=AlgorithmConfig)
     runner: RunnerConfig = Field(default_factory=RunnerConfig)
+    pretrain: PretrainConfig = Field(default_factory=PretrainConfig)
     logging: LoggingConfig = Field(default_factory=LoggingConfig)
 
     @model_validator(mode="after")

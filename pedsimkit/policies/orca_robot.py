@@ -18,10 +18,11 @@ from pydantic import Field
 
 from pedsimkit.behaviors._common import preferred_velocity
 from pedsimkit.behaviors.orca import Orca, OrcaParams
+from pedsimkit.core.geometry import wrap_angle
 from pedsimkit.core.policy import Policy
 from pedsimkit.core.state import PedestrianState, RobotState, WorldState
 
-__all__ = ["OrcaRobot"]
+__all__ = ["OrcaRobot", "OrcaUnicycle"]
 
 
 class OrcaRobotParams(OrcaParams):
@@ -69,3 +70,49 @@ class OrcaRobot(Policy):
         controlled[:, n:] = world.robots.present
         velocity = self._orca.solve(view, controlled, preferred_velocity(view), world.dt)
         return velocity[:, n:]
+
+
+class OrcaUnicycleParams(OrcaRobotParams):
+    max_angular_speed: float = Field(0.9, gt=0, description="robot |w| limit, rad/s")
+    heading_gain: float = Field(2.0, gt=0, description="w = gain * heading error to the ORCA velocity, 1/s")
+    safety_margin: float = Field(
+        0.1, ge=0, description="ORCA plans with the robot radius plus this, m: room for the turning lag"
+    )
+
+
+class OrcaUnicycle(Policy):
+    """ORCA with perfect sensing, tracked by a differential-drive robot.
+
+    The robot solves the same ORCA problem as ``orca``, then steers toward the ORCA velocity u:
+    w = clip(gain * e, +-max_angular_speed) with e the angle from the heading to u, and
+    v = |u| cos(e) when |e| < pi/2, else 0 (it turns in place first). A unicycle baseline for the
+    paper's robot, and the expert of demonstration pretraining (docs/training.md).
+    """
+
+    name = "orca-unicycle"
+    description = "ORCA with perfect sensing, steered by a differential-drive robot (unicycle baseline, expert)"
+    kinematics = "unicycle"
+    uses_world_state = True
+    Params = OrcaUnicycleParams
+
+    def __init__(self, params: Mapping[str, Any] | None = None) -> None:
+        super().__init__(params)
+        p: OrcaUnicycleParams = self.params  # type: ignore[assignment]
+        own = ("max_angular_speed", "heading_gain", "safety_margin")
+        holonomic = {k: v for k, v in p.model_dump().items() if k not in own}
+        self._holonomic = OrcaRobot(holonomic)
+
+    def act(self, observation: Mapping[str, NDArray[np.float32]], world: WorldState) -> NDArray[np.float64]:
+        """(E, R, 2) (v m/s, w rad/s) for the robots of ``world``."""
+        p: OrcaUnicycleParams = self.params  # type: ignore[assignment]
+        if p.safety_margin > 0:
+            world = replace(world, robots=replace(world.robots, radius=world.robots.radius + p.safety_margin))
+        velocity = self._holonomic.act(observation, world)  # (E, R, 2) world frame, m/s
+        heading = world.robots.heading
+        speed = np.linalg.norm(velocity, axis=-1)
+        error = wrap_angle(np.arctan2(velocity[..., 1], velocity[..., 0]) - heading)
+        # A standing ORCA solution keeps the heading (no spin on the spot).
+        error = np.where(speed > 1e-6, error, 0.0)
+        w = np.clip(p.heading_gain * error, -p.max_angular_speed, p.max_angular_speed)
+        v = np.where(np.abs(error) < np.pi / 2, np.minimum(speed * np.cos(error), p.max_speed), 0.0)
+        return np.stack([v, w], axis=-1)

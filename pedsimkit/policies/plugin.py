@@ -13,6 +13,6 @@ from pedsimkit.policies.straight import StraightToGoal
 @hookimpl
 def pedsimkit_policies() -> Sequence[type[Policy]]:
     # The ORCA baseline imports the orca behaviour module (numba); loaded here, not at import.
-    from pedsimkit.policies.orca_robot import OrcaRobot
+    from pedsimkit.policies.orca_robot import OrcaRobot, OrcaUnicycle
 
-    return [StraightToGoal, PPOPolicy, OrcaRobot]
+    return [StraightToGoal, PPOPolicy, OrcaRobot, OrcaUnicycle]

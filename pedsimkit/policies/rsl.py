@@ -268,6 +268,10 @@ class NavRunner(OnPolicyRunner):
         infos: dict[str, Any] = loaded.get("infos") or {}
         return infos
 
+    def _set_actor_lr(self, rate: float) -> None:
+        """Set the actor's learning rate (the first parameter group, where :class:`SplitLRPPO` puts it)."""
+        self.alg.optimizer.param_groups[0]["lr"] = rate
+
     def learn_with_progress(
         self,
         total_iterations: int,
@@ -277,9 +281,14 @@ class NavRunner(OnPolicyRunner):
         show_progress: bool = True,
         rollout_threads: int | None = None,
         learn_threads: int | None = None,
+        critic_only_iterations: int = 0,
     ) -> None:
         """rsl-rl's learn loop up to ``total_iterations``, with checkpoints ``model_<it>.pt`` every
         ``save_interval`` iterations and after the last.
+
+        The first ``critic_only_iterations`` iterations update the critic only (the actor's
+        learning rate is 0): after demonstration pretraining the critic must learn the student's
+        own returns before its advantages may move the actor.
 
         A resumed runner (:meth:`load`) continues at the iteration after its checkpoint, so a run
         killed and resumed ends at the same total as one that never stopped.
@@ -321,7 +330,13 @@ class NavRunner(OnPolicyRunner):
                 start = time.time()
                 self.alg.compute_returns(obs)
             torch.set_num_threads(learn_threads or default_threads)
+            # One parameter group (plain PPO, no critic_learning_rate) cannot freeze the actor alone.
+            actor_frozen = it < critic_only_iterations and len(self.alg.optimizer.param_groups) > 1
+            if actor_frozen:
+                self._set_actor_lr(0.0)
             loss_dict = self.alg.update()
+            if actor_frozen:
+                self._set_actor_lr(self.alg.learning_rate)
             learn_time = time.time() - start
             self.current_learning_iteration = it
             self.next_iteration = it + 1

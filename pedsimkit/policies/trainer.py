@@ -15,6 +15,7 @@ import csv
 import math
 import os
 import re
+import time
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -39,6 +40,55 @@ def env_config_for(config: TrainConfig) -> Any:
         env.sensors = {k: v for k, v in env.sensors.items() if k != "ped-map"}
     env.seed = config.seed
     return env
+
+
+def _pretrain_from_expert(
+    config: TrainConfig, runner: Any, env_config: Any, run_dir: Path | None, show_progress: bool
+) -> None:
+    """Behaviour cloning before PPO (:mod:`pedsimkit.policies.pretrain`); writes ``pretrain.csv``
+    and ``pretrained.pt`` (the cloned networks, a checkpoint ``evaluate`` reads) into the run directory."""
+    from pedsimkit.core.plugins import get_registry
+    from pedsimkit.envs.batched import CrowdNavVecEnv
+    from pedsimkit.policies.pretrain import collect_demonstrations, pretrain
+
+    settings = config.pretrain
+    assert settings.expert is not None
+    expert = get_registry().policy(settings.expert, settings.expert_params)
+    demo_config = env_config.model_copy(deep=True)
+    demo_config.seed = env_config.seed + settings.seed_offset
+    discrete = config.policy.variant in ("psd", "sd")
+    started = time.time()
+    demos = collect_demonstrations(
+        CrowdNavVecEnv(demo_config),
+        expert,
+        config.observation_groups,
+        settings.transitions,
+        discrete,
+        config.algorithm.gamma,
+        config.algorithm.reward_scale,
+    )
+    collect_s = time.time() - started
+    generator = torch.Generator().manual_seed(demo_config.seed)
+    device = torch.device(runner.device)
+    result = pretrain(runner.alg.actor, runner.alg.critic, demos, settings, discrete, device, generator)
+    if run_dir is None:
+        return
+    rows = ["epoch,actor_loss,accuracy,critic_loss"]
+    rows += [
+        f"{int(e['epoch'])},{e['actor_loss']:.5f},{e['accuracy']:.4f},{e['critic_loss']:.5f}" for e in result.epochs
+    ]
+    atomic_write_text(run_dir / "pretrain.csv", "\n".join(rows) + "\n")
+    runner.save(str(run_dir / "pretrained.pt"), {"pretrain": {"demo_success_rate": result.demo_success_rate}})
+    last = result.epochs[-1]
+    message = (
+        f"pretrain: {result.transitions} transitions of {settings.expert} (success {result.demo_success_rate:.2f} "
+        f"over {result.demo_episodes} episodes) in {collect_s:.0f} s, {settings.epochs} epochs in "
+        f"{result.seconds:.0f} s: accuracy {last['accuracy']:.3f}, critic loss {last['critic_loss']:.3f}"
+    )
+    if show_progress and config.logging.progress_bar:
+        from tqdm import tqdm
+
+        tqdm.write(message)
 
 
 def build_rsl_config(config: TrainConfig, num_agents: int) -> dict[str, Any]:
@@ -217,6 +267,8 @@ def train(
     )
     if resume and existing is not None:
         runner.load(str(existing))
+    elif config.pretrain.expert is not None:
+        _pretrain_from_expert(config, runner, env_config, run_dir if rank == 0 else None, show_progress)
     metrics_path = run_dir / "metrics.csv"
     header = "iteration,mean_reward,success_rate,episodes,collect_s,learn_s\n"
     if rank == 0:
@@ -263,6 +315,7 @@ def train(
             show_progress=show_progress and config.logging.progress_bar,
             rollout_threads=config.runner.rollout_threads,
             learn_threads=config.runner.learn_threads,
+            critic_only_iterations=config.pretrain.critic_only_iterations if config.pretrain.expert else 0,
         )
     finally:
         if recorder is not None:

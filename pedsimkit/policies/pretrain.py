@@ -1,0 +1,244 @@
+"""Demonstration pretraining: behaviour cloning from an expert policy before PPO.
+
+A fresh run with ``pretrain.expert`` set first drives its own training environments with the
+expert (any registered unicycle policy; ``orca-unicycle`` by default: ORCA with perfect sensing,
+steered by a differential-drive robot). Discrete variants execute and learn the nearest of the 28
+(v, w) actions, so the recorded states are the ones the student's own actions lead to; continuous
+variants learn the expert's commands as the Gaussian mean. The actor is fitted by cross-entropy
+(mean squared error for continuous), the critic to the discounted returns of the demonstrations in
+the learner's reward units; then PPO starts from these weights. The idea is CrowdNav's imitation
+warm start (Chen et al. 2019); the paper trains from scratch, so this is off unless a config
+turns it on.
+
+Everything here runs on the run's device; observations are kept in float16 (the maps are 0/1 and
+velocities below 2 m/s, so nothing is lost that matters), about 18 KB per transition.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+import torch
+from numpy.typing import NDArray
+from pydantic import BaseModel, ConfigDict, Field
+from tensordict import TensorDict
+from torch import nn
+
+from pedsimkit.envs.actions import DISCRETE_ACTIONS
+from pedsimkit.errors import ConfigError
+
+if TYPE_CHECKING:
+    from pedsimkit.envs.batched import CrowdNavVecEnv
+
+__all__ = ["Demonstrations", "PretrainConfig", "collect_demonstrations", "nearest_discrete_action", "pretrain"]
+
+
+class PretrainConfig(BaseModel):
+    """``pretrain`` section of a training config; ``expert: null`` (the default) turns it off."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    expert: str | None = Field(None, description="registered unicycle policy to imitate, e.g. orca-unicycle")
+    expert_params: dict[str, Any] = Field(default_factory=dict, description="the expert's parameters")
+    transitions: int = Field(60_000, ge=1, description="robot steps of demonstrations")
+    epochs: int = Field(8, ge=1, description="passes over the demonstrations")
+    batch_size: int = Field(256, ge=1)
+    learning_rate: float = Field(1e-3, gt=0, description="Adam learning rate of the cloning (actor and critic)")
+    fit_critic: bool = Field(True, description="also fit the critic to the demonstrations' discounted returns")
+    critic_only_iterations: int = Field(
+        5, ge=0, description="first PPO iterations after cloning that update the critic only"
+    )
+    seed_offset: int = Field(1_000_003, description="the demonstration scenes use seed + this")
+
+
+def nearest_discrete_action(
+    commands: NDArray[np.float64], max_linear: float = 0.6, max_angular: float = 0.9
+) -> NDArray[np.int64]:
+    """(A, 2) (v m/s, w rad/s) -> (A,) index of the nearest of the 28 discrete actions.
+
+    Distances are measured with v and w scaled by their limits, so a full turn and full speed weigh
+    the same.
+    """
+    scale = np.array([max_linear, max_angular])
+    diff = (commands[:, None, :] - DISCRETE_ACTIONS[None, :, :]) / scale
+    index: NDArray[np.int64] = np.argmin(np.square(diff).sum(-1), axis=1)
+    return index
+
+
+@dataclass
+class Demonstrations:
+    """Recorded expert transitions.
+
+    Attributes:
+        observations: {key: (N, *shape) float16}, the groups the networks read.
+        actions: (N,) int64 action indices (discrete) or (N, 2) float32 (v, w) commands.
+        returns: (N,) float32 discounted return from each state, in the learner's reward units;
+            NaN where the episode had not ended when collection stopped.
+        success_rate: share of the finished demonstration episodes that reached the goal.
+        episodes: finished demonstration episodes.
+    """
+
+    observations: dict[str, NDArray[np.float16]]
+    actions: NDArray[Any]
+    returns: NDArray[np.float32]
+    success_rate: float
+    episodes: int
+
+
+def collect_demonstrations(
+    env: CrowdNavVecEnv,
+    expert: Any,
+    groups: list[str],
+    transitions: int,
+    discrete: bool,
+    gamma: float,
+    reward_scale: float,
+) -> Demonstrations:
+    """Drive every robot of ``env`` with ``expert`` for about ``transitions`` robot steps.
+
+    Raises:
+        ConfigError: the expert is not a unicycle policy, or returned NaN/inf or a wrong shape.
+    """
+    if expert.kinematics != "unicycle":
+        raise ConfigError(f"pretrain.expert {expert.name!r} is {expert.kinematics}; it must be a unicycle policy")
+    world_cfg = env.config.world
+    steps = max(1, math.ceil(transitions / env.num_agents))
+    agents = env.num_agents
+    observation = env.observe()
+    stored = {k: np.empty((steps, agents, *observation[k].shape[1:]), np.float16) for k in groups}
+    actions = np.empty((steps, agents), np.int64) if discrete else np.empty((steps, agents, 2), np.float32)
+    rewards = np.empty((steps, agents), np.float32)
+    dones = np.empty((steps, agents), bool)
+    present = np.empty((steps, agents), bool)
+    successes: list[bool] = []
+    per_slot_shape = (env.config.num_envs, env.world.state.robots.count)
+    for t in range(steps):
+        for k in groups:
+            stored[k][t] = observation[k]
+        present[t] = env.world.state.robots.present[env.agent_env, env.agent_robot]
+        per_slot = {k: np.zeros((*per_slot_shape, *v.shape[1:]), np.float32) for k, v in observation.items()}
+        for k, v in observation.items():
+            per_slot[k][env.agent_env, env.agent_robot] = v
+        commands = np.asarray(expert.act(per_slot, env.world.state), dtype=np.float64)
+        if commands.shape != (*per_slot_shape, 2) or not np.all(np.isfinite(commands)):
+            raise ConfigError(
+                f"pretrain.expert {expert.name!r} returned shape {commands.shape} or a NaN/inf; "
+                f"expected finite (E, R, 2) = {(*per_slot_shape, 2)} commands"
+            )
+        per_agent = commands[env.agent_env, env.agent_robot]
+        if discrete:
+            index = nearest_discrete_action(per_agent, world_cfg.max_linear_speed, world_cfg.max_angular_speed)
+            actions[t] = index
+            observation, reward, terminated, truncated, info = env.step(index)
+        else:
+            actions[t] = per_agent
+            observation, reward, terminated, truncated, info = env.step(per_agent)
+        rewards[t] = reward * reward_scale
+        dones[t] = terminated | truncated
+        successes.extend(info.arrived[info.done].tolist())
+    # Discounted returns, backwards; a time-out ends the sum (its tail is unknown: the critic is
+    # taught the truncated value there, as PPO's bootstrapping would); unfinished tails are NaN.
+    returns = np.full((steps, agents), np.nan, np.float32)
+    running = np.full(agents, np.nan, np.float32)
+    for t in range(steps - 1, -1, -1):
+        running = np.where(dones[t], rewards[t], rewards[t] + gamma * running)
+        returns[t] = running
+    # A robot waiting for a free spot to respawn sees zeros: not a demonstration.
+    keep = present.reshape(-1)
+    return Demonstrations(
+        observations={k: v.reshape(steps * agents, *v.shape[2:])[keep] for k, v in stored.items()},
+        actions=actions.reshape(steps * agents, *actions.shape[2:])[keep],
+        returns=returns.reshape(-1)[keep],
+        success_rate=float(np.mean(successes)) if successes else math.nan,
+        episodes=len(successes),
+    )
+
+
+def _head(model: nn.Module, batch: TensorDict) -> torch.Tensor:
+    """The model's raw output (logits, Gaussian mean or value) for a batch."""
+    out: torch.Tensor = model.mlp(model.get_latent(batch))  # type: ignore[operator]
+    return out
+
+
+@dataclass
+class PretrainResult:
+    """What cloning achieved, per epoch: actor loss, action accuracy (discrete), critic loss."""
+
+    demo_success_rate: float
+    demo_episodes: int
+    transitions: int
+    epochs: list[dict[str, float]]
+    seconds: float
+
+
+def pretrain(
+    actor: nn.Module,
+    critic: nn.Module | None,
+    demos: Demonstrations,
+    config: PretrainConfig,
+    discrete: bool,
+    device: torch.device,
+    generator: torch.Generator,
+) -> PretrainResult:
+    """Fit ``actor`` (and ``critic``) to ``demos`` in place; see the module docstring."""
+    start = time.time()
+    n = len(demos.returns)
+    keys = list(demos.observations)
+
+    def batch_of(index: torch.Tensor) -> TensorDict:
+        rows = index.numpy()
+        return TensorDict(
+            {k: torch.from_numpy(demos.observations[k][rows].astype(np.float32)).to(device) for k in keys},
+            batch_size=[len(rows)],
+        )
+
+    actor.train()
+    if critic is not None:
+        critic.train()
+    # The goal normaliser first sees the whole demonstration set, so cloning fits normalised inputs.
+    for model in (actor, critic):
+        if model is not None:
+            for chunk in torch.arange(n).split(4096):
+                model.update_normalization(batch_of(chunk))  # type: ignore[operator]
+    params = list(actor.parameters())
+    fit_critic = config.fit_critic and critic is not None
+    if fit_critic:
+        assert critic is not None
+        params += list(critic.parameters())
+    optimizer = torch.optim.Adam(params, lr=config.learning_rate)
+    actions = torch.from_numpy(demos.actions).to(device)
+    returns = torch.from_numpy(demos.returns).to(device)
+    history: list[dict[str, float]] = []
+    for epoch in range(config.epochs):
+        order = torch.randperm(n, generator=generator)
+        totals = {"actor_loss": 0.0, "accuracy": 0.0, "critic_loss": 0.0}
+        batches = 0
+        for index in order.split(config.batch_size):
+            batch = batch_of(index)
+            target = actions[index.to(device)]
+            out = _head(actor, batch)
+            if discrete:
+                loss = nn.functional.cross_entropy(out, target)
+                totals["accuracy"] += float((out.argmax(-1) == target).float().mean())
+            else:
+                loss = nn.functional.mse_loss(out, target)
+            totals["actor_loss"] += loss.item()
+            if fit_critic:
+                assert critic is not None
+                value_target = returns[index.to(device)]
+                known = torch.isfinite(value_target)
+                if bool(known.any()):
+                    value = _head(critic, batch)[:, 0]
+                    critic_loss = nn.functional.mse_loss(value[known], value_target[known])
+                    loss = loss + critic_loss
+                    totals["critic_loss"] += critic_loss.item()
+            optimizer.zero_grad()
+            loss.backward()
+            optimizer.step()
+            batches += 1
+        history.append({"epoch": float(epoch), **{k: v / max(batches, 1) for k, v in totals.items()}})
+    return PretrainResult(demos.success_rate, demos.episodes, n, history, time.time() - start)

@@ -1,0 +1,80 @@
+"""Demonstration pretraining (behaviour cloning before PPO) and the unicycle ORCA expert."""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from pedsimkit.envs.actions import DISCRETE_ACTIONS
+from pedsimkit.errors import ConfigError
+from pedsimkit.eval import evaluate, summarize
+from pedsimkit.eval.runner import EVAL_SCENARIOS, EvalScenario
+from pedsimkit.policies.config import load_train_config
+from pedsimkit.policies.ppo_plugin import PPOPolicy
+from pedsimkit.policies.pretrain import nearest_discrete_action
+from pedsimkit.policies.trainer import train
+
+REPO = Path(__file__).resolve().parents[2]
+SMOKE = REPO / "configs" / "smoke.yaml"
+
+
+def test_nearest_discrete_action():
+    np.testing.assert_array_equal(nearest_discrete_action(DISCRETE_ACTIONS), np.arange(28))
+    picked = nearest_discrete_action(np.array([[0.55, 0.1], [0.05, -2.0], [0.31, 0.44]]))
+    np.testing.assert_allclose(DISCRETE_ACTIONS[picked], [[0.6, 0.0], [0.0, -0.9], [0.4, 0.3]])
+
+
+def test_orca_unicycle_reaches_goals_among_pedestrians():
+    from pedsimkit.core.plugins import get_registry
+
+    expert = get_registry().policy("orca-unicycle")
+    assert expert.kinematics == "unicycle"
+    summary = summarize(evaluate(expert, EVAL_SCENARIOS["circular-sfm"], episodes=40, seed=3))
+    # Measured over 200 episodes: 1.00 on circular-sfm (0.85-0.93 on the other three scenarios).
+    assert summary.mean("success_rate") >= 0.8
+
+
+def test_cloning_the_straight_expert_beats_the_untrained_policy(tmp_path):
+    overrides = {
+        "runner.iterations": 1,
+        "logging.progress_bar": False,
+        "pretrain.expert": "straight",
+        "pretrain.transitions": 4000,
+        "pretrain.epochs": 20,
+        "pretrain.batch_size": 128,
+        "pretrain.learning_rate": 3e-3,
+        "pretrain.critic_only_iterations": 1,
+    }
+    config = load_train_config(SMOKE, overrides)
+    run = tmp_path / "run"
+    train(config, run)
+    rows = (run / "pretrain.csv").read_text().splitlines()
+    assert rows[0] == "epoch,actor_loss,accuracy,critic_loss" and len(rows) == 21
+    first, last = (np.array(r.split(","), float) for r in (rows[1], rows[-1]))
+    assert last[1] < first[1] and last[2] > first[2] + 0.1  # loss falls, accuracy rises
+    group = config.env.groups[0]
+    scenario = EvalScenario("smoke", group.scenario, group.behavior, "smoke scene")
+
+    def success(path):
+        records = evaluate(
+            PPOPolicy({"checkpoint": str(path)}),
+            scenario,
+            episodes=64,
+            seed=1,
+            max_steps=config.env.max_episode_steps,
+            scenario_params=group.scenario_params,
+        )
+        return summarize(records).mean("success_rate")
+
+    # Untrained: about 0.03 on these episodes (test_training); cloned from 4,000 expert steps: more.
+    assert success(run / "pretrained.pt") >= 0.25
+    # The critic-only first iteration leaves the cloned actor exactly as it was.
+    assert success(run / "policy.pt") == success(run / "pretrained.pt")
+
+
+def test_a_holonomic_expert_is_refused(tmp_path):
+    config = load_train_config(
+        SMOKE, {"runner.iterations": 1, "logging.progress_bar": False, "pretrain.expert": "orca"}
+    )
+    with pytest.raises(ConfigError, match=r"pretrain\.expert .orca. is holonomic; it must be a unicycle policy"):
+        train(config, tmp_path / "run")
