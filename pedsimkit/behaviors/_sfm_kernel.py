@@ -315,43 +315,6 @@ def interaction_forces(
 
 
 @numba.njit(cache=True)
-def _segments(
-    vertices: NDArray[np.float64],
-    next_index: NDArray[np.int64],
-    vertex_valid: NDArray[np.bool_],
-    polygon_id: NDArray[np.int64],
-    bounds: NDArray[np.float64],
-) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.bool_], NDArray[np.int64]]:
-    """Polygon edges then the four room walls (counter-clockwise), as ``ObstacleState.segments``.
-
-    Returns:
-        start (E, V + 4, 2), end (E, V + 4, 2), valid (E, V + 4), group (E, V + 4): the polygon
-        id of an edge, -1 for a wall.
-    """
-    num_envs, num_vertices = vertices.shape[0], vertices.shape[1]
-    seg_a = np.zeros((num_envs, num_vertices + 4, 2))
-    seg_b = np.zeros((num_envs, num_vertices + 4, 2))
-    seg_valid = np.zeros((num_envs, num_vertices + 4), dtype=np.bool_)
-    seg_group = np.full((num_envs, num_vertices + 4), -1, dtype=np.int64)
-    for e in range(num_envs):
-        for v in range(num_vertices):
-            seg_a[e, v] = vertices[e, v]
-            seg_b[e, v] = vertices[e, next_index[e, v]]
-            seg_valid[e, v] = vertex_valid[e, v]
-            seg_group[e, v] = polygon_id[e, v]
-        if not np.isnan(bounds[e, 0]):
-            x0, y0, x1, y1 = bounds[e, 0], bounds[e, 1], bounds[e, 2], bounds[e, 3]
-            xs = (x0, x1, x1, x0)
-            ys = (y0, y0, y1, y1)
-            for k in range(4):
-                seg_a[e, num_vertices + k, 0], seg_a[e, num_vertices + k, 1] = xs[k], ys[k]
-                nxt = (k + 1) % 4
-                seg_b[e, num_vertices + k, 0], seg_b[e, num_vertices + k, 1] = xs[nxt], ys[nxt]
-                seg_valid[e, num_vertices + k] = True
-    return seg_a, seg_b, seg_valid, seg_group
-
-
-@numba.njit(cache=True)
 def _others(
     position: NDArray[np.float64],
     velocity: NDArray[np.float64],
@@ -389,11 +352,10 @@ def sfm_step(
     robot_position: NDArray[np.float64],
     robot_velocity: NDArray[np.float64],
     robot_present: NDArray[np.bool_],
-    vertices: NDArray[np.float64],
-    next_index: NDArray[np.int64],
-    vertex_valid: NDArray[np.bool_],
-    polygon_id: NDArray[np.int64],
-    bounds: NDArray[np.float64],
+    seg_a: NDArray[np.float64],
+    seg_b: NDArray[np.float64],
+    seg_valid: NDArray[np.bool_],
+    seg_group: NDArray[np.int64],
     circles: NDArray[np.float64],
     circle_valid: NDArray[np.bool_],
     params: NDArray[np.float64],
@@ -405,8 +367,10 @@ def sfm_step(
         radius, max_speed: (E, N) m, m/s.
         valid, controlled: (E, N) bool; ``controlled`` is a subset of ``valid``.
         robot_position, robot_velocity: (E, R, 2); robot_present: (E, R) bool.
-        vertices, next_index, vertex_valid, polygon_id: ``ObstacleState`` polygon fields.
-        bounds: (E, 4) room (x_min, y_min, x_max, y_max), NaN without walls.
+        seg_a, seg_b, seg_valid: (E, S, 2), (E, S, 2), (E, S): ``ObstacleState.segments()``, the
+            polygon edges then the four room walls, m, world frame.
+        seg_group: (E, S) polygon id of each edge, -1 for a wall (the nearest point is taken per
+            polygon, as libpedsim does per obstacle).
         circles: (E, C, 3); circle_valid: (E, C).
         params: scalars in the order of :data:`PARAM_INDEX`.
 
@@ -434,7 +398,6 @@ def sfm_step(
     other_position, other_velocity, other_valid = _others(
         position, velocity, valid, robot_position, robot_velocity, robot_present, params[17] > 0.5
     )
-    seg_a, seg_b, seg_valid, seg_group = _segments(vertices, next_index, vertex_valid, polygon_id, bounds)
     social, obstacle, look = interaction_forces(
         position,
         radius,

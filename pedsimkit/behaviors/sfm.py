@@ -119,6 +119,9 @@ class SocialForce(Behavior):
         mask = np.ascontiguousarray(controlled & p.valid)
         c = np.ascontiguousarray
         f64 = np.float64
+        seg_a, seg_b, seg_valid = o.segments()
+        walls = np.full((o.polygon_id.shape[0], seg_a.shape[1] - o.polygon_id.shape[1]), -1, np.int64)
+        seg_group = np.concatenate([o.polygon_id.astype(np.int64), walls], axis=1)
         new_velocity, desired, social, obstacle, look = sfm_step(
             c(p.position, f64),
             c(p.velocity, f64),
@@ -130,11 +133,10 @@ class SocialForce(Behavior):
             c(r.position, f64),
             c(r.velocity, f64),
             c(r.present, np.bool_),
-            c(o.vertices, f64),
-            c(o.next_index, np.int64),
-            c(o.vertex_valid, np.bool_),
-            c(o.polygon_id, np.int64),
-            c(o.bounds, f64),
+            c(seg_a, f64),
+            c(seg_b, f64),
+            c(seg_valid, np.bool_),
+            c(seg_group),
             c(o.circles, f64),
             c(o.circle_valid, np.bool_),
             self._kernel_params(dt),

@@ -13,6 +13,7 @@ __all__ = [
     "LINEAR_SPEEDS",
     "continuous_to_commands",
     "discrete_to_commands",
+    "nearest_discrete_action",
 ]
 
 LINEAR_SPEEDS = np.array([0.0, 0.2, 0.4, 0.6])
@@ -60,3 +61,16 @@ def continuous_to_commands(
     out[:, 0] = np.clip(arr[:, 0], 0.0, max_linear)
     out[:, 1] = np.clip(arr[:, 1], -max_angular, max_angular)
     return out
+
+
+def nearest_discrete_action(commands: NDArray[np.floating]) -> NDArray[np.int64]:
+    """(A, 2) (v m/s, w rad/s) -> (A,) index of the nearest of the 28 discrete actions.
+
+    The table is the product of :data:`LINEAR_SPEEDS` and :data:`ANGULAR_SPEEDS`, so the nearest
+    pair is the nearest v with the nearest w, whatever the relative weight of the two axes.
+    """
+    arr = np.asarray(commands, dtype=np.float64)
+    iv = np.argmin(np.abs(arr[:, 0:1] - LINEAR_SPEEDS[None]), axis=1)
+    iw = np.argmin(np.abs(arr[:, 1:2] - ANGULAR_SPEEDS[None]), axis=1)
+    index: NDArray[np.int64] = (iv * len(ANGULAR_SPEEDS) + iw).astype(np.int64)
+    return index

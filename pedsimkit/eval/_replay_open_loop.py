@@ -20,7 +20,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from pedsimkit.core.scene import DEFAULT_PEDESTRIAN_RADIUS, DEFAULT_ROBOT_RADIUS
-from pedsimkit.envs.actions import ANGULAR_SPEEDS, DISCRETE_ACTIONS, LINEAR_SPEEDS
+from pedsimkit.envs.actions import DISCRETE_ACTIONS, nearest_discrete_action
 from pedsimkit.errors import ConfigError
 from pedsimkit.eval.metrics import mean_interval, wilson_interval
 from pedsimkit.io import Dataset
@@ -29,7 +29,6 @@ __all__ = [
     "OpenLoopConfig",
     "OpenLoopResult",
     "motion_summary",
-    "nearest_action",
     "predicted_collisions",
     "recorded_motion",
     "unicycle_rollout",
@@ -182,14 +181,6 @@ def predicted_collisions(
     return collision, nearest
 
 
-def nearest_action(commands: FloatArray) -> NDArray[np.int64]:
-    """(T,) index of the discrete (v, w) pair nearest to each (v, w) (per component, as the action grid is)."""
-    iv = np.argmin(np.abs(commands[:, 0:1] - LINEAR_SPEEDS[None]), axis=1)
-    iw = np.argmin(np.abs(commands[:, 1:2] - ANGULAR_SPEEDS[None]), axis=1)
-    index: NDArray[np.int64] = (iv * len(ANGULAR_SPEEDS) + iw).astype(np.int64)
-    return index
-
-
 def _rate(flags: BoolArray) -> Interval:
     k, n = int(np.sum(flags)), int(flags.size)
     low, high = wilson_interval(k, n)
@@ -228,7 +219,7 @@ def motion_summary(
         row["mae_v"] = mean_interval(dv.tolist())
         row["mae_w"] = mean_interval(dw.tolist())
         row["within_tolerance"] = _rate((dv <= cfg.tolerance_v) & (dw <= cfg.tolerance_w))
-        row["same_discrete_action"] = _rate(nearest_action(commands) == nearest_action(reference))
+        row["same_discrete_action"] = _rate(nearest_discrete_action(commands) == nearest_discrete_action(reference))
         row["corr_v"] = _correlation(commands[:, 0], reference[:, 0])
         row["corr_w"] = _correlation(commands[:, 1], reference[:, 1])
     return row
@@ -238,13 +229,13 @@ def distribution(commands: FloatArray, actions: NDArray[np.int64] | None, record
     """Histograms: over the 28 actions (the policy's own, and the recorded motion's nearest), and of v and w."""
     v_edges = np.linspace(0.0, 0.6, 7)
     w_edges = np.linspace(-0.9, 0.9, 7)
-    chosen = actions if actions is not None else nearest_action(commands)
+    chosen = actions if actions is not None else nearest_discrete_action(commands)
     return {
         "actions": DISCRETE_ACTIONS.tolist(),
         "policy_action_counts": np.bincount(chosen, minlength=len(DISCRETE_ACTIONS)).tolist(),
         "policy_actions_are_nearest": actions is None,
         "recorded_nearest_action_counts": np.bincount(
-            nearest_action(recorded), minlength=len(DISCRETE_ACTIONS)
+            nearest_discrete_action(recorded), minlength=len(DISCRETE_ACTIONS)
         ).tolist(),
         "v_edges": v_edges.tolist(),
         "policy_v_counts": np.histogram(np.clip(commands[:, 0], 0.0, 0.6), v_edges)[0].tolist(),

@@ -28,13 +28,13 @@ from pydantic import BaseModel, ConfigDict, Field
 from tensordict import TensorDict
 from torch import nn
 
-from pedsimkit.envs.actions import DISCRETE_ACTIONS
+from pedsimkit.envs.actions import nearest_discrete_action
 from pedsimkit.errors import ConfigError
 
 if TYPE_CHECKING:
     from pedsimkit.envs.batched import CrowdNavVecEnv
 
-__all__ = ["Demonstrations", "PretrainConfig", "collect_demonstrations", "nearest_discrete_action", "pretrain"]
+__all__ = ["Demonstrations", "PretrainConfig", "collect_demonstrations", "pretrain"]
 
 
 class PretrainConfig(BaseModel):
@@ -53,20 +53,6 @@ class PretrainConfig(BaseModel):
         5, ge=0, description="first PPO iterations after cloning that update the critic only"
     )
     seed_offset: int = Field(1_000_003, description="the demonstration scenes use seed + this")
-
-
-def nearest_discrete_action(
-    commands: NDArray[np.float64], max_linear: float = 0.6, max_angular: float = 0.9
-) -> NDArray[np.int64]:
-    """(A, 2) (v m/s, w rad/s) -> (A,) index of the nearest of the 28 discrete actions.
-
-    Distances are measured with v and w scaled by their limits, so a full turn and full speed weigh
-    the same.
-    """
-    scale = np.array([max_linear, max_angular])
-    diff = (commands[:, None, :] - DISCRETE_ACTIONS[None, :, :]) / scale
-    index: NDArray[np.int64] = np.argmin(np.square(diff).sum(-1), axis=1)
-    return index
 
 
 @dataclass
@@ -105,7 +91,6 @@ def collect_demonstrations(
     """
     if expert.kinematics != "unicycle":
         raise ConfigError(f"pretrain.expert {expert.name!r} is {expert.kinematics}; it must be a unicycle policy")
-    world_cfg = env.config.world
     steps = max(1, math.ceil(transitions / env.num_agents))
     agents = env.num_agents
     observation = env.observe()
@@ -131,7 +116,7 @@ def collect_demonstrations(
             )
         per_agent = commands[env.agent_env, env.agent_robot]
         if discrete:
-            index = nearest_discrete_action(per_agent, world_cfg.max_linear_speed, world_cfg.max_angular_speed)
+            index = nearest_discrete_action(per_agent)
             actions[t] = index
             observation, reward, terminated, truncated, info = env.step(index)
         else:

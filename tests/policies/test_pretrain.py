@@ -5,13 +5,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from pedsimkit.envs.actions import DISCRETE_ACTIONS
+from pedsimkit.envs.actions import DISCRETE_ACTIONS, nearest_discrete_action
 from pedsimkit.errors import ConfigError
 from pedsimkit.eval import evaluate, summarize
 from pedsimkit.eval.runner import EVAL_SCENARIOS, EvalScenario
 from pedsimkit.policies.config import load_train_config
 from pedsimkit.policies.ppo_plugin import PPOPolicy
-from pedsimkit.policies.pretrain import nearest_discrete_action
 from pedsimkit.policies.trainer import train
 
 REPO = Path(__file__).resolve().parents[2]

@@ -12,8 +12,9 @@ from _synthetic import line_track, make_dataset, straight_robot
 
 from pedsimkit.core.scene import RobotSpec, Scene
 from pedsimkit.core.world import World, WorldConfig
+from pedsimkit.envs.actions import nearest_discrete_action
 from pedsimkit.errors import ConfigError
-from pedsimkit.eval._replay_open_loop import motion_summary, nearest_action, predicted_collisions
+from pedsimkit.eval._replay_open_loop import motion_summary, predicted_collisions
 from pedsimkit.eval.validate import OpenLoopConfig, check_observations, open_loop, unicycle_rollout, validate
 from pedsimkit.policies.ppo_policy import load_policy
 
@@ -81,7 +82,7 @@ def test_motion_summary_agreement_metrics() -> None:
     assert row["mae_v"][0] == pytest.approx(0.15) and row["within_tolerance"][0] == 0.0
     assert row["corr_v"][0] == pytest.approx(1.0)  # a constant offset keeps the correlation
     assert math.isnan(motion_summary(np.zeros((50, 2)), np.zeros(50, bool), np.ones(50), reference)["corr_v"][0])
-    assert nearest_action(np.array([[0.0, 0.0], [0.61, 0.95], [0.29, -0.31]])).tolist() == [3, 27, 9]
+    assert nearest_discrete_action(np.array([[0.0, 0.0], [0.61, 0.95], [0.29, -0.31]])).tolist() == [3, 27, 9]
 
 
 @pytest.fixture(scope="module")
