@@ -34,6 +34,7 @@ import numpy as np
 from numpy.typing import NDArray
 from pydantic import BaseModel, ConfigDict, Field, field_validator
 
+from pedsimkit._tracks import positions_by_track_id
 from pedsimkit.core.behavior import Behavior, StepContext
 from pedsimkit.core.hookspecs import hookimpl
 from pedsimkit.core.plugins import get_registry
@@ -140,11 +141,7 @@ def _frame_positions(tracks: RecordedTracks, frames: slice, exclude: Sequence[in
     present = ids >= 0
     if len(exclude):
         present &= ~np.isin(ids, np.asarray(exclude, dtype=np.int64))
-    unique = np.unique(ids[present])
-    dense = np.full((ids.shape[0], unique.size, 2), np.nan)
-    rows, slots = np.nonzero(present)
-    dense[rows, np.searchsorted(unique, ids[rows, slots])] = tracks.positions[frames][rows, slots]
-    return unique, dense
+    return positions_by_track_id(ids, present, tracks.positions[frames])
 
 
 def _resample(frame_time: FloatArray, dense: FloatArray, grid: FloatArray) -> FloatArray:

@@ -19,6 +19,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from pedsimkit._tracks import positions_by_track_id
 from pedsimkit.core.scene import DEFAULT_PEDESTRIAN_RADIUS, DEFAULT_ROBOT_RADIUS
 from pedsimkit.envs.actions import DISCRETE_ACTIONS, nearest_discrete_action
 from pedsimkit.errors import ConfigError
@@ -142,13 +143,11 @@ def _future_positions(dataset: Dataset, frames: NDArray[np.int64], times: FloatA
     )
     # Positions by track id over the frames the chunk reaches: (F, U, 2), NaN where an id is absent.
     f_lo, f_hi = int(frames[0]), int(nxt.max()) + 1
-    ids, mask = dataset.track_ids[f_lo:f_hi], dataset.track_mask[f_lo:f_hi]
-    unique = np.unique(ids[mask])
+    unique, dense = positions_by_track_id(
+        dataset.track_ids[f_lo:f_hi], dataset.track_mask[f_lo:f_hi], dataset.track_positions[f_lo:f_hi]
+    )
     if unique.size == 0:
         return constant, present
-    dense = np.full((f_hi - f_lo, unique.size, 2), np.nan)
-    rows, slots = np.nonzero(mask)
-    dense[rows, np.searchsorted(unique, ids[rows, slots])] = dataset.track_positions[f_lo:f_hi][rows, slots]
     column = np.clip(np.searchsorted(unique, dataset.track_ids[frames]), 0, unique.size - 1)[:, None, :]  # (M, 1, P)
     lo = dense[(g - f_lo)[:, :, None], column]  # (M, J, P, 2)
     hi = dense[(nxt - f_lo)[:, :, None], column]
