@@ -8,6 +8,11 @@ import sys
 from pathlib import Path
 
 import pytest
+import torch
+
+# The suite runs as two xdist workers on two cores: one torch thread each. Two each oversubscribe
+# the machine, and the small conv nets then train several times slower (docs/training.md).
+torch.set_num_threads(1)
 
 REPO = Path(__file__).resolve().parents[1]
 SHARED_DATA = REPO.parent / "shared" / "data"

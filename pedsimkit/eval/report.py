@@ -34,8 +34,12 @@ TABLE2_ROWS = [
 """Table 2's environments and the evaluation scenario that reproduces each."""
 
 METHODS = ["ORCA", "PPO-SD", "PPO-PSC", "PPO-PSD"]
+"""The paper's methods: always a row, "-" where we have no result."""
 
-PAPER_TABLE2: dict[tuple[str, str], tuple[float, float, float | None]] = {
+EXTRA_METHODS = ["ORCA (unicycle)"]
+"""Methods the paper does not have (its columns read "-"): a row only when there is a result."""
+
+PAPER_TABLE2: dict[tuple[str, str], tuple[float | None, float | None, float | None]] = {
     ("random-orca", "ORCA"): (0.464, 2.97, None),
     ("random-orca", "PPO-SD"): (0.856, 3.60, 0.63),
     ("random-orca", "PPO-PSC"): (0.862, 5.64, 0.74),
@@ -114,9 +118,10 @@ def table2(results: Mapping[tuple[str, str], MetricSummary]) -> tuple[str, str]:
             "episodes",
         ]
     )
+    extra = [m for m in EXTRA_METHODS if any((scenario, m) in results for _, scenario in TABLE2_ROWS)]
     for label, scenario in TABLE2_ROWS:
-        for method in METHODS:
-            paper = PAPER_TABLE2[(scenario, method)]
+        for method in METHODS + extra:
+            paper = PAPER_TABLE2.get((scenario, method), (None, None, None))
             ours = results.get((scenario, method))
             md.append(
                 "| "
@@ -142,9 +147,9 @@ def table2(results: Mapping[tuple[str, str], MetricSummary]) -> tuple[str, str]:
                         label,
                         method,
                         *(f"{x:.4f}" for x in s),
-                        paper[0],
+                        "" if paper[0] is None else paper[0],
                         *(f"{x:.4f}" for x in t),
-                        paper[1],
+                        "" if paper[1] is None else paper[1],
                         f"{w[0]:.4f}",
                         "" if paper[2] is None else paper[2],
                         ours.episodes,
@@ -158,11 +163,11 @@ def table2(results: Mapping[tuple[str, str], MetricSummary]) -> tuple[str, str]:
                         "",
                         "",
                         "",
-                        paper[0],
+                        "" if paper[0] is None else paper[0],
                         "",
                         "",
                         "",
-                        paper[1],
+                        "" if paper[1] is None else paper[1],
                         "",
                         "" if paper[2] is None else paper[2],
                         0,

@@ -97,6 +97,7 @@ def reproduce(
     """Evaluate ORCA and every available PPO variant; write table2.md/.csv, fig5.png, episodes.jsonl, report.md."""
     result = ReproduceResult()
     result.policies["ORCA"] = "orca"
+    result.policies["ORCA (unicycle)"] = "orca-unicycle"
     for method, config_name in VARIANT_CONFIGS.items():
         path = find_policy(method, runs_dir)
         if path is None and train_missing:
@@ -110,7 +111,7 @@ def reproduce(
             result.missing.append(method)
         else:
             result.policies[method] = str(path)
-    for method in ["ORCA", "PPO-SD", "PPO-PSC", "PPO-PSD"]:
+    for method in ["ORCA", "ORCA (unicycle)", "PPO-SD", "PPO-PSC", "PPO-PSD"]:
         if method in result.policies:
             for _, scenario in TABLE2_ROWS:
                 _run(result, method, result.policies[method], scenario, episodes, seed, log)
@@ -171,7 +172,7 @@ def demo(
     scenarios; writes ``report.md``, ``table2.md``/``.csv`` and ``episodes.jsonl`` to ``out_dir``."""
     result = ReproduceResult()
     policy_path = policy or SHIPPED_POLICY
-    result.policies = {"PPO-PSD": str(policy_path), "ORCA": "orca"}
+    result.policies = {"PPO-PSD": str(policy_path), "ORCA": "orca", "ORCA (unicycle)": "orca-unicycle"}
     for _, scenario in TABLE2_ROWS:
         for method, ref in result.policies.items():
             _run(result, method, ref, scenario, episodes, seed, log)

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
@@ -34,7 +35,14 @@ from pedsimkit.errors import ConfigError
 if TYPE_CHECKING:
     from pedsimkit.envs.batched import CrowdNavVecEnv
 
-__all__ = ["Demonstrations", "PretrainConfig", "collect_demonstrations", "pretrain"]
+__all__ = [
+    "Demonstrations",
+    "PretrainConfig",
+    "collect_demonstrations",
+    "greedy_student",
+    "merge_demonstrations",
+    "pretrain",
+]
 
 
 class PretrainConfig(BaseModel):
@@ -49,6 +57,11 @@ class PretrainConfig(BaseModel):
     batch_size: int = Field(256, ge=1)
     learning_rate: float = Field(1e-3, gt=0, description="Adam learning rate of the cloning (actor and critic)")
     fit_critic: bool = Field(True, description="also fit the critic to the demonstrations' discounted returns")
+    dagger_rounds: int = Field(
+        0, ge=0, description="DAgger rounds after the first cloning: the student drives, the expert labels"
+    )
+    dagger_transitions: int = Field(50_000, ge=1, description="robot steps collected per DAgger round")
+    dagger_epochs: int = Field(4, ge=1, description="passes over all demonstrations after each DAgger round")
     critic_only_iterations: int = Field(
         5, ge=0, description="first PPO iterations after cloning that update the critic only"
     )
@@ -75,6 +88,19 @@ class Demonstrations:
     episodes: int
 
 
+def merge_demonstrations(first: Demonstrations, second: Demonstrations) -> Demonstrations:
+    """Both sets in one (DAgger aggregates every round's data)."""
+    total = first.episodes + second.episodes
+    rates = [(r, n) for r, n in ((first.success_rate, first.episodes), (second.success_rate, second.episodes)) if n]
+    return Demonstrations(
+        observations={k: np.concatenate([v, second.observations[k]]) for k, v in first.observations.items()},
+        actions=np.concatenate([first.actions, second.actions]),
+        returns=np.concatenate([first.returns, second.returns]),
+        success_rate=sum(r * n for r, n in rates) / total if total else math.nan,
+        episodes=total,
+    )
+
+
 def collect_demonstrations(
     env: CrowdNavVecEnv,
     expert: Any,
@@ -83,8 +109,13 @@ def collect_demonstrations(
     discrete: bool,
     gamma: float,
     reward_scale: float,
+    student: Callable[[dict[str, NDArray[np.float32]]], NDArray[Any]] | None = None,
 ) -> Demonstrations:
-    """Drive every robot of ``env`` with ``expert`` for about ``transitions`` robot steps.
+    """Label about ``transitions`` robot steps of ``env`` with ``expert``'s actions.
+
+    The expert also drives, unless ``student`` is given (DAgger): then ``student(observation)``,
+    (A,) indices or (A, 2) commands, picks the executed actions, and the returns are the student's.
+    ``success_rate`` is that of whoever drove.
 
     Raises:
         ConfigError: the expert is not a unicycle policy, or returned NaN/inf or a wrong shape.
@@ -115,13 +146,10 @@ def collect_demonstrations(
                 f"expected finite (E, R, 2) = {(*per_slot_shape, 2)} commands"
             )
         per_agent = commands[env.agent_env, env.agent_robot]
-        if discrete:
-            index = nearest_discrete_action(per_agent)
-            actions[t] = index
-            observation, reward, terminated, truncated, info = env.step(index)
-        else:
-            actions[t] = per_agent
-            observation, reward, terminated, truncated, info = env.step(per_agent)
+        labels = nearest_discrete_action(per_agent) if discrete else per_agent
+        actions[t] = labels
+        executed = labels if student is None else student(observation)
+        observation, reward, terminated, truncated, info = env.step(executed)
         rewards[t] = reward * reward_scale
         dones[t] = terminated | truncated
         successes.extend(info.arrived[info.done].tolist())
@@ -141,6 +169,25 @@ def collect_demonstrations(
         success_rate=float(np.mean(successes)) if successes else math.nan,
         episodes=len(successes),
     )
+
+
+def greedy_student(
+    actor: nn.Module, groups: list[str], device: torch.device, discrete: bool
+) -> Callable[[dict[str, NDArray[np.float32]]], NDArray[Any]]:
+    """The actor's most probable action (discrete, (A,)) or mean command ((A, 2)) for an observation."""
+
+    def act(observation: dict[str, NDArray[np.float32]]) -> NDArray[Any]:
+        batch = TensorDict(
+            {k: torch.from_numpy(observation[k]).to(device) for k in groups}, batch_size=[len(observation[groups[0]])]
+        )
+        was_training = actor.training
+        actor.eval()
+        with torch.inference_mode():
+            out = actor(batch).cpu().numpy()
+        actor.train(was_training)
+        return out[:, 0].astype(np.int64) if discrete else out.astype(np.float64)
+
+    return act
 
 
 def _head(model: nn.Module, batch: TensorDict) -> torch.Tensor:
@@ -168,10 +215,15 @@ def pretrain(
     discrete: bool,
     device: torch.device,
     generator: torch.Generator,
+    epochs: int | None = None,
+    new_from: int = 0,
 ) -> PretrainResult:
-    """Fit ``actor`` (and ``critic``) to ``demos`` in place; see the module docstring."""
+    """Fit ``actor`` (and ``critic``) to ``demos`` in place for ``epochs`` (default
+    ``config.epochs``); see the module docstring. The goal normaliser is updated with the
+    demonstrations from index ``new_from`` on (the ones it has not seen)."""
     start = time.time()
     n = len(demos.returns)
+    epochs = config.epochs if epochs is None else epochs
     keys = list(demos.observations)
 
     def batch_of(index: torch.Tensor) -> TensorDict:
@@ -187,7 +239,7 @@ def pretrain(
     # The goal normaliser first sees the whole demonstration set, so cloning fits normalised inputs.
     for model in (actor, critic):
         if model is not None:
-            for chunk in torch.arange(n).split(4096):
+            for chunk in torch.arange(new_from, n).split(4096):
                 model.update_normalization(batch_of(chunk))  # type: ignore[operator]
     params = list(actor.parameters())
     fit_critic = config.fit_critic and critic is not None
@@ -198,7 +250,7 @@ def pretrain(
     actions = torch.from_numpy(demos.actions).to(device)
     returns = torch.from_numpy(demos.returns).to(device)
     history: list[dict[str, float]] = []
-    for epoch in range(config.epochs):
+    for epoch in range(epochs):
         order = torch.randperm(n, generator=generator)
         totals = {"actor_loss": 0.0, "accuracy": 0.0, "critic_loss": 0.0}
         batches = 0

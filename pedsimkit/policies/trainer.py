@@ -49,7 +49,7 @@ def _pretrain_from_expert(
     and ``pretrained.pt`` (the cloned networks, a checkpoint ``evaluate`` reads) into the run directory."""
     from pedsimkit.core.plugins import get_registry
     from pedsimkit.envs.batched import CrowdNavVecEnv
-    from pedsimkit.policies.pretrain import collect_demonstrations, pretrain
+    from pedsimkit.policies.pretrain import collect_demonstrations, greedy_student, merge_demonstrations, pretrain
 
     settings = config.pretrain
     assert settings.expert is not None
@@ -70,20 +70,55 @@ def _pretrain_from_expert(
     collect_s = time.time() - started
     generator = torch.Generator().manual_seed(demo_config.seed)
     device = torch.device(runner.device)
-    result = pretrain(runner.alg.actor, runner.alg.critic, demos, settings, discrete, device, generator)
+    actor, critic = runner.alg.actor, runner.alg.critic
+    result = pretrain(actor, critic, demos, settings, discrete, device, generator)
+    rows = ["round,epoch,actor_loss,accuracy,critic_loss,demo_success_rate"]
+
+    def add_rows(round_index: int, epochs: list[dict[str, float]], success: float) -> None:
+        rows.extend(
+            f"{round_index},{int(e['epoch'])},{e['actor_loss']:.5f},{e['accuracy']:.4f},{e['critic_loss']:.5f},"
+            f"{success:.4f}"
+            for e in epochs
+        )
+
+    add_rows(0, result.epochs, demos.success_rate)
+    expert_success = demos.success_rate
+    student_success = math.nan
+    for round_index in range(1, settings.dagger_rounds + 1):
+        started = time.time()
+        round_config = demo_config.model_copy(deep=True)
+        round_config.seed = demo_config.seed + round_index  # new scenes every round
+        student = greedy_student(actor, config.observation_groups, device, discrete)
+        fresh = collect_demonstrations(
+            CrowdNavVecEnv(round_config),
+            expert,
+            config.observation_groups,
+            settings.dagger_transitions,
+            discrete,
+            config.algorithm.gamma,
+            config.algorithm.reward_scale,
+            student=student,
+        )
+        collect_s += time.time() - started
+        student_success = fresh.success_rate
+        seen = len(demos.returns)
+        demos = merge_demonstrations(demos, fresh)
+        step = pretrain(
+            actor, critic, demos, settings, discrete, device, generator, epochs=settings.dagger_epochs, new_from=seen
+        )
+        result.seconds += step.seconds
+        result.epochs = step.epochs
+        add_rows(round_index, step.epochs, fresh.success_rate)
     if run_dir is None:
         return
-    rows = ["epoch,actor_loss,accuracy,critic_loss"]
-    rows += [
-        f"{int(e['epoch'])},{e['actor_loss']:.5f},{e['accuracy']:.4f},{e['critic_loss']:.5f}" for e in result.epochs
-    ]
     atomic_write_text(run_dir / "pretrain.csv", "\n".join(rows) + "\n")
-    runner.save(str(run_dir / "pretrained.pt"), {"pretrain": {"demo_success_rate": result.demo_success_rate}})
+    runner.save(str(run_dir / "pretrained.pt"), {"pretrain": {"expert_success_rate": expert_success}})
     last = result.epochs[-1]
     message = (
-        f"pretrain: {result.transitions} transitions of {settings.expert} (success {result.demo_success_rate:.2f} "
-        f"over {result.demo_episodes} episodes) in {collect_s:.0f} s, {settings.epochs} epochs in "
-        f"{result.seconds:.0f} s: accuracy {last['accuracy']:.3f}, critic loss {last['critic_loss']:.3f}"
+        f"pretrain: {len(demos.returns)} transitions labelled by {settings.expert} (expert success "
+        f"{expert_success:.2f}; student success in the last DAgger round {student_success:.2f}) collected in "
+        f"{collect_s:.0f} s, cloned in {result.seconds:.0f} s: accuracy {last['accuracy']:.3f}, "
+        f"critic loss {last['critic_loss']:.3f}"
     )
     if show_progress and config.logging.progress_bar:
         from tqdm import tqdm
@@ -268,7 +303,12 @@ def train(
     if resume and existing is not None:
         runner.load(str(existing))
     elif config.pretrain.expert is not None:
-        _pretrain_from_expert(config, runner, env_config, run_dir if rank == 0 else None, show_progress)
+        default_threads = torch.get_num_threads()
+        torch.set_num_threads(config.runner.learn_threads or default_threads)
+        try:
+            _pretrain_from_expert(config, runner, env_config, run_dir if rank == 0 else None, show_progress)
+        finally:
+            torch.set_num_threads(default_threads)
     metrics_path = run_dir / "metrics.csv"
     header = "iteration,mean_reward,success_rate,episodes,collect_s,learn_s\n"
     if rank == 0:

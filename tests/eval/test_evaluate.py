@@ -46,6 +46,12 @@ def test_table2_and_fig5(tmp_path):
     assert f"| {PAPER_TABLE2[('random-orca', 'ORCA')][0]:.3f} |" in md
     assert csv_text.splitlines()[0].startswith("environment,method,success")
     assert len(csv_text.strip().splitlines()) == 1 + 16
+    # A method the paper lacks gets rows only with a result, its paper columns empty.
+    unicycle = evaluate(resolve_policy("orca-unicycle"), EVAL_SCENARIOS["random-orca"], episodes=10, seed=0)
+    md, csv_text = table2({("random-orca", "ORCA (unicycle)"): summarize(unicycle)})
+    rows = [line for line in md.splitlines() if "| ORCA (unicycle) |" in line]
+    assert len(rows) == 4 and rows[0].split(" | ")[3] == "-" and rows[1].split(" | ")[2] == "-"
+    assert len(csv_text.strip().splitlines()) == 1 + 20
     path = fig5_chart({"ORCA": {"random-orca": 0.5}}, tmp_path / "fig5.png")
     import cv2
 

@@ -1,5 +1,6 @@
 """Demonstration pretraining (behaviour cloning before PPO) and the unicycle ORCA expert."""
 
+import csv
 from pathlib import Path
 
 import numpy as np
@@ -33,7 +34,7 @@ def test_orca_unicycle_reaches_goals_among_pedestrians():
     assert summary.mean("success_rate") >= 0.8
 
 
-def test_cloning_the_straight_expert_beats_the_untrained_policy(tmp_path):
+def test_cloning_the_straight_expert_with_dagger_beats_the_untrained_policy(tmp_path):
     overrides = {
         "runner.iterations": 1,
         "logging.progress_bar": False,
@@ -43,14 +44,19 @@ def test_cloning_the_straight_expert_beats_the_untrained_policy(tmp_path):
         "pretrain.batch_size": 128,
         "pretrain.learning_rate": 3e-3,
         "pretrain.critic_only_iterations": 1,
+        "pretrain.dagger_rounds": 1,
+        "pretrain.dagger_transitions": 1000,
+        "pretrain.dagger_epochs": 4,
     }
     config = load_train_config(SMOKE, overrides)
     run = tmp_path / "run"
     train(config, run)
-    rows = (run / "pretrain.csv").read_text().splitlines()
-    assert rows[0] == "epoch,actor_loss,accuracy,critic_loss" and len(rows) == 21
-    first, last = (np.array(r.split(","), float) for r in (rows[1], rows[-1]))
-    assert last[1] < first[1] and last[2] > first[2] + 0.1  # loss falls, accuracy rises
+    with open(run / "pretrain.csv") as handle:
+        rows = list(csv.DictReader(handle))
+    assert len(rows) == 20 + 4 and {r["round"] for r in rows} == {"0", "1"}
+    first, last = rows[0], rows[19]
+    assert float(last["actor_loss"]) < float(first["actor_loss"])
+    assert float(last["accuracy"]) > float(first["accuracy"]) + 0.1
     group = config.env.groups[0]
     scenario = EvalScenario("smoke", group.scenario, group.behavior, "smoke scene")
 
