@@ -28,7 +28,7 @@ algorithm:
   num_mini_batches: 4
   entropy_coef: 0.005
 runner:
-  iterations: 1000
+  iterations: 600
   transitions_per_update: 2048    # paper, Table I: buffer size
   save_interval: 10
   learn_threads: 1                # 2-core machine shared with other work: one thread each is faster
@@ -36,4 +36,7 @@ pretrain:
   expert: orca-unicycle           # ORCA with perfect sensing, steered by the unicycle robot
   transitions: 100000
   epochs: 10
+  dagger_rounds: 2                # then the student drives and the expert labels, twice
+  dagger_transitions: 50000
+  dagger_epochs: 4
   critic_only_iterations: 10

@@ -5,6 +5,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import torch
 
 from pedsimkit.envs.actions import DISCRETE_ACTIONS, nearest_discrete_action
 from pedsimkit.errors import ConfigError
@@ -73,8 +74,13 @@ def test_cloning_the_straight_expert_with_dagger_beats_the_untrained_policy(tmp_
 
     # Untrained: about 0.03 on these episodes (test_training); cloned from 4,000 expert steps: more.
     assert success(run / "pretrained.pt") >= 0.25
-    # The critic-only first iteration leaves the cloned actor exactly as it was.
-    assert success(run / "policy.pt") == success(run / "pretrained.pt")
+    # The critic-only first iteration leaves the cloned actor's weights as they were (its goal
+    # normaliser keeps counting) and moves the critic.
+    cloned = torch.load(run / "pretrained.pt", weights_only=True)
+    after = torch.load(run / "checkpoints" / "model_0.pt", weights_only=True)
+    weights = [k for k in cloned["actor_state_dict"] if "normalizer" not in k]
+    assert weights and all(torch.equal(cloned["actor_state_dict"][k], after["actor_state_dict"][k]) for k in weights)
+    assert not all(torch.equal(v, after["critic_state_dict"][k]) for k, v in cloned["critic_state_dict"].items())
 
 
 def test_a_holonomic_expert_is_refused(tmp_path):
