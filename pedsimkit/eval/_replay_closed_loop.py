@@ -31,6 +31,7 @@ from pedsimkit.core.scene import DEFAULT_PEDESTRIAN_RADIUS, DEFAULT_ROBOT_RADIUS
 from pedsimkit.core.world import WorldConfig
 from pedsimkit.envs.batched import CrowdNavVecEnv, StepInfo
 from pedsimkit.errors import ConfigError
+from pedsimkit.eval._tracking import EpisodeTracker
 from pedsimkit.eval.metrics import INTIMATE_DISTANCE, PERSONAL_DISTANCE, EpisodeRecord, episode_outcome
 from pedsimkit.eval.runner import EvalScenario, _env_config
 from pedsimkit.io import Dataset
@@ -240,26 +241,21 @@ def _replay_params(path: str, windows: list[ReplayWindow], config: ReplayConfig)
 
 
 @dataclass
-class _Trackers:
-    """Per-robot running sums of one batch (all arrays (E,): one robot per environment)."""
+class _Trackers(EpisodeTracker):
+    """:class:`EpisodeTracker` of one batch (one robot per environment, so A = E) plus replay's own sums.
 
-    straight: FloatArray
-    path: FloatArray = field(init=False)
-    dw_sum: FloatArray = field(init=False)
-    dw_count: FloatArray = field(init=False)
-    prev_w: FloatArray = field(init=False)
-    min_dist: FloatArray = field(init=False)
+    Attributes:
+        min_label: (E,) strategy label of the nearest pedestrian so far ("replay" or the base).
+        handed: (E,) most pedestrians handed over to the base strategy at once.
+    """
+
     min_label: NDArray[np.object_] = field(init=False)
-    intimate: FloatArray = field(init=False)
-    personal: FloatArray = field(init=False)
     handed: FloatArray = field(init=False)
 
     def __post_init__(self) -> None:
-        n = self.straight.size
-        for name in ("path", "dw_sum", "dw_count", "prev_w", "intimate", "personal", "handed"):
-            setattr(self, name, np.zeros(n))
-        self.min_dist = np.full(n, np.inf)
-        self.min_label = np.full(n, "", dtype=object)
+        super().__post_init__()
+        self.min_label = np.full(self.straight.size, "", dtype=object)
+        self.handed = np.zeros(self.straight.size)
 
 
 def _labels(replay: Replay | None, index: NDArray[np.int64], base: str) -> NDArray[np.str_]:
@@ -341,20 +337,15 @@ def _track(
     t: _Trackers, info: StepInfo, env: CrowdNavVecEnv, moved: FloatArray, replay: Replay | None, base: str
 ) -> None:
     """Fold one step into the running sums (the same quantities :func:`~pedsimkit.eval.evaluate` keeps)."""
-    active = info.active
-    t.path += np.where(active, np.linalg.norm(moved, axis=-1), 0.0)
-    w = env.world.state.robots.angular[:, 0]
-    counted = active & (env.episode_length >= 2)
-    t.dw_sum += np.where(counted, np.abs(w - t.prev_w), 0.0)
-    t.dw_count += counted
-    t.prev_w = np.where(active, w, t.prev_w)
-    dist = info.nearest_pedestrian_distance
-    closer = active & (dist < t.min_dist)
+    closer = t.add_step(
+        info.active,
+        moved,
+        env.world.state.robots.angular[:, 0],
+        env.episode_length,
+        info.nearest_pedestrian_distance,
+    )
     if closer.any():
         t.min_label = np.where(closer, _labels(replay, info.events.nearest_pedestrian_index[:, 0], base), t.min_label)
-        t.min_dist = np.where(closer, dist, t.min_dist)
-    t.intimate += active & (dist < INTIMATE_DISTANCE)
-    t.personal += active & (dist < PERSONAL_DISTANCE)
     if replay is not None:
         t.handed = np.maximum(t.handed, replay.handed_over.sum(axis=1))
     hit = info.collision_pedestrian
@@ -374,14 +365,7 @@ def _record(
         outcome=outcome,
         steps=length,
         time=length * dt,
-        straight_line_time=float(t.straight[e]),
-        path_length=float(t.path[e]),
-        angular_velocity_change=math.nan
-        if holonomic
-        else (float(t.dw_sum[e] / t.dw_count[e]) if t.dw_count[e] else 0.0),
-        min_pedestrian_distance=float(t.min_dist[e]),
-        intimate_fraction=float(t.intimate[e] / max(length, 1)),
-        personal_fraction=float(t.personal[e] / max(length, 1)),
+        **t.record_fields(e, length, holonomic),
         involved_strategy=str(t.min_label[e]),
         episode_return=float(info.episode_return[e]),
         policy=label,

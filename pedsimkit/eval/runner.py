@@ -25,7 +25,8 @@ from pedsimkit.core.world import WorldConfig
 from pedsimkit.envs.batched import CrowdNavVecEnv, StepInfo
 from pedsimkit.envs.config import DEFAULT_SENSORS, EnvConfig, EnvGroup
 from pedsimkit.errors import ConfigError, did_you_mean
-from pedsimkit.eval.metrics import INTIMATE_DISTANCE, PERSONAL_DISTANCE, EpisodeRecord, episode_outcome
+from pedsimkit.eval._tracking import EpisodeTracker
+from pedsimkit.eval.metrics import EpisodeRecord, episode_outcome
 
 __all__ = ["EVAL_SCENARIOS", "EvalScenario", "evaluate", "resolve_policy", "resolve_scenario"]
 
@@ -203,27 +204,15 @@ def evaluate(
         env.load_scenes(np.asarray(envs, dtype=np.int64), scenes, rngs)
         reset_trackers(np.isin(env.agent_env, envs))
 
-    trackers = {
-        "path": np.zeros(num_agents),
-        "dw_sum": np.zeros(num_agents),
-        "dw_count": np.zeros(num_agents),
-        "prev_w": np.zeros(num_agents),
-        "min_dist": np.full(num_agents, np.inf),
-        "min_strategy": np.full(num_agents, -1),
-        "intimate": np.zeros(num_agents),
-        "personal": np.zeros(num_agents),
-        "straight": np.zeros(num_agents),
-    }
+    tracker = EpisodeTracker(np.zeros(num_agents))
+    min_strategy = np.full(num_agents, -1)
 
     def reset_trackers(agents: np.ndarray) -> None:
         r = world.state.robots
-        for key in ("path", "dw_sum", "dw_count", "prev_w", "intimate", "personal"):
-            trackers[key][agents] = 0.0
-        trackers["min_dist"][agents] = np.inf
-        trackers["min_strategy"][agents] = -1
+        min_strategy[agents] = -1
         # Arrival counts within the goal tolerance, so the straight drive is that much shorter.
         distance = np.linalg.norm(r.goal - r.position, axis=-1)[env.agent_env, env.agent_robot]
-        trackers["straight"][agents] = np.maximum(distance[agents] - tolerance, 0.0) / max_speed
+        tracker.restart(agents, np.maximum(distance - tolerance, 0.0) / max_speed)
 
     load(list(range(num_envs)))
     records: list[EpisodeRecord] = []
@@ -242,20 +231,9 @@ def evaluate(
         acted_on = observation
         observation, _, _, _, info = env.step_commands(commands)  # the sensors run once per step
         after = r.position[env.agent_env, env.agent_robot]
-        active = info.active
-        trackers["path"] += np.where(active, np.linalg.norm(after - before, axis=-1), 0.0)
-        # |w_t - w_{t-1}| from the second step of each episode on (env.episode_length counts this step).
         w = r.angular[env.agent_env, env.agent_robot]
-        counted = active & (env.episode_length >= 2)
-        trackers["dw_sum"] += np.where(counted, np.abs(w - trackers["prev_w"]), 0.0)
-        trackers["dw_count"] += counted
-        trackers["prev_w"] = np.where(active, w, trackers["prev_w"])
-        dist = info.nearest_pedestrian_distance
-        closer = active & (dist < trackers["min_dist"])
-        trackers["min_dist"] = np.where(closer, dist, trackers["min_dist"])
-        trackers["min_strategy"] = np.where(closer, info.nearest_pedestrian_strategy, trackers["min_strategy"])
-        trackers["intimate"] += active & (dist < INTIMATE_DISTANCE)
-        trackers["personal"] += active & (dist < PERSONAL_DISTANCE)
+        closer = tracker.add_step(info.active, after - before, w, env.episode_length, info.nearest_pedestrian_distance)
+        min_strategy[closer] = info.nearest_pedestrian_strategy[closer]
         if on_step is not None:
             on_step(env, acted_on, commands, info)
         for agent in np.nonzero(info.done)[0]:
@@ -265,7 +243,7 @@ def evaluate(
                 continue
             outcome = episode_outcome(info, agent)
             hit = int(info.collided_strategy[agent])
-            involved = hit if hit >= 0 else int(trackers["min_strategy"][agent])
+            involved = hit if hit >= 0 else int(min_strategy[agent])
             length = int(info.episode_length[agent])
             records.append(
                 EpisodeRecord(
@@ -275,18 +253,7 @@ def evaluate(
                     outcome=outcome,
                     steps=length,
                     time=length * dt,
-                    straight_line_time=float(trackers["straight"][agent]),
-                    path_length=float(trackers["path"][agent]),
-                    angular_velocity_change=math.nan
-                    if holonomic
-                    else (
-                        float(trackers["dw_sum"][agent] / trackers["dw_count"][agent])
-                        if trackers["dw_count"][agent]
-                        else 0.0
-                    ),
-                    min_pedestrian_distance=float(trackers["min_dist"][agent]),
-                    intimate_fraction=float(trackers["intimate"][agent] / max(length, 1)),
-                    personal_fraction=float(trackers["personal"][agent] / max(length, 1)),
+                    **tracker.record_fields(agent, length, holonomic),
                     involved_strategy=names[involved] if involved >= 0 else "",
                     episode_return=float(info.episode_return[agent]),
                     policy=policy_label,
