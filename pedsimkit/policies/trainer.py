@@ -42,18 +42,36 @@ def env_config_for(config: TrainConfig) -> Any:
     return env
 
 
+def _expert_policy(config: TrainConfig) -> Any:
+    """The ``pretrain.expert`` policy, or None when pretraining is off.
+
+    Raises:
+        ConfigError: unknown expert, bad ``expert_params``, or not a unicycle policy (names the field).
+    """
+    from pedsimkit.core.plugins import get_registry
+    from pedsimkit.errors import PluginError
+
+    name = config.pretrain.expert
+    if name is None:
+        return None
+    try:
+        expert = get_registry().policy(name, config.pretrain.expert_params)
+    except (PluginError, ConfigError) as exc:
+        raise ConfigError(f"pretrain.expert: {exc}") from None
+    if expert.kinematics != "unicycle":
+        raise ConfigError(f"pretrain.expert {name!r} is {expert.kinematics}; it must be a unicycle policy")
+    return expert
+
+
 def _pretrain_from_expert(
-    config: TrainConfig, runner: Any, env_config: Any, run_dir: Path | None, show_progress: bool
+    config: TrainConfig, expert: Any, runner: Any, env_config: Any, run_dir: Path | None, show_progress: bool
 ) -> None:
     """Behaviour cloning before PPO (:mod:`pedsimkit.policies.pretrain`); writes ``pretrain.csv``
     and ``pretrained.pt`` (the cloned networks, a checkpoint ``evaluate`` reads) into the run directory."""
-    from pedsimkit.core.plugins import get_registry
     from pedsimkit.envs.batched import CrowdNavVecEnv
     from pedsimkit.policies.pretrain import collect_demonstrations, greedy_student, merge_demonstrations, pretrain
 
     settings = config.pretrain
-    assert settings.expert is not None
-    expert = get_registry().policy(settings.expert, settings.expert_params)
     demo_config = env_config.model_copy(deep=True)
     demo_config.seed = env_config.seed + settings.seed_offset
     discrete = config.policy.variant in ("psd", "sd")
@@ -264,6 +282,7 @@ def train(
     if world_size > 1:
         device = f"cuda:{local_rank}"
     run_dir = Path(run_dir)
+    expert = _expert_policy(config)  # a bad expert fails before anything is written
     checkpoint_dir = run_dir / "checkpoints"
     saved_config = run_dir / "config.yaml"
     existing = latest_checkpoint(checkpoint_dir)
@@ -302,11 +321,11 @@ def train(
     )
     if resume and existing is not None:
         runner.load(str(existing))
-    elif config.pretrain.expert is not None:
+    elif expert is not None:
         default_threads = torch.get_num_threads()
         torch.set_num_threads(config.runner.learn_threads or default_threads)
         try:
-            _pretrain_from_expert(config, runner, env_config, run_dir if rank == 0 else None, show_progress)
+            _pretrain_from_expert(config, expert, runner, env_config, run_dir if rank == 0 else None, show_progress)
         finally:
             torch.set_num_threads(default_threads)
     metrics_path = run_dir / "metrics.csv"

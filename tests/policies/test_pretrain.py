@@ -1,6 +1,7 @@
 """Demonstration pretraining (behaviour cloning before PPO) and the unicycle ORCA expert."""
 
 import csv
+import re
 from pathlib import Path
 
 import numpy as np
@@ -89,3 +90,19 @@ def test_a_holonomic_expert_is_refused(tmp_path):
     )
     with pytest.raises(ConfigError, match=r"pretrain\.expert .orca. is holonomic; it must be a unicycle policy"):
         train(config, tmp_path / "run")
+
+
+@pytest.mark.parametrize(
+    ("pretrain", "message"),
+    [
+        ({"expert": "nosuch"}, "pretrain.expert: unknown policy 'nosuch'"),
+        ({"expert": "straight", "expert_params": {"bogus": 1}}, "pretrain.expert: policy 'straight'"),
+    ],
+)
+def test_a_bad_expert_fails_before_the_run_directory_exists(tmp_path, pretrain, message):
+    overrides = {"runner.iterations": 1, "logging.progress_bar": False}
+    overrides.update({f"pretrain.{k}": v for k, v in pretrain.items()})
+    config = load_train_config(SMOKE, overrides)
+    with pytest.raises(ConfigError, match=re.escape(message)):
+        train(config, tmp_path / "run")
+    assert not (tmp_path / "run").exists()
