@@ -173,26 +173,31 @@ def test_view_web_serves_on_loopback(simulated):
         s.bind(("127.0.0.1", web_port))
 
 
-def test_same_seed_gives_the_same_recording(simulated, tmp_path):
-    tmp, name = simulated
+def _same_recording(first: Path, second: Path, work: Path) -> bool:
+    """rerun's own comparison of two recordings, each first re-chunked by ``rrd optimize``: the SDK
+    flushes its chunks every 200 ms, so how rows fall into chunks depends on timing, not on data."""
     from pedsimkit.viz.viewer import rerun_binary
 
+    compacted = []
+    for index, path in enumerate((first, second)):
+        out = work / f"optimized_{index}.rrd"
+        done = subprocess.run(
+            [rerun_binary(), "rrd", "optimize", str(path), "-o", str(out)], capture_output=True, text=True, timeout=120
+        )
+        assert done.returncode == 0, done.stderr
+        compacted.append(str(out))
+    # --unordered ignores row order; wall-clock timelines are off and ids are fixed.
+    same = subprocess.run(
+        [rerun_binary(), "rrd", "compare", "--unordered", *compacted], capture_output=True, text=True, timeout=120
+    )
+    return same.returncode == 0
+
+
+def test_same_seed_gives_the_same_recording(simulated, tmp_path):
+    tmp, name = simulated
     args = ["simulate", "--scenario", "random", "--behavior", name, "--steps", "40", "--seed", "1"]
     assert run_cli(*args, "--rrd", str(tmp_path / "again.rrd")).returncode == 0
-    # rerun's own comparison (ignores nothing relevant: wall-clock timelines are off, ids are fixed).
-    same = subprocess.run(
-        [rerun_binary(), "rrd", "compare", "--unordered", str(tmp / "run.rrd"), str(tmp_path / "again.rrd")],
-        capture_output=True,
-        text=True,
-        timeout=120,
-    )
-    assert same.returncode == 0, same.stdout + same.stderr
+    assert _same_recording(tmp / "run.rrd", tmp_path / "again.rrd", tmp_path)
     other = ["simulate", "--scenario", "random", "--behavior", name, "--steps", "40", "--seed", "2"]
     assert run_cli(*other, "--rrd", str(tmp_path / "other.rrd")).returncode == 0
-    differ = subprocess.run(
-        [rerun_binary(), "rrd", "compare", "--unordered", str(tmp / "run.rrd"), str(tmp_path / "other.rrd")],
-        capture_output=True,
-        text=True,
-        timeout=120,
-    )
-    assert differ.returncode != 0
+    assert not _same_recording(tmp / "run.rrd", tmp_path / "other.rrd", tmp_path)
