@@ -11,9 +11,8 @@ import torch
 from pedsimkit.envs.actions import DISCRETE_ACTIONS, nearest_discrete_action
 from pedsimkit.errors import ConfigError
 from pedsimkit.eval import evaluate, summarize
-from pedsimkit.eval.runner import EVAL_SCENARIOS, EvalScenario
+from pedsimkit.eval.runner import EVAL_SCENARIOS
 from pedsimkit.policies.config import load_train_config
-from pedsimkit.policies.ppo_plugin import PPOPolicy
 from pedsimkit.policies.trainer import train
 
 REPO = Path(__file__).resolve().parents[2]
@@ -36,7 +35,7 @@ def test_orca_unicycle_reaches_goals_among_pedestrians():
     assert summary.mean("success_rate") >= 0.8
 
 
-def test_cloning_the_straight_expert_with_dagger_beats_the_untrained_policy(tmp_path):
+def test_cloning_the_straight_expert_with_dagger_beats_the_untrained_policy(tmp_path, evaluate_on_training_scene):
     overrides = {
         "runner.iterations": 1,
         "logging.progress_bar": False,
@@ -59,22 +58,8 @@ def test_cloning_the_straight_expert_with_dagger_beats_the_untrained_policy(tmp_
     first, last = rows[0], rows[19]
     assert float(last["actor_loss"]) < float(first["actor_loss"])
     assert float(last["accuracy"]) > float(first["accuracy"]) + 0.1
-    group = config.env.groups[0]
-    scenario = EvalScenario("smoke", group.scenario, group.behavior, "smoke scene")
-
-    def success(path):
-        records = evaluate(
-            PPOPolicy({"checkpoint": str(path)}),
-            scenario,
-            episodes=64,
-            seed=1,
-            max_steps=config.env.max_episode_steps,
-            scenario_params=group.scenario_params,
-        )
-        return summarize(records).mean("success_rate")
-
     # Untrained: about 0.03 on these episodes (test_training); cloned from 4,000 expert steps: more.
-    assert success(run / "pretrained.pt") >= 0.25
+    assert evaluate_on_training_scene(config, run / "pretrained.pt")[0] >= 0.25
     # The critic-only first iteration leaves the cloned actor's weights as they were (its goal
     # normaliser keeps counting) and moves the critic.
     cloned = torch.load(run / "pretrained.pt", weights_only=True)

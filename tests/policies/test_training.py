@@ -35,39 +35,20 @@ def metrics(run_dir):
         return list(csv.DictReader(handle))
 
 
-def test_success_rises_on_an_easy_scene(tmp_path):
+def test_success_rises_on_an_easy_scene(tmp_path, evaluate_on_training_scene):
     """configs/smoke.yaml for 25 updates: the trained policy reaches the goal far more often than the
     untrained one on the same 64 evaluation episodes (measured: success 0.03 -> 0.41, return -915 -> -413).
 
     Judged by evaluation, not by the training log: early in training only the episodes that end
     quickly (the lucky arrivals) have finished, so the logged rates start high.
     """
-    from pedsimkit.eval import evaluate, summarize
-    from pedsimkit.eval.runner import EvalScenario
-    from pedsimkit.policies.ppo_plugin import PPOPolicy
-
     config = load_train_config(
         SMOKE, {"logging.progress_bar": False, "runner.keep_checkpoints": 100, "runner.iterations": 25}
     )
     run = tmp_path / "run"
     train(config, run)
-    group = config.env.groups[0]
-    scenario = EvalScenario("smoke", group.scenario, group.behavior, "smoke scene")
-
-    def success_and_return(checkpoint):
-        records = evaluate(
-            PPOPolicy({"checkpoint": str(checkpoint)}),
-            scenario,
-            episodes=64,
-            seed=1,
-            max_steps=config.env.max_episode_steps,
-            scenario_params=group.scenario_params,
-        )
-        summary = summarize(records)
-        return summary.mean("success_rate"), summary.mean("episode_return")
-
-    success_before, return_before = success_and_return(run / "checkpoints" / "model_0.pt")
-    success_after, return_after = success_and_return(run / "policy.pt")
+    success_before, return_before = evaluate_on_training_scene(config, run / "checkpoints" / "model_0.pt")
+    success_after, return_after = evaluate_on_training_scene(config, run / "policy.pt")
     assert success_after > success_before + 0.15, (success_before, success_after)
     assert return_after > return_before + 150, (return_before, return_after)
 
