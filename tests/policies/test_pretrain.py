@@ -91,3 +91,28 @@ def test_a_bad_expert_fails_before_the_run_directory_exists(tmp_path, pretrain, 
     with pytest.raises(ConfigError, match=re.escape(message)):
         train(config, tmp_path / "run")
     assert not (tmp_path / "run").exists()
+
+
+def test_continuous_variant_clones_the_expert_commands(tmp_path):
+    overrides = {
+        "runner.iterations": 1,
+        "runner.transitions_per_update": 128,
+        "algorithm.num_learning_epochs": 1,
+        "logging.progress_bar": False,
+        "policy.variant": "psc",
+        "env.action": "continuous",
+        "pretrain.expert": "straight",
+        "pretrain.transitions": 600,
+        "pretrain.epochs": 3,
+        "pretrain.dagger_rounds": 1,
+        "pretrain.dagger_transitions": 200,
+        "pretrain.dagger_epochs": 1,
+    }
+    run = tmp_path / "run"
+    train(load_train_config(SMOKE, overrides), run)
+    with open(run / "pretrain.csv") as handle:
+        rows = list(csv.DictReader(handle))
+    assert [r["round"] for r in rows] == ["0", "0", "0", "1"]
+    losses = [float(r["actor_loss"]) for r in rows]
+    assert all(np.isfinite(losses)) and losses[2] < losses[0]  # squared error of the mean command falls
+    assert (run / "pretrained.pt").is_file() and (run / "policy.pt").is_file()
