@@ -2,8 +2,9 @@
 # {random, circular} x {ORCA, SFM}. The shipped pretrained policy (pedsimkit/data/ppo_psd_mixed.pt)
 # was trained with exactly this file: `pedsimkit train configs/ppo_psd_mixed.yaml`.
 # Unlike the paper, which trains from scratch on a GPU, the run starts by cloning a unicycle ORCA
-# expert (the `pretrain` section): from scratch, 2 CPU cores reach about 5 % success in 2 hours
-# (docs/training.md, "Demonstration pretraining"). Delete the section to train from scratch.
+# expert (the `pretrain` section, 21 min here), then 600 PPO updates (47 min). From scratch, 2 CPU
+# cores reached 0.08-0.11 success in 45 min; this file reaches 0.48-0.62 (docs/training.md,
+# "Demonstration pretraining"). Delete the section to train from scratch.
 name: ppo_psd_mixed
 seed: 0
 device: cpu
