@@ -198,11 +198,9 @@ def _head(model: nn.Module, batch: TensorDict) -> torch.Tensor:
 
 @dataclass
 class PretrainResult:
-    """What cloning achieved, per epoch: actor loss, action accuracy (discrete), critic loss."""
+    """What cloning achieved: per epoch the actor loss, action accuracy (discrete) and critic loss;
+    and the seconds it took."""
 
-    demo_success_rate: float
-    demo_episodes: int
-    transitions: int
     epochs: list[dict[str, float]]
     seconds: float
 
@@ -278,4 +276,4 @@ def pretrain(
             optimizer.step()
             batches += 1
         history.append({"epoch": float(epoch), **{k: v / max(batches, 1) for k, v in totals.items()}})
-    return PretrainResult(demos.success_rate, demos.episodes, n, history, time.time() - start)
+    return PretrainResult(history, time.time() - start)
