@@ -136,9 +136,12 @@ def collect_demonstrations(
         for k in groups:
             stored[k][t] = observation[k]
         present[t] = env.world.state.robots.present[env.agent_env, env.agent_robot]
-        per_slot = {k: np.zeros((*per_slot_shape, *v.shape[1:]), np.float32) for k, v in observation.items()}
-        for k, v in observation.items():
-            per_slot[k][env.agent_env, env.agent_robot] = v
+        # As in evaluation, a policy that reads the world state gets an empty observation.
+        per_slot: dict[str, NDArray[np.float32]] = {}
+        if not expert.uses_world_state:
+            for k, v in observation.items():
+                per_slot[k] = np.zeros((*per_slot_shape, *v.shape[1:]), np.float32)
+                per_slot[k][env.agent_env, env.agent_robot] = v
         commands = np.asarray(expert.act(per_slot, env.world.state), dtype=np.float64)
         if commands.shape != (*per_slot_shape, 2) or not np.all(np.isfinite(commands)):
             raise ConfigError(
