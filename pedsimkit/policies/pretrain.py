@@ -42,6 +42,7 @@ __all__ = [
     "greedy_student",
     "merge_demonstrations",
     "pretrain",
+    "require_unicycle",
 ]
 
 
@@ -101,6 +102,12 @@ def merge_demonstrations(first: Demonstrations, second: Demonstrations) -> Demon
     )
 
 
+def require_unicycle(expert: Any) -> None:
+    """Raise ConfigError unless ``expert`` commands (v, w) like the robot it teaches."""
+    if expert.kinematics != "unicycle":
+        raise ConfigError(f"pretrain.expert {expert.name!r} is {expert.kinematics}; it must be a unicycle policy")
+
+
 def collect_demonstrations(
     env: CrowdNavVecEnv,
     expert: Any,
@@ -120,8 +127,7 @@ def collect_demonstrations(
     Raises:
         ConfigError: the expert is not a unicycle policy, or returned NaN/inf or a wrong shape.
     """
-    if expert.kinematics != "unicycle":
-        raise ConfigError(f"pretrain.expert {expert.name!r} is {expert.kinematics}; it must be a unicycle policy")
+    require_unicycle(expert)
     steps = max(1, math.ceil(transitions / env.num_agents))
     agents = env.num_agents
     observation = env.observe()

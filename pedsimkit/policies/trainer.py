@@ -50,6 +50,7 @@ def _expert_policy(config: TrainConfig) -> Any:
     """
     from pedsimkit.core.plugins import get_registry
     from pedsimkit.errors import PluginError
+    from pedsimkit.policies.pretrain import require_unicycle
 
     name = config.pretrain.expert
     if name is None:
@@ -58,8 +59,7 @@ def _expert_policy(config: TrainConfig) -> Any:
         expert = get_registry().policy(name, config.pretrain.expert_params)
     except (PluginError, ConfigError) as exc:
         raise ConfigError(f"pretrain.expert: {exc}") from None
-    if expert.kinematics != "unicycle":
-        raise ConfigError(f"pretrain.expert {name!r} is {expert.kinematics}; it must be a unicycle policy")
+    require_unicycle(expert)
     return expert
 
 
