@@ -90,7 +90,10 @@ class CrowdNavVecEnv:
         config: environments, sensors, reward, episode rules.
         registry: plug-in registry (installed entry points by default).
         auto_reset: restart finished agents and exhausted scenes inside :meth:`step`. The
-            Gymnasium adapter turns it off to keep the terminal observation.
+            Gymnasium adapters turn it off and restart scenes themselves (:meth:`restart_envs`).
+        keep_final_observation: without ``auto_reset``, the observation :meth:`step` returns for an
+            agent whose episode ends in it is its last one, taken with the robot still in place; the
+            robot leaves the scene after it. Off: finished robots leave first and read zeros.
 
     Attributes:
         num_agents: A.
@@ -100,10 +103,17 @@ class CrowdNavVecEnv:
         observation_specs: {key: SensorSpec} of the observation.
     """
 
-    def __init__(self, config: EnvConfig, registry: PluginRegistry | None = None, auto_reset: bool = True) -> None:
+    def __init__(
+        self,
+        config: EnvConfig,
+        registry: PluginRegistry | None = None,
+        auto_reset: bool = True,
+        keep_final_observation: bool = False,
+    ) -> None:
         self.config = config
         self.registry = registry or get_registry()
         self.auto_reset = auto_reset
+        self.keep_final_observation = keep_final_observation and not auto_reset
         self.env_group = np.concatenate([np.full(g.count, i) for i, g in enumerate(config.groups)]).astype(np.int64)
         self._file_scenes: dict[int, Scene] = {}
         for i, group in enumerate(config.groups):
@@ -206,6 +216,30 @@ class CrowdNavVecEnv:
         self._scenes_changed(envs)
         self.goal_distance = self._goal_distance()
 
+    def restart_envs(self, envs: NDArray[np.int64], seeds: list[int | None] | None = None) -> None:
+        """Start new scenes in environments ``envs`` (k,); their agents begin new episodes.
+
+        Args:
+            envs: environment indices.
+            seeds: per environment, None to draw the next scene from its stream, or an int that
+                restarts its scene and world streams exactly as environment 0 of a batch seeded
+                with it (so a one-environment batch and a slot of a larger one agree).
+        """
+        envs = np.asarray(envs, dtype=np.int64)
+        if envs.size == 0:
+            return
+        assert self.world.rngs is not None
+        world_rngs = []
+        for i, e in enumerate(envs.tolist()):
+            seed = None if seeds is None else seeds[i]
+            if seed is None:
+                world_rngs.append(self.world.rngs[e])
+                continue
+            scene_stream, world_stream = np.random.SeedSequence(seed).spawn(1)[0].spawn(2)
+            self.scene_rngs[e] = np.random.default_rng(scene_stream)
+            world_rngs.append(np.random.default_rng(world_stream))
+        self.load_scenes(envs, [self._sample_scene(int(e)) for e in envs], world_rngs)
+
     def _respawn(self, agent: int) -> bool:
         """Start a new episode for one robot in its running scene; False when no free spot was found."""
         e, r = int(self.agent_env[agent]), int(self.agent_robot[agent])
@@ -270,22 +304,31 @@ class CrowdNavVecEnv:
         return commands
 
     def step(
-        self, actions: NDArray[np.generic]
+        self,
+        actions: NDArray[np.generic],
+        restart: NDArray[np.int64] | None = None,
+        restart_seeds: list[int | None] | None = None,
     ) -> tuple[dict[str, NDArray[np.float32]], FloatArray, BoolArray, BoolArray, StepInfo]:
         """Advance all environments by one step.
 
         Args:
             actions: discrete: (A,) or (A, 1) indices into the 28 (v, w) pairs; continuous: (A, 2)
                 (v m/s, w rad/s), clipped to the limits.
+            restart: environments whose scenes restart (:meth:`restart_envs`, with ``restart_seeds``)
+                after the world has moved and before the observation, so that the observation is
+                their first: Gymnasium's next-step autoreset without a second sensor pass.
 
         Returns:
             (observation {key: (A, *shape) float32}, reward (A,), terminated (A,), truncated (A,), info).
             With ``auto_reset`` the observation of a finished agent is the first of its next episode.
         """
-        return self.step_commands(self.commands_from_actions(actions))
+        return self.step_commands(self.commands_from_actions(actions), restart, restart_seeds)
 
     def step_commands(
-        self, commands: FloatArray
+        self,
+        commands: FloatArray,
+        restart: NDArray[np.int64] | None = None,
+        restart_seeds: list[int | None] | None = None,
     ) -> tuple[dict[str, NDArray[np.float32]], FloatArray, BoolArray, BoolArray, StepInfo]:
         """:meth:`step` with robot commands (E, R, 2) in the world's kinematics (baselines such as ORCA)."""
         cfg = self.config
@@ -341,9 +384,18 @@ class CrowdNavVecEnv:
             reward_terms=terms,
             events=events,
         )
-        self._finish_episodes(done, expired)
+        if restart is not None and len(restart):
+            # Agents of restarting scenes start afresh there: nothing of theirs is parked afterwards.
+            done = done & ~np.isin(a_env, restart)
+        if not self.keep_final_observation:
+            self._finish_episodes(done, expired)
+        if restart is not None:
+            self.restart_envs(restart, restart_seeds)
         self.goal_distance = self._goal_distance()
-        return self.observe(), reward, terminated, truncated, info
+        observation = self.observe()
+        if self.keep_final_observation:
+            self._finish_episodes(done, expired)
+        return observation, reward, terminated, truncated, info
 
     def _finish_episodes(self, done: BoolArray, expired: BoolArray) -> None:
         """Park or restart finished agents, and re-sample finished scenes."""

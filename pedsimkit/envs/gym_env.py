@@ -6,6 +6,9 @@
 Keyword arguments choose the scenario, the strategy or mixture, the sensors and the action type.
 The observation is a Dict of ``sensor_map`` (1, 48, 48), ``ped_map`` (3, 48, 48) and ``goal``
 (3,) (the configured sensors); the action is ``Discrete(28)`` or a ``Box`` of (v, w).
+``render_mode="rgb_array"`` returns top-down frames (:mod:`pedsimkit.envs.render`), ``"human"``
+shows them in a window. ``gymnasium.make_vec`` builds the batched
+:class:`~pedsimkit.envs.gym_vector.CrowdNavVectorEnv` (the id's vector entry point).
 """
 
 from __future__ import annotations
@@ -19,11 +22,74 @@ from gymnasium import spaces
 from pedsimkit.envs.actions import DISCRETE_ACTIONS
 from pedsimkit.envs.batched import CrowdNavVecEnv
 from pedsimkit.envs.config import DEFAULT_SENSORS, EnvConfig, EnvGroup
+from pedsimkit.envs.render import HumanWindow, TopDownRenderer
 
-__all__ = ["CrowdNavEnv"]
+__all__ = ["CrowdNavEnv", "make_env_config", "single_spaces"]
+
+RENDER_MODES = ["rgb_array", "human"]
 
 STAND_STILL_INDEX = int(np.flatnonzero((DISCRETE_ACTIONS == 0.0).all(axis=1))[0])
 """Index of (v, w) = (0, 0) among the 28 discrete actions."""
+
+
+def make_env_config(
+    count: int,
+    scenario: str,
+    behavior: str | dict[str, float],
+    sensors: dict[str, dict[str, Any]] | None,
+    action: str,
+    scenario_params: dict[str, Any] | None,
+    config: dict[str, Any],
+) -> EnvConfig:
+    """The :class:`EnvConfig` of ``count`` one-robot environments as the Gymnasium envs take them
+    (finished robots park; the adapter restarts the scene)."""
+    params = dict(scenario_params or {})
+    if not scenario.endswith((".yaml", ".yml")):
+        params.setdefault("robots", 1)
+    return EnvConfig.model_validate(
+        {
+            "groups": [EnvGroup(scenario=scenario, behavior=behavior, count=count, scenario_params=params)],
+            "sensors": sensors if sensors is not None else dict(DEFAULT_SENSORS),
+            "action": action,
+            "robot_reset": "park",
+            **config,
+        }
+    )
+
+
+def single_spaces(env: CrowdNavVecEnv) -> tuple[spaces.Dict, spaces.Space[Any]]:
+    """(observation space, action space) of one robot of ``env``."""
+    observation_space = spaces.Dict(
+        {
+            key: spaces.Box(spec.low, spec.high, shape=spec.shape, dtype=np.dtype(spec.dtype))
+            for key, spec in env.observation_specs.items()
+        }
+    )
+    if env.config.action == "discrete":
+        return observation_space, spaces.Discrete(len(DISCRETE_ACTIONS))
+    w = env.config.world
+    action_space = spaces.Box(
+        np.array([0.0, -w.max_angular_speed], np.float32),
+        np.array([w.max_linear_speed, w.max_angular_speed], np.float32),
+        dtype=np.float32,
+    )
+    return observation_space, action_space
+
+
+def draw_frame(
+    renderer: TopDownRenderer,
+    env: CrowdNavVecEnv,
+    e: int,
+    observation: dict[str, np.ndarray] | None,
+    observation_space: spaces.Space[Any],
+) -> np.ndarray:
+    """The top-down frame of environment ``e`` of ``env`` with its first robot's maps."""
+    assert isinstance(observation_space, spaces.Dict)
+    ranges = {}
+    for key, box in observation_space.spaces.items():
+        assert isinstance(box, spaces.Box)
+        ranges[key] = (float(np.min(box.low)), float(np.max(box.high)))
+    return renderer.draw(env.world.state, e, env.world.scenes[e], observation, ranges)
 
 
 class CrowdNavEnv(gym.Env[dict[str, np.ndarray], Any]):
@@ -36,10 +102,16 @@ class CrowdNavEnv(gym.Env[dict[str, np.ndarray], Any]):
         action: ``"discrete"`` (28 pairs) or ``"continuous"``.
         scenario_params: overrides of :class:`pedsimkit.core.scenarios.ScenarioParams`; a generated
             scenario gets ``robots=1`` unless set here (further robots would stand still).
+        render_mode: ``"rgb_array"`` (frames from :meth:`render`), ``"human"`` (a window) or None.
+        render_size: side of the scene square in the frames, pixels.
+        render_maps: draw the robot's map observations below the scene.
         config: any further :class:`EnvConfig` fields (reward, world, max_episode_steps, ...).
+
+    The observation returned with ``terminated`` or ``truncated`` is the robot's last one, where
+    its episode ended.
     """
 
-    metadata = {"render_modes": []}  # noqa: RUF012 - Gymnasium's documented class attribute
+    metadata = {"render_modes": RENDER_MODES, "render_fps": 10}  # noqa: RUF012 - Gymnasium's class attribute
 
     def __init__(
         self,
@@ -48,36 +120,22 @@ class CrowdNavEnv(gym.Env[dict[str, np.ndarray], Any]):
         sensors: dict[str, dict[str, Any]] | None = None,
         action: str = "discrete",
         scenario_params: dict[str, Any] | None = None,
+        render_mode: str | None = None,
+        render_size: int = 400,
+        render_maps: bool = True,
         **config: Any,
     ) -> None:
-        params = dict(scenario_params or {})
-        if not scenario.endswith((".yaml", ".yml")):
-            params.setdefault("robots", 1)
-        self.config = EnvConfig.model_validate(
-            {
-                "groups": [EnvGroup(scenario=scenario, behavior=behavior, count=1, scenario_params=params)],
-                "sensors": sensors if sensors is not None else dict(DEFAULT_SENSORS),
-                "action": action,
-                "robot_reset": "park",
-                **config,
-            }
-        )
-        self._env = CrowdNavVecEnv(self.config, auto_reset=False)
-        self.observation_space = spaces.Dict(
-            {
-                key: spaces.Box(spec.low, spec.high, shape=spec.shape, dtype=np.dtype(spec.dtype))
-                for key, spec in self._env.observation_specs.items()
-            }
-        )
-        if self.config.action == "discrete":
-            self.action_space: spaces.Space[Any] = spaces.Discrete(len(DISCRETE_ACTIONS))
-        else:
-            w = self.config.world
-            self.action_space = spaces.Box(
-                np.array([0.0, -w.max_angular_speed], np.float32),
-                np.array([w.max_linear_speed, w.max_angular_speed], np.float32),
-                dtype=np.float32,
-            )
+        if render_mode is not None and render_mode not in RENDER_MODES:
+            raise ValueError(f"render_mode must be one of {RENDER_MODES} or None, got {render_mode!r}")
+        self.config = make_env_config(1, scenario, behavior, sensors, action, scenario_params, config)
+        self._env = CrowdNavVecEnv(self.config, auto_reset=False, keep_final_observation=True)
+        self.observation_space: spaces.Space[Any]
+        self.observation_space, self.action_space = single_spaces(self._env)
+        self.render_mode = render_mode
+        self.metadata = {**self.metadata, "render_fps": 1.0 / self.config.world.dt}
+        self._renderer = TopDownRenderer(render_size, render_maps)
+        self._window: HumanWindow | None = None
+        self._last_observation: dict[str, np.ndarray] | None = None
         self._needs_reset = True
 
     @property
@@ -94,9 +152,12 @@ class CrowdNavEnv(gym.Env[dict[str, np.ndarray], Any]):
         super().reset(seed=seed)
         # Gymnasium seeds only here: a seed restarts the scene stream, no seed continues it.
         scene_seed = int(self.np_random.integers(0, 2**63 - 1))
-        observation = self._env.reset(seed=scene_seed)
+        observation = self._single(self._env.reset(seed=scene_seed))
         self._needs_reset = False
-        return self._single(observation), {"scene": self._env.world.scenes[0].name}
+        self._last_observation = observation
+        if self.render_mode == "human":
+            self.render()
+        return observation, {"scene": self._env.world.scenes[0].name}
 
     def step(self, action: Any) -> tuple[dict[str, np.ndarray], float, bool, bool, dict[str, Any]]:
         if self._needs_reset:
@@ -120,4 +181,26 @@ class CrowdNavEnv(gym.Env[dict[str, np.ndarray], Any]):
             "reward_terms": {k: float(v[0]) for k, v in info.reward_terms.items()},
             "nearest_pedestrian_distance": float(info.nearest_pedestrian_distance[0]),
         }
-        return self._single(observation), float(reward[0]), bool(terminated[0]), bool(truncated[0]), details
+        single = self._single(observation)
+        self._last_observation = single
+        if self.render_mode == "human":
+            self.render()
+        return single, float(reward[0]), bool(terminated[0]), bool(truncated[0]), details
+
+    def render(self) -> np.ndarray | None:
+        """``"rgb_array"``: the frame (H, W, 3) uint8 RGB of the current state; ``"human"``: show it."""
+        if self.render_mode is None:
+            gym.logger.warn('render() was called without a render_mode; pass render_mode="rgb_array"')
+            return None
+        frame = draw_frame(self._renderer, self._env, 0, self._last_observation, self.observation_space)
+        if self.render_mode == "rgb_array":
+            return frame
+        if self._window is None:
+            self._window = HumanWindow(self.metadata["render_fps"])
+        self._window.show(frame)
+        return None
+
+    def close(self) -> None:
+        if self._window is not None:
+            self._window.close()
+            self._window = None
