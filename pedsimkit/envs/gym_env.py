@@ -22,14 +22,28 @@ from gymnasium import spaces
 from pedsimkit.envs.actions import DISCRETE_ACTIONS
 from pedsimkit.envs.batched import CrowdNavVecEnv
 from pedsimkit.envs.config import DEFAULT_SENSORS, EnvConfig, EnvGroup
-from pedsimkit.envs.render import HumanWindow, TopDownRenderer
+from pedsimkit.envs.render import HumanWindow, TopDownRenderer, display_available, require_display
 
 __all__ = ["CrowdNavEnv", "make_env_config", "single_spaces"]
 
 RENDER_MODES = ["rgb_array", "human"]
+"""All render modes; an instance's ``metadata["render_modes"]`` has "human" only where a display exists."""
 
 STAND_STILL_INDEX = int(np.flatnonzero((DISCRETE_ACTIONS == 0.0).all(axis=1))[0])
 """Index of (v, w) = (0, 0) among the 28 discrete actions."""
+
+
+def available_render_modes() -> list[str]:
+    """The render modes this machine supports (``"human"`` needs a display)."""
+    return list(RENDER_MODES) if display_available() else ["rgb_array"]
+
+
+def check_render_mode(render_mode: str | None) -> None:
+    """Raise a clear error for a render mode that is unknown, or "human" without a display."""
+    if render_mode is not None and render_mode not in RENDER_MODES:
+        raise ValueError(f"render_mode must be one of {RENDER_MODES} or None, got {render_mode!r}")
+    if render_mode == "human":
+        require_display()
 
 
 def make_env_config(
@@ -125,14 +139,17 @@ class CrowdNavEnv(gym.Env[dict[str, np.ndarray], Any]):
         render_maps: bool = True,
         **config: Any,
     ) -> None:
-        if render_mode is not None and render_mode not in RENDER_MODES:
-            raise ValueError(f"render_mode must be one of {RENDER_MODES} or None, got {render_mode!r}")
+        check_render_mode(render_mode)
         self.config = make_env_config(1, scenario, behavior, sensors, action, scenario_params, config)
         self._env = CrowdNavVecEnv(self.config, auto_reset=False, keep_final_observation=True)
         self.observation_space: spaces.Space[Any]
         self.observation_space, self.action_space = single_spaces(self._env)
         self.render_mode = render_mode
-        self.metadata = {**self.metadata, "render_fps": 1.0 / self.config.world.dt}
+        self.metadata = {
+            **self.metadata,
+            "render_modes": available_render_modes(),
+            "render_fps": 1.0 / self.config.world.dt,
+        }
         self._renderer = TopDownRenderer(render_size, render_maps)
         self._window: HumanWindow | None = None
         self._last_observation: dict[str, np.ndarray] | None = None

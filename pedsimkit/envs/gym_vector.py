@@ -35,7 +35,15 @@ from gymnasium.vector.utils import batch_space
 from numpy.typing import NDArray
 
 from pedsimkit.envs.batched import CrowdNavVecEnv, StepInfo
-from pedsimkit.envs.gym_env import RENDER_MODES, STAND_STILL_INDEX, draw_frame, make_env_config, single_spaces
+from pedsimkit.envs.gym_env import (
+    RENDER_MODES,
+    STAND_STILL_INDEX,
+    available_render_modes,
+    check_render_mode,
+    draw_frame,
+    make_env_config,
+    single_spaces,
+)
 from pedsimkit.envs.render import HumanWindow, TopDownRenderer, tile_frames
 
 __all__ = ["CrowdNavVectorEnv"]
@@ -88,8 +96,7 @@ class CrowdNavVectorEnv(VectorEnv[Observation, NDArray[Any], NDArray[Any]]):
     ) -> None:
         if num_envs < 1:
             raise ValueError(f"num_envs must be >= 1, got {num_envs}")
-        if render_mode is not None and render_mode not in RENDER_MODES:
-            raise ValueError(f"render_mode must be one of {RENDER_MODES} or None, got {render_mode!r}")
+        check_render_mode(render_mode)
         self.autoreset_mode = AutoresetMode(autoreset_mode)
         self.config = make_env_config(num_envs, scenario, behavior, sensors, action, scenario_params, config)
         self.env = CrowdNavVecEnv(self.config, auto_reset=False, keep_final_observation=True)
@@ -99,6 +106,7 @@ class CrowdNavVectorEnv(VectorEnv[Observation, NDArray[Any], NDArray[Any]]):
         self.action_space = batch_space(self.single_action_space, num_envs)
         self.metadata = {
             **self.metadata,
+            "render_modes": available_render_modes(),
             "render_fps": 1.0 / self.config.world.dt,
             "autoreset_mode": self.autoreset_mode,
         }

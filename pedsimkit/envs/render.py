@@ -27,7 +27,7 @@ from pedsimkit.viz._layers import scene_polygons
 from pedsimkit.viz._panels import map_channels, render_channel
 from pedsimkit.viz.colors import ROBOT_COLOR, strategy_color
 
-__all__ = ["HumanWindow", "TopDownRenderer", "display_available", "tile_frames"]
+__all__ = ["HumanWindow", "TopDownRenderer", "display_available", "require_display", "tile_frames"]
 
 U8Image = NDArray[np.uint8]
 
@@ -219,6 +219,17 @@ def display_available() -> bool:
         return False
 
 
+def require_display() -> None:
+    """Raise ``gymnasium.error.DependencyNotInstalled`` when no window can be shown."""
+    if not display_available():
+        import gymnasium as gym
+
+        raise gym.error.DependencyNotInstalled(
+            'render_mode="human" needs a display (DISPLAY or WAYLAND_DISPLAY) and an interactive '
+            'matplotlib backend (e.g. TkAgg); use render_mode="rgb_array" without one'
+        )
+
+
 class HumanWindow:
     """A matplotlib window that shows frames at ``fps`` (Gymnasium's ``"human"`` render mode).
 
@@ -227,13 +238,7 @@ class HumanWindow:
     """
 
     def __init__(self, fps: float, title: str = "pedsimkit") -> None:
-        import gymnasium as gym
-
-        if not display_available():
-            raise gym.error.DependencyNotInstalled(
-                'render_mode="human" needs a display (DISPLAY or WAYLAND_DISPLAY) and an interactive '
-                'matplotlib backend (e.g. TkAgg); use render_mode="rgb_array" without one'
-            )
+        require_display()
         import matplotlib.pyplot as plt
 
         self._plt = plt
