@@ -3,9 +3,12 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import typer
 
+from pedsimkit._atomic import check_output_file, current_outputs
+from pedsimkit._limits import check_device, check_memory
 from pedsimkit.errors import ConfigError, DataError
 
 __all__ = ["register"]
@@ -23,6 +26,7 @@ def train(
 ) -> None:
     """Train a map-based PPO policy (progress bar, TensorBoard, atomic checkpoints, --resume)."""
     from pedsimkit.policies.config import load_train_config
+    from pedsimkit.policies.distributed import process_ranks
     from pedsimkit.policies.trainer import train as run_training
 
     overrides: dict[str, object] = {}
@@ -36,18 +40,44 @@ def train(
         overrides["logging.rrd"] = str(rrd)
         overrides.setdefault("logging.rrd_episode_every", 1)
     cfg = load_train_config(config, overrides)
-    if cfg.device.startswith("cuda"):
-        import torch
-
-        if not torch.cuda.is_available():
-            raise ConfigError(f"{config}: device {cfg.device!r} requested but CUDA is not available")
+    check_device(cfg.device, f"{config}: device")
+    _check_rollout_memory(cfg, config)
     target = run_dir or Path("runs") / cfg.name
+    if target.exists() and not target.is_dir():
+        raise ConfigError(f"--run-dir: {target} exists and is not a directory")
+    if rrd is not None:
+        check_output_file(rrd, "--rrd")
     result = run_training(cfg, target, resume=resume, show_progress=not quiet)
+    if not process_ranks().is_main:
+        return  # under torchrun only rank 0 reports
     typer.echo(
         f"trained {result.iterations} iterations; last success rate {result.final_success:.3f}, "
         f"mean reward {result.final_reward:.1f}"
     )
     typer.echo(f"policy: {result.policy_path}\ncheckpoint: {result.last_checkpoint}")
+
+
+_CHANNELS = {"sensor-map": 1, "ped-map": 3}
+"""Channels of the map sensors whose observations dominate a rollout's memory."""
+
+
+def _check_rollout_memory(cfg: Any, source: Path) -> None:
+    """Refuse a rollout whose observation storage alone would exceed the memory budget (before any env)."""
+    cells = 0
+    for name, channels in _CHANNELS.items():
+        params = cfg.env.sensors.get(name)
+        if isinstance(params, dict):
+            size = (params.get("map") or {}).get("size", 48)
+            cells += channels * (size * size if isinstance(size, int) and size > 0 else 48 * 48)
+    envs = sum(group.count for group in cfg.env.groups)
+    transitions = cfg.runner.transitions_per_update + envs  # rounded up to whole steps of every robot
+    # float32 observations, held by rsl-rl's storage and once more while the update shuffles them.
+    estimate = 2 * 4 * transitions * max(cells, 1)
+    check_memory(
+        f"{source}: runner.transitions_per_update",
+        estimate + envs * (4 << 20),
+        f"{transitions} transitions of {cells} map cells, {envs} environments",
+    )
 
 
 def export(
@@ -58,7 +88,12 @@ def export(
     """Write ONNX and TorchScript versions of a policy, checked to give the torch policy's actions."""
     from pedsimkit.policies.export import export_policy
 
-    report = export_policy(checkpoint, out_dir or checkpoint.parent, samples=samples)
+    target = out_dir or checkpoint.parent
+    outputs = current_outputs()
+    if outputs is not None:  # both files appear only once both were written and checked
+        for suffix in (".ts", ".onnx"):
+            outputs.file(target / f"{checkpoint.stem}{suffix}", "--out-dir")
+    report = export_policy(checkpoint, target, samples=samples)
     for line in report.lines():
         typer.echo(line)
     if not report.ok:

@@ -10,9 +10,10 @@ import math
 from pathlib import Path
 from typing import Any, Literal
 
-import yaml
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
+from pedsimkit._inputs import MAX_CONFIG_BYTES, load_yaml_file
+from pedsimkit._limits import check_path_component
 from pedsimkit.core.plugins import format_validation_error
 from pedsimkit.envs.config import EnvConfig
 from pedsimkit.errors import ConfigError
@@ -29,6 +30,9 @@ VARIANTS: dict[str, dict[str, Any]] = {
 """The paper's variants: PPO-PSD (discrete, both maps), PPO-PSC (continuous, both maps), PPO-SD
 (discrete, sensor map only)."""
 
+PRIVILEGED_KEY = "crowd_state"
+"""Observation key of the ``crowd-state`` sensor that a privileged critic reads."""
+
 
 class PolicyConfig(BaseModel):
     """Which variant and the open details of its network."""
@@ -39,6 +43,19 @@ class PolicyConfig(BaseModel):
     network: NetworkConfig = Field(default_factory=NetworkConfig)
     init_std: float = Field(0.3, gt=0, description="continuous head: initial action std (v m/s, w rad/s)")
     goal_normalization: bool = Field(True, description="running mean/std normalisation of the target pose")
+    critic: Literal["paper", "privileged"] = Field(
+        "paper",
+        description="paper: the value network is the actor's architecture on the same maps; privileged: an MLP "
+        "over the crowd-state sensor (exact pedestrian states and a 360-degree obstacle scan), used in training "
+        "only (an asymmetric critic; the actor is unchanged)",
+    )
+    critic_hidden_dims: tuple[int, ...] = Field(
+        (256, 256), min_length=1, description="privileged critic: hidden layers of its MLP"
+    )
+    critic_state: dict[str, Any] = Field(
+        default_factory=dict,
+        description="privileged critic: crowd-state sensor parameters (neighbors, scan_beams, ...)",
+    )
 
 
 class AlgorithmConfig(BaseModel):
@@ -95,6 +112,12 @@ class RunnerConfig(BaseModel):
     learn_threads: int | None = Field(
         None, ge=1, description="torch threads during the PPO update; None: torch's default"
     )
+    rank_environments: Literal["split", "copy"] = Field(
+        "split",
+        description="under torchrun: split deals the config's environments (and demonstrations) out to the "
+        "ranks, so an update sees transitions_per_update robot steps as in one process (the same algorithm, "
+        "faster); copy gives every rank all of them (rsl-rl's convention: world_size times the batch)",
+    )
 
 
 class LoggingConfig(BaseModel):
@@ -103,6 +126,11 @@ class LoggingConfig(BaseModel):
     model_config = ConfigDict(extra="forbid")
 
     tensorboard: bool = True
+    git_diff: bool = Field(
+        False,
+        description="let rsl-rl store tensorboard/git/<repo>.diff, a diff of the working tree (opt-in: a shared "
+        "run directory would publish uncommitted work)",
+    )
     progress_bar: bool = True
     rrd: str | None = Field(None, description="rerun recording of the training curves (and evaluation episodes)")
     rrd_episode_every: int = Field(
@@ -115,8 +143,8 @@ class TrainConfig(BaseModel):
 
     model_config = ConfigDict(extra="forbid")
 
-    name: str = "run"
-    seed: int = 0
+    name: str = Field("run", description="run directory name under runs/ (one path component)")
+    seed: int = Field(0, ge=0, le=2**32 - 1, description="unsigned 32-bit seed of every random stream")
     device: str = Field("cpu", description="cpu or cuda[:k]; under torchrun each rank uses cuda:LOCAL_RANK")
     env: EnvConfig = Field(default_factory=EnvConfig)
     policy: PolicyConfig = Field(default_factory=PolicyConfig)
@@ -124,6 +152,14 @@ class TrainConfig(BaseModel):
     runner: RunnerConfig = Field(default_factory=RunnerConfig)
     pretrain: PretrainConfig = Field(default_factory=PretrainConfig)
     logging: LoggingConfig = Field(default_factory=LoggingConfig)
+
+    @field_validator("name")
+    @classmethod
+    def _one_path_component(cls, name: str) -> str:
+        try:
+            return check_path_component(name, "name")
+        except ConfigError:  # pydantic names the field and the value
+            raise ValueError("must be one directory name: no '/', no leading '.' (--run-dir goes elsewhere)") from None
 
     @model_validator(mode="after")
     def _variant_consistent(self) -> TrainConfig:
@@ -141,9 +177,19 @@ class TrainConfig(BaseModel):
 
     @property
     def observation_groups(self) -> list[str]:
-        """Observation keys the variant's network reads."""
+        """Observation keys the variant's network (the actor) reads."""
         groups: list[str] = VARIANTS[self.policy.variant]["groups"]
         return groups
+
+    @property
+    def critic_groups(self) -> list[str]:
+        """Observation keys the value network reads: the actor's, or the privileged ``crowd_state``."""
+        return [PRIVILEGED_KEY] if self.policy.critic == "privileged" else self.observation_groups
+
+    @property
+    def training_groups(self) -> list[str]:
+        """Every key the actor or the critic reads (what a rollout or a demonstration must store)."""
+        return list(dict.fromkeys([*self.observation_groups, *self.critic_groups]))
 
 
 def load_train_config(path: str | Path, overrides: dict[str, Any] | None = None) -> TrainConfig:
@@ -153,18 +199,10 @@ def load_train_config(path: str | Path, overrides: dict[str, Any] | None = None)
         ConfigError: unreadable file, YAML error, or invalid field (named with its path).
     """
     path = Path(path)
-    try:
-        data = yaml.safe_load(path.read_text(encoding="utf-8"))
-    except OSError as exc:
-        raise ConfigError(f"{path}: cannot read config: {exc.strerror or exc}") from None
-    except UnicodeDecodeError:
-        raise ConfigError(f"{path}: not a text (UTF-8) file") from None
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        where = f" at line {mark.line + 1}" if mark is not None else ""
-        raise ConfigError(f"{path}: invalid YAML{where}: {getattr(exc, 'problem', exc)}") from None
+    # A regular file of at most 1 MiB, nesting and duplicate keys checked (pedsimkit/_inputs.py).
+    data = load_yaml_file(path, "training config", MAX_CONFIG_BYTES, ConfigError)
     if data is None:
-        data = {}
+        raise ConfigError(f"{path}: the training config is empty (start from configs/smoke.yaml)")
     if not isinstance(data, dict):
         raise ConfigError(f"{path}: a training config is a mapping, got {type(data).__name__}")
     for key, value in (overrides or {}).items():

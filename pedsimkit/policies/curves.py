@@ -1,12 +1,15 @@
-"""Training curves from a run directory's ``metrics.csv`` as a PNG (reward and success rate)."""
+"""Training curves from a run directory's ``metrics.csv`` as a PNG (reward and success rate per iteration,
+success rate per wall-clock hour)."""
 
 from __future__ import annotations
 
 import csv
+import io
 import math
 from pathlib import Path
 
 from pedsimkit._atomic import atomic_write
+from pedsimkit._inputs import MAX_METRICS_BYTES, read_input_text
 from pedsimkit.errors import DataError
 
 __all__ = ["plot_training_curves"]
@@ -20,35 +23,60 @@ def _moving_average(values: list[float], window: int) -> list[float]:
     return out
 
 
-def plot_training_curves(run_dir: str | Path, out: str | Path, window: int = 10, title: str = "") -> Path:
-    """Plot mean episode return and success rate per iteration (raw and a ``window`` moving average)."""
-    metrics = Path(run_dir) / "metrics.csv"
+def _numeric_row(row: dict[str, str | None]) -> bool:
     try:
-        with open(metrics, newline="") as handle:
-            rows = list(csv.DictReader(handle))
-    except OSError as exc:
-        raise DataError(f"{metrics}: cannot read training metrics ({exc.strerror or exc})") from None
+        int(row["iteration"] or "")
+        for key in ("mean_reward", "success_rate", "collect_s", "learn_s"):
+            float(row[key] or "")
+    except (TypeError, ValueError):
+        return False
+    return True
+
+
+def plot_training_curves(run_dir: str | Path, out: str | Path, window: int = 10, title: str = "") -> Path:
+    """Plot mean episode return and success rate per iteration, and success rate against wall-clock time
+    (raw and a ``window`` moving average)."""
+    metrics = Path(run_dir) / "metrics.csv"
+    text = read_input_text(metrics, "training metrics file", MAX_METRICS_BYTES)
+    rows = list(csv.DictReader(io.StringIO(text, newline="")))
     if not rows:
         raise DataError(f"{metrics}: no iterations recorded yet")
+    try:
+        iterations = [int(r["iteration"]) for r in rows]
+        reward = [float(r["mean_reward"]) for r in rows]
+        success = [float(r["success_rate"]) for r in rows]
+        steps = [float(r["collect_s"]) + float(r["learn_s"]) for r in rows]
+        seconds = sum(steps)
+        # wall_s (since the run started, pretraining included); older files: collection + learning only.
+        if all(r.get("wall_s") not in (None, "") for r in rows):
+            wall = [float(r["wall_s"] or "") for r in rows]
+        else:
+            wall = [sum(steps[: i + 1]) for i in range(len(steps))]
+    except KeyError as exc:
+        raise DataError(f"{metrics}: no column {exc.args[0]!r} (not a pedsimkit metrics.csv)") from None
+    except (TypeError, ValueError):
+        bad = next(i for i, r in enumerate(rows, 2) if not _numeric_row(r))
+        raise DataError(f"{metrics}: line {bad} is not a row of numbers") from None
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    iterations = [int(r["iteration"]) for r in rows]
-    reward = [float(r["mean_reward"]) for r in rows]
-    success = [float(r["success_rate"]) for r in rows]
-    seconds = sum(float(r["collect_s"]) + float(r["learn_s"]) for r in rows)
-    fig, axes = plt.subplots(1, 2, figsize=(10, 3.6), dpi=110)
-    for ax, values, label in ((axes[0], reward, "mean episode return"), (axes[1], success, "success rate")):
-        ax.plot(iterations, values, color="0.75", linewidth=0.8, label="per iteration")
-        ax.plot(
-            iterations, _moving_average(values, window), color="C0", linewidth=1.8, label=f"{window}-iteration mean"
-        )
-        ax.set_xlabel("PPO iteration (2048 robot steps each)")
+    fig, axes = plt.subplots(1, 3, figsize=(14, 3.6), dpi=110)
+    hours = [w / 3600 for w in wall]
+    panels = (
+        (axes[0], iterations, reward, "mean episode return", "PPO iteration"),
+        (axes[1], iterations, success, "success rate", "PPO iteration"),
+        (axes[2], hours, success, "success rate", "wall-clock time, h"),
+    )
+    for ax, x, values, label, x_label in panels:
+        ax.plot(x, values, color="0.75", linewidth=0.8, label="per iteration")
+        ax.plot(x, _moving_average(values, window), color="C0", linewidth=1.8, label=f"{window}-iteration mean")
+        ax.set_xlabel(x_label)
         ax.set_ylabel(label)
         ax.grid(alpha=0.3)
-    axes[1].set_ylim(-0.02, 1.02)
+    for ax in axes[1:]:
+        ax.set_ylim(-0.02, 1.02)
     axes[1].legend(fontsize=8, loc="upper left")
     fig.suptitle(
         title or f"{Path(run_dir).name}: {len(rows)} iterations, {seconds / 3600:.2f} h of collection + learning"

@@ -23,7 +23,7 @@ from pedsimkit._atomic import atomic_write
 from pedsimkit.envs.actions import DISCRETE_ACTIONS
 from pedsimkit.errors import ConfigError, DataError
 from pedsimkit.policies.config import TrainConfig
-from pedsimkit.policies.rsl import MapNavModel, load_checkpoint_dict
+from pedsimkit.policies.rsl import MapNavModel, load_checkpoint_dict, resolve_class
 from pedsimkit.policies.trainer import build_rsl_config
 
 __all__ = ["ExportedPolicy", "LoadedPolicy", "load_policy", "write_policy_file"]
@@ -75,16 +75,22 @@ class LoadedPolicy:
         self.device = torch.device(device)
         self.groups = self.config.observation_groups
         self.discrete = self.config.policy.variant in ("psd", "sd")
-        dummy = TensorDict({k: torch.zeros((1, *self.shapes[k])) for k in self.groups}, batch_size=[1])
+        self.critic_groups = self.config.critic_groups
+        missing = [k for k in self.config.training_groups if k not in self.shapes]
+        if missing:
+            raise DataError(f"{path}: checkpoint metadata has no observation shape for {missing}")
+        dummy = TensorDict(
+            {k: torch.zeros((1, *self.shapes[k])) for k in self.config.training_groups}, batch_size=[1]
+        )
         rsl = build_rsl_config(self.config, num_agents=1)
         obs_groups = rsl["obs_groups"]
         actor_cfg = {k: v for k, v in rsl["actor"].items() if k != "class_name"}
-        critic_cfg = {k: v for k, v in rsl["critic"].items() if k != "class_name"}
         self.actor = MapNavModel(dummy, obs_groups, "actor", 1 if self.discrete else 2, **actor_cfg)
         self._load(self.actor, data["actor_state_dict"], path, "actor")
-        self.critic: MapNavModel | None = None
+        self.critic: nn.Module | None = None
         if "critic_state_dict" in data:
-            self.critic = MapNavModel(dummy, obs_groups, "critic", 1, **critic_cfg)
+            critic_class, critic_cfg = resolve_class(dict(rsl["critic"]))
+            self.critic = critic_class(dummy, obs_groups, "critic", 1, **critic_cfg)
             self._load(self.critic, data["critic_state_dict"], path, "critic")
         self.iteration = int(data.get("iter", 0))
 
@@ -131,8 +137,14 @@ class LoadedPolicy:
         else:
             out["mean"] = dist.mean.cpu().numpy().astype(np.float64)  # type: ignore[union-attr]
             out["std"] = dist.std.cpu().numpy().astype(np.float64)  # type: ignore[union-attr]
-        if self.critic is not None:
-            out["value"] = self.critic(obs).cpu().numpy()[:, 0].astype(np.float64)
+        # A privileged critic reads the crowd-state vector, which evaluation environments do not compute.
+        if self.critic is not None and all(k in observation for k in self.critic_groups):
+            critic_obs = TensorDict(
+                {k: torch.as_tensor(np.asarray(observation[k]), dtype=torch.float32) for k in self.critic_groups},
+                batch_size=[len(observation[self.critic_groups[0]])],
+                device=self.device,
+            )
+            out["value"] = self.critic(critic_obs).cpu().numpy()[:, 0].astype(np.float64)
         return out
 
     def commands(self, actions: NDArray[np.float64]) -> NDArray[np.float64]:

@@ -28,9 +28,11 @@ from numpy.typing import NDArray
 from pydantic import BaseModel, ConfigDict, Field
 from tensordict import TensorDict
 from torch import nn
+from tqdm import tqdm
 
 from pedsimkit.envs.actions import nearest_discrete_action
 from pedsimkit.errors import ConfigError
+from pedsimkit.policies.distributed import average_gradients
 
 if TYPE_CHECKING:
     from pedsimkit.envs.batched import CrowdNavVecEnv
@@ -43,6 +45,7 @@ __all__ = [
     "merge_demonstrations",
     "pretrain",
     "require_unicycle",
+    "truncate_demonstrations",
 ]
 
 
@@ -99,6 +102,19 @@ def merge_demonstrations(first: Demonstrations, second: Demonstrations) -> Demon
         returns=np.concatenate([first.returns, second.returns]),
         success_rate=sum(r * n for r, n in rates) / total if total else math.nan,
         episodes=total,
+    )
+
+
+def truncate_demonstrations(demos: Demonstrations, count: int) -> Demonstrations:
+    """The first ``count`` transitions (data-parallel ranks clone on sets of one size)."""
+    if count >= len(demos.returns):
+        return demos
+    return Demonstrations(
+        observations={k: v[:count] for k, v in demos.observations.items()},
+        actions=demos.actions[:count],
+        returns=demos.returns[:count],
+        success_rate=demos.success_rate,
+        episodes=demos.episodes,
     )
 
 
@@ -224,10 +240,12 @@ def pretrain(
     generator: torch.Generator,
     epochs: int | None = None,
     new_from: int = 0,
+    progress: str | None = None,
 ) -> PretrainResult:
     """Fit ``actor`` (and ``critic``) to ``demos`` in place for ``epochs`` (default
     ``config.epochs``); see the module docstring. The goal normaliser is updated with the
-    demonstrations from index ``new_from`` on (the ones it has not seen)."""
+    demonstrations from index ``new_from`` on (the ones it has not seen). ``progress``: the label of
+    a progress bar over the mini-batches (accuracy, ETA), or None for none."""
     start = time.time()
     n = len(demos.returns)
     epochs = config.epochs if epochs is None else epochs
@@ -257,6 +275,9 @@ def pretrain(
     actions = torch.from_numpy(demos.actions).to(device)
     returns = torch.from_numpy(demos.returns).to(device)
     history: list[dict[str, float]] = []
+    bar = tqdm(
+        total=epochs * math.ceil(n / config.batch_size), desc=progress, unit="batch", disable=progress is None
+    )
     for epoch in range(epochs):
         order = torch.randperm(n, generator=generator)
         totals = {"actor_loss": 0.0, "accuracy": 0.0, "critic_loss": 0.0}
@@ -282,7 +303,12 @@ def pretrain(
                     totals["critic_loss"] += critic_loss.item()
             optimizer.zero_grad()
             loss.backward()
+            average_gradients(params)  # data-parallel ranks: one step on the mean gradient
             optimizer.step()
             batches += 1
+            bar.update()
+            if batches % 50 == 0:
+                bar.set_postfix(epoch=epoch, accuracy=f"{totals['accuracy'] / batches:.3f}")
         history.append({"epoch": float(epoch), **{k: v / max(batches, 1) for k, v in totals.items()}})
+    bar.close()
     return PretrainResult(history, time.time() - start)

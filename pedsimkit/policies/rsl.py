@@ -18,6 +18,7 @@ from __future__ import annotations
 import collections
 import contextlib
 import io
+import pickle
 import statistics
 import time
 from collections.abc import Callable
@@ -29,16 +30,24 @@ from rsl_rl.algorithms import PPO
 from rsl_rl.models import MLPModel
 from rsl_rl.modules.distribution import Distribution
 from rsl_rl.runners import OnPolicyRunner
-from rsl_rl.utils import check_nan
+from rsl_rl.utils import check_nan, resolve_class
 from tensordict import TensorDict
 from torch import nn
 from torch.distributions import Categorical
 
 from pedsimkit._atomic import atomic_write
+from pedsimkit._inputs import check_input_file
 from pedsimkit.errors import DataError
 from pedsimkit.policies.network import MapEncoder, NetworkConfig
 
-__all__ = ["CategoricalDistribution", "MapNavModel", "NavRunner", "SplitLRPPO", "load_checkpoint_dict"]
+__all__ = [
+    "CategoricalDistribution",
+    "MapNavModel",
+    "NavRunner",
+    "SplitLRPPO",
+    "load_checkpoint_dict",
+    "resolve_class",
+]
 
 
 class CategoricalDistribution(Distribution):
@@ -209,6 +218,10 @@ class SplitLRPPO(PPO):
         self.critic_learning_rate = critic_learning_rate
 
 
+MAX_CHECKPOINT_BYTES = 4 << 30
+"""Largest checkpoint read (4 GiB; pedsimkit's are a few MB)."""
+
+
 def load_checkpoint_dict(path: str | Path, map_location: str | torch.device = "cpu") -> dict[str, Any]:
     """Load a checkpoint with ``weights_only=True`` (no arbitrary unpickling).
 
@@ -216,15 +229,25 @@ def load_checkpoint_dict(path: str | Path, map_location: str | torch.device = "c
         DataError: missing, truncated, corrupt or not a pedsimkit checkpoint (names the file).
     """
     path = Path(path)
-    if not path.is_file():
-        raise DataError(f"{path}: checkpoint not found")
+    check_input_file(path, "checkpoint", MAX_CHECKPOINT_BYTES)  # not a FIFO, a device or a 100 GB file
     try:
         data = torch.load(path, map_location=map_location, weights_only=True)
     except Exception as exc:
+        if isinstance(exc, pickle.UnpicklingError) and "weights only" in str(exc).lower():
+            # Not torch's advice to load with weights_only=False: that would run whatever the file holds.
+            raise DataError(
+                f"{path}: refused: holds Python objects other than tensors, numbers and strings "
+                "(pedsimkit never unpickles code from a checkpoint; re-create it with pedsimkit)"
+            ) from None
         first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
         raise DataError(f"{path}: not a readable checkpoint ({type(exc).__name__}: {first[:200]})") from None
     if not isinstance(data, dict) or "actor_state_dict" not in data:
         raise DataError(f"{path}: not a pedsimkit checkpoint (no actor_state_dict)")
+    iteration = data.get("iter", 0)
+    if isinstance(iteration, bool) or not isinstance(iteration, int) or iteration < 0:
+        raise DataError(f"{path}: damaged checkpoint: 'iter' is {iteration!r}, not an iteration number")
+    if not isinstance(data.get("infos") or {}, dict):
+        raise DataError(f"{path}: damaged checkpoint: 'infos' is a {type(data['infos']).__name__}, not a mapping")
     return data
 
 
@@ -249,6 +272,35 @@ class NavRunner(OnPolicyRunner):
         # rsl-rl prints the model summaries; keep them out of the user's terminal.
         with contextlib.redirect_stdout(io.StringIO()):
             super().__init__(env, train_cfg, log_dir=log_dir, device=device)
+        if not train_cfg.get("store_code_state", False):
+            # rsl-rl writes git/<repo>.diff of the working tree into the log directory; opt-in only
+            # (logging.git_diff), since a shared run directory would publish uncommitted work.
+            self.logger._store_code_state = list  # type: ignore[method-assign]  # returns no files
+
+    def _configure_multi_gpu(self) -> None:
+        """Data-parallel set-up under ``torchrun`` (``WORLD_SIZE`` > 1): gloo on CPU, NCCL on CUDA.
+
+        rsl-rl's own set-up assumes NCCL and ``cuda:LOCAL_RANK``; the rest of rsl-rl's distributed
+        code (parameter broadcast, bucketed gradient all-reduce, the normalisers' all-reduce) is
+        backend-agnostic, so only the process group and the device check differ here. The ranks come
+        from :func:`pedsimkit.policies.distributed.process_ranks` (validated environment variables).
+        """
+        from pedsimkit.policies.distributed import init_process_group, process_ranks
+
+        ranks = process_ranks()
+        self.gpu_world_size = ranks.world_size
+        self.is_distributed = ranks.world_size > 1
+        self.gpu_local_rank = ranks.local_rank
+        self.gpu_global_rank = ranks.rank
+        if not self.is_distributed:
+            self.cfg["multi_gpu"] = None
+            return
+        self.cfg["multi_gpu"] = {
+            "global_rank": ranks.rank,
+            "local_rank": ranks.local_rank,
+            "world_size": ranks.world_size,
+        }
+        init_process_group(self.device, ranks)
 
     def save(self, path: str, infos: dict[str, Any] | None = None) -> None:
         """Write the checkpoint to a temporary sibling, fsync, then rename: never a half-written file."""
@@ -282,6 +334,7 @@ class NavRunner(OnPolicyRunner):
         rollout_threads: int | None = None,
         learn_threads: int | None = None,
         critic_only_iterations: int = 0,
+        on_update: Callable[[NavRunner, int], None] | None = None,
     ) -> None:
         """rsl-rl's learn loop up to ``total_iterations``, with checkpoints ``model_<it>.pt`` every
         ``save_interval`` iterations and after the last.
@@ -292,6 +345,9 @@ class NavRunner(OnPolicyRunner):
 
         A resumed runner (:meth:`load`) continues at the iteration after its checkpoint, so a run
         killed and resumed ends at the same total as one that never stopped.
+
+        ``on_iteration(it, stats)`` runs on rank 0 only (logging); ``on_update(runner, it)`` runs on
+        every rank right after each update (e.g. to compare the ranks' parameters).
         """
         from tqdm import tqdm
 
@@ -362,6 +418,8 @@ class NavRunner(OnPolicyRunner):
                 "episodes": float(len(successes)),
             }
             bar.set_postfix(reward=f"{mean_reward:.1f}", success=f"{success:.2f}")
+            if on_update is not None:
+                on_update(self, it)
             if on_iteration is not None and is_main:
                 on_iteration(it, stats)
             if is_main and (it % save_interval == 0 or it == total_it - 1):

@@ -13,9 +13,9 @@ from __future__ import annotations
 
 import csv
 import math
-import os
 import re
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -24,20 +24,37 @@ import torch
 import yaml
 
 from pedsimkit._atomic import atomic_write_text
+from pedsimkit._inputs import MAX_CONFIG_BYTES, MAX_METRICS_BYTES, load_yaml_file, read_input_text
+from pedsimkit._runlock import run_directory_locked
 from pedsimkit.envs.config import DEFAULT_SENSORS
 from pedsimkit.errors import ConfigError, DataError
 from pedsimkit.policies.config import TrainConfig
+from pedsimkit.policies.distributed import (
+    Ranks,
+    barrier,
+    global_min,
+    global_sum,
+    init_process_group,
+    process_ranks,
+    rank_device,
+    share_of,
+)
 
 __all__ = ["TrainResult", "build_rsl_config", "latest_checkpoint", "train"]
 
 CHECKPOINT_PATTERN = re.compile(r"^model_(\d+)\.pt$")
+PRIVILEGED_SENSOR = "crowd-state"
+"""The sensor whose ``crowd_state`` vector a privileged critic reads."""
 
 
 def env_config_for(config: TrainConfig) -> Any:
-    """The env config of a run: the variant's sensors only (PPO-SD computes no pedestrian map)."""
+    """The env config of a run: the variant's sensors only (PPO-SD computes no pedestrian map), plus
+    the ``crowd-state`` sensor when the critic is privileged."""
     env = config.env.model_copy(deep=True)
     if env.sensors == DEFAULT_SENSORS and "ped_map" not in config.observation_groups:
         env.sensors = {k: v for k, v in env.sensors.items() if k != "ped-map"}
+    if config.policy.critic == "privileged" and PRIVILEGED_SENSOR not in env.sensors:
+        env.sensors = {**env.sensors, PRIVILEGED_SENSOR: dict(config.policy.critic_state)}
     env.seed = config.seed
     return env
 
@@ -69,27 +86,39 @@ def _pretrain_from_expert(
     """Behaviour cloning before PPO (:mod:`pedsimkit.policies.pretrain`); writes ``pretrain.csv``
     and ``pretrained.pt`` (the cloned networks, a checkpoint ``evaluate`` reads) into the run directory."""
     from pedsimkit.envs.batched import CrowdNavVecEnv
-    from pedsimkit.policies.pretrain import collect_demonstrations, greedy_student, merge_demonstrations, pretrain
+    from pedsimkit.policies.pretrain import (
+        collect_demonstrations,
+        greedy_student,
+        merge_demonstrations,
+        pretrain,
+        truncate_demonstrations,
+    )
 
     settings = config.pretrain
     demo_config = env_config.model_copy(deep=True)
     demo_config.seed = env_config.seed + settings.seed_offset
     discrete = config.policy.variant in ("psd", "sd")
+    ranks = process_ranks()
+    # split: the ranks share the demonstrations out; every rank keeps the same number, so their
+    # cloning steps (and gradient all-reduces) pair up.
+    split = ranks.world_size if config.runner.rank_environments == "split" else 1
     started = time.time()
     demos = collect_demonstrations(
         CrowdNavVecEnv(demo_config),
         expert,
-        config.observation_groups,
-        settings.transitions,
+        config.training_groups,
+        math.ceil(settings.transitions / split),
         discrete,
         config.algorithm.gamma,
         config.algorithm.reward_scale,
     )
+    demos = truncate_demonstrations(demos, global_min(len(demos.returns)))
     collect_s = time.time() - started
     generator = torch.Generator().manual_seed(demo_config.seed)
     device = torch.device(runner.device)
     actor, critic = runner.alg.actor, runner.alg.critic
-    result = pretrain(actor, critic, demos, settings, discrete, device, generator)
+    label = "clone" if show_progress and config.logging.progress_bar and run_dir is not None else None
+    result = pretrain(actor, critic, demos, settings, discrete, device, generator, progress=label)
     rows = ["round,epoch,actor_loss,accuracy,critic_loss,demo_success_rate"]
 
     def add_rows(round_index: int, epochs: list[dict[str, float]], success: float) -> None:
@@ -110,19 +139,29 @@ def _pretrain_from_expert(
         fresh = collect_demonstrations(
             CrowdNavVecEnv(round_config),
             expert,
-            config.observation_groups,
-            settings.dagger_transitions,
+            config.training_groups,
+            math.ceil(settings.dagger_transitions / split),
             discrete,
             config.algorithm.gamma,
             config.algorithm.reward_scale,
             student=student,
         )
+        fresh = truncate_demonstrations(fresh, global_min(len(fresh.returns)))
         collect_s += time.time() - started
         student_success = fresh.success_rate
         seen = len(demos.returns)
         demos = merge_demonstrations(demos, fresh)
         step = pretrain(
-            actor, critic, demos, settings, discrete, device, generator, epochs=settings.dagger_epochs, new_from=seen
+            actor,
+            critic,
+            demos,
+            settings,
+            discrete,
+            device,
+            generator,
+            epochs=settings.dagger_epochs,
+            new_from=seen,
+            progress=None if label is None else f"DAgger {round_index}/{settings.dagger_rounds}",
         )
         result.seconds += step.seconds
         result.epochs = step.epochs
@@ -162,6 +201,15 @@ def build_rsl_config(config: TrainConfig, num_agents: int) -> dict[str, Any]:
         "activation": policy.network.activation,
         "obs_normalization": policy.goal_normalization,
     }
+    critic: dict[str, Any] = dict(model)
+    if policy.critic == "privileged":
+        # An MLP over the normalised crowd-state vector: no conv trunk, a fraction of the update cost.
+        critic = {
+            "class_name": "rsl_rl.models:MLPModel",
+            "hidden_dims": list(policy.critic_hidden_dims),
+            "activation": "elu",
+            "obs_normalization": True,
+        }
     algorithm: dict[str, Any] = {
         "class_name": "pedsimkit.policies.rsl:SplitLRPPO" if algo.critic_learning_rate is not None else "PPO",
         "learning_rate": algo.learning_rate,
@@ -182,12 +230,13 @@ def build_rsl_config(config: TrainConfig, num_agents: int) -> dict[str, Any]:
     return {
         "num_steps_per_env": config.num_steps_per_env(num_agents),
         "save_interval": config.runner.save_interval,
-        "obs_groups": {"actor": groups, "critic": groups},
+        "obs_groups": {"actor": groups, "critic": config.critic_groups},
         "algorithm": algorithm,
         "actor": {**model, "distribution_cfg": distribution},
-        "critic": dict(model),
+        "critic": critic,
         "logger": "tensorboard",
         "check_for_nan": True,
+        "store_code_state": config.logging.git_diff,  # rsl-rl's git/<repo>.diff: opt-in (NavRunner)
     }
 
 
@@ -254,20 +303,54 @@ def _record_episode(recorder: Any, runner: Any, iteration: int, checkpoint_dir: 
     recorder.set_iteration(None)
 
 
-def _rank() -> tuple[int, int, int]:
-    return int(os.getenv("WORLD_SIZE", "1")), int(os.getenv("RANK", "0")), int(os.getenv("LOCAL_RANK", "0"))
+def _last_wall_clock(rows: str) -> float:
+    """``wall_s`` of the last of ``rows`` (metrics.csv lines), 0 when absent (files from before it existed)."""
+    lines = rows.strip().splitlines()
+    if not lines:
+        return 0.0
+    fields = lines[-1].split(",")
+    try:
+        return float(fields[6]) if len(fields) > 6 else 0.0
+    except ValueError:
+        return 0.0
 
 
+def rank_env_config(env_config: Any, mode: str, ranks: Ranks) -> Any:
+    """This rank's environments: all of them (``copy``) or its share of every group (``split``).
+
+    Raises:
+        ConfigError: with ``split``, a rank would get no environment at all.
+    """
+    if ranks.world_size == 1 or mode == "copy":
+        return env_config
+    groups = []
+    for group in env_config.groups:
+        count = share_of(group.count, ranks)
+        if count:
+            groups.append(group.model_copy(update={"count": count}))
+    if not groups:
+        raise ConfigError(
+            f"runner.rank_environments: split leaves rank {ranks.rank} of {ranks.world_size} without an environment "
+            f"({env_config.num_envs} in the config); use fewer ranks, more environments, or copy"
+        )
+    return env_config.model_copy(update={"groups": groups})
+
+
+@run_directory_locked(is_writer=lambda: process_ranks().rank == 0)  # a second writer is refused (_runlock.py)
 def train(
     config: TrainConfig,
     run_dir: str | Path,
     resume: bool = False,
     show_progress: bool = True,
+    on_update: Callable[[Any, int], None] | None = None,
 ) -> TrainResult:
     """Train (or resume) a run; see the module docstring for what the run directory holds.
 
-    Under ``torchrun`` every rank builds its own environment copy (seeded ``seed + rank``) on
-    ``cuda:LOCAL_RANK``; rsl-rl all-reduces the gradients and only rank 0 writes files.
+    Under ``torchrun`` (:mod:`pedsimkit.policies.distributed`) every rank builds its share of the
+    environments (``runner.rank_environments``, seeded ``seed + rank``) on the CPU or on
+    ``cuda:LOCAL_RANK``; gradients are averaged over the ranks (gloo on CPU, NCCL on CUDA) and only
+    rank 0 writes files. ``on_update(runner, iteration)`` is called on every rank after each PPO
+    update.
 
     Raises:
         ConfigError: the run directory already has checkpoints and ``resume`` is False, or a
@@ -277,10 +360,14 @@ def train(
     from pedsimkit.envs.rsl_vecenv import RslRlNavEnv
     from pedsimkit.policies.rsl import NavRunner
 
-    world_size, rank, local_rank = _rank()
-    device = config.device
-    if world_size > 1:
-        device = f"cuda:{local_rank}"
+    run_started = time.time()  # metrics.csv's wall_s counts pretraining too
+    ranks = process_ranks()
+    rank = ranks.rank
+    device = rank_device(config.device, ranks)
+    if ranks.world_size > 1:
+        # Not numba.set_num_threads: under its OpenMP layer that call makes torch's convolutions
+        # ~10x slower (measured). Training scenes are below the ORCA kernel's parallel threshold.
+        init_process_group(device, ranks)
     run_dir = Path(run_dir)
     expert = _expert_policy(config)  # a bad expert fails before anything is written
     checkpoint_dir = run_dir / "checkpoints"
@@ -295,7 +382,9 @@ def train(
         checkpoint_dir.mkdir(parents=True, exist_ok=True)
         if resume and saved_config.is_file():
             # What may change on resume: the total iterations and where the logs go.
-            previous = yaml.safe_load(saved_config.read_text())
+            previous = load_yaml_file(saved_config, "saved run config", MAX_CONFIG_BYTES, DataError)
+            if not isinstance(previous, dict) or not isinstance(previous.get("runner", {}), dict):
+                raise DataError(f"{saved_config}: damaged (not a run config); restore it or use another --run-dir")
             previous.get("runner", {}).pop("iterations", None)
             previous.pop("logging", None)
             current = {k: v for k, v in resolved.items() if k != "logging"}
@@ -305,10 +394,12 @@ def train(
         atomic_write_text(saved_config, yaml.safe_dump(resolved, sort_keys=False))
     seed = config.seed + rank
     torch.manual_seed(seed)
-    env_config = env_config_for(config)
+    env_config = rank_env_config(env_config_for(config), config.runner.rank_environments, ranks)
     env_config.seed = seed
     env = RslRlNavEnv(env_config, device=device, reward_scale=config.algorithm.reward_scale)
-    rsl_cfg = build_rsl_config(config, env.num_envs)
+    # split: one update sees transitions_per_update over all ranks; copy: on every rank.
+    robots = global_sum(env.num_envs) if config.runner.rank_environments == "split" else env.num_envs
+    rsl_cfg = build_rsl_config(config, robots)
     runner = NavRunner(
         env,
         rsl_cfg,
@@ -329,17 +420,19 @@ def train(
         finally:
             torch.set_num_threads(default_threads)
     metrics_path = run_dir / "metrics.csv"
-    header = "iteration,mean_reward,success_rate,episodes,collect_s,learn_s\n"
+    header = "iteration,mean_reward,success_rate,episodes,collect_s,learn_s,wall_s\n"
+    wall_offset = 0.0  # a resumed run's clock continues from its last kept row
     if rank == 0:
         kept = ""
         if resume and metrics_path.exists():
             # Iterations after the checkpoint are done again: drop their rows, keep the earlier ones.
-            lines = metrics_path.read_text().splitlines(keepends=True)[1:]
+            lines = read_input_text(metrics_path, "metrics file", MAX_METRICS_BYTES).splitlines(keepends=True)[1:]
             kept = "".join(
                 line
                 for line in lines
                 if line.split(",", 1)[0].isdigit() and int(line.split(",", 1)[0]) < runner.next_iteration
             )
+            wall_offset = _last_wall_clock(kept)
         atomic_write_text(metrics_path, header + kept)
     last = {"success": math.nan, "reward": math.nan}
     recorder = _training_recorder(config, resume) if rank == 0 else None
@@ -360,6 +453,7 @@ def train(
                     int(stats["episodes"]),
                     f"{stats['collect_s']:.3f}",
                     f"{stats['learn_s']:.3f}",
+                    f"{wall_offset + time.time() - run_started:.1f}",
                 ]
             )
         if it % config.runner.save_interval == 0:
@@ -375,10 +469,12 @@ def train(
             rollout_threads=config.runner.rollout_threads,
             learn_threads=config.runner.learn_threads,
             critic_only_iterations=config.pretrain.critic_only_iterations if config.pretrain.expert else 0,
+            on_update=on_update,
         )
     finally:
         if recorder is not None:
             recorder.close()
+    barrier()  # rank 0 writes the last checkpoint after the last update
     final = latest_checkpoint(checkpoint_dir)
     if final is None:
         raise DataError(f"{checkpoint_dir}: training wrote no checkpoint")
@@ -388,6 +484,7 @@ def train(
         from pedsimkit.policies.ppo_policy import write_policy_file
 
         write_policy_file(final, policy_path)
+    barrier()
     return TrainResult(
         run_dir, policy_path, final, config.runner.iterations, float(last["success"]), float(last["reward"])
     )

@@ -9,9 +9,10 @@ from pedsimkit.core.sensor import Sensor
 from pedsimkit.sensors.goal import TargetPose
 from pedsimkit.sensors.laser import Laser
 from pedsimkit.sensors.ped_map import PedestrianMap
+from pedsimkit.sensors.privileged import CrowdState
 from pedsimkit.sensors.sensor_map import SensorMap
 
 
 @hookimpl
 def pedsimkit_sensors() -> Sequence[type[Sensor]]:
-    return [Laser, SensorMap, PedestrianMap, TargetPose]
+    return [Laser, SensorMap, PedestrianMap, TargetPose, CrowdState]
