@@ -26,7 +26,7 @@ Writing one::
 
 and register it from a module named in your distribution's ``pedsimkit`` entry-point group::
 
-    from pedsimkit.hookspecs import hookimpl
+    from pedsimkit.core.hookspecs import hookimpl
 
     @hookimpl
     def pedsimkit_behaviors():

@@ -2,7 +2,7 @@
 
 Same generator state, same scene. Defaults follow the paper and, where it is silent, the authors'
 own simulator (DRL-Navigation/img_env): an 11 m x 11 m walled room, robot starts and targets in
-[2.5, 8.5]^2, obstacles in [1.5, 9.5]^2, circle radius in [1.8, 3.2] m (docs/scenarios.md).
+[2.5, 8.5]^2, obstacles in [1.5, 9.5]^2, circle radius in [1.8, 3.2] m (docs/scenario-format.md, "Generated scenarios").
 
 Built-in scenarios: ``random``, ``circular``, ``robots-circular``, ``corridor``, ``empty``.
 """
