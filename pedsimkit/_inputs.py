@@ -1,0 +1,261 @@
+"""Reading what a user hands pedsimkit: regular files only, bounded sizes, bounded nesting.
+
+Every reader here checks before it reads: a FIFO would block forever, ``/dev/urandom`` never
+ends, a 5 MB YAML file keeps PyYAML busy for a minute, and nesting a few thousand levels deep
+exhausts Python's recursion limit. Each refusal is one line naming the file and what is wrong.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import stat
+import zipfile
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from pedsimkit.errors import ConfigError, DataError, PedsimkitError
+
+__all__ = [
+    "MAX_CONFIG_BYTES",
+    "MAX_JSON_DEPTH",
+    "MAX_METRICS_BYTES",
+    "MAX_SCENARIO_BYTES",
+    "MAX_YAML_DEPTH",
+    "check_input_file",
+    "check_npz",
+    "format_bytes",
+    "load_json_text",
+    "load_yaml_file",
+    "load_yaml_text",
+    "read_input_bytes",
+    "read_input_text",
+]
+
+MAX_CONFIG_BYTES = 1 << 20
+"""Largest training config (1 MiB; the shipped ones are under 4 KiB)."""
+MAX_SCENARIO_BYTES = 8 << 20
+"""Largest scenario file (8 MiB: about 100 000 pedestrians written one per line)."""
+MAX_METRICS_BYTES = 256 << 20
+"""Largest metrics.csv read (a row is about 50 bytes: millions of iterations)."""
+MAX_YAML_DEPTH = 64
+"""Deepest nesting of mappings and sequences in a YAML file (scenarios need 5)."""
+MAX_JSON_DEPTH = 64
+"""Deepest nesting of objects and arrays in JSON metadata."""
+
+ErrorType = type[PedsimkitError]
+
+
+def format_bytes(count: float) -> str:
+    """``17.5 TiB``, ``3.0 MiB``, ``512 B``: a byte count for a message."""
+    for unit in ("B", "KiB", "MiB", "GiB", "TiB", "PiB"):
+        if abs(count) < 1024 or unit == "PiB":
+            return f"{count:.0f} {unit}" if unit == "B" else f"{count:.1f} {unit}"
+        count /= 1024
+    raise AssertionError("unreachable")
+
+
+def check_input_file(path: str | Path, what: str, max_bytes: int | None = None, error: ErrorType = DataError) -> int:
+    """Refuse anything but an existing regular file of at most ``max_bytes``; return its size in bytes.
+
+    Raises:
+        ``error`` (default :class:`DataError`): missing, a directory, a FIFO/device/socket, too large.
+    """
+    path = Path(path)
+    try:
+        info = os.stat(path)  # stat never blocks, even on a FIFO
+    except OSError as exc:
+        raise error(f"{path}: cannot read {what}: {exc.strerror or exc}") from None
+    if stat.S_ISDIR(info.st_mode):
+        raise error(f"{path}: is a directory, not a {what}")
+    if not stat.S_ISREG(info.st_mode):
+        raise error(f"{path}: not a regular file (a FIFO, device or socket); a {what} must be one")
+    if max_bytes is not None and info.st_size > max_bytes:
+        raise error(f"{path}: {format_bytes(info.st_size)} is larger than a {what} may be ({format_bytes(max_bytes)})")
+    return info.st_size
+
+
+def read_input_bytes(path: str | Path, what: str, max_bytes: int, error: ErrorType = DataError) -> bytes:
+    """The whole content of a regular file of at most ``max_bytes`` (checked before and while reading)."""
+    path = Path(path)
+    check_input_file(path, what, max_bytes, error)
+    try:
+        # O_NONBLOCK: if the path was swapped for a FIFO since the check, open must not wait for a writer.
+        fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0))
+        with os.fdopen(fd, "rb") as handle:
+            if not stat.S_ISREG(os.fstat(handle.fileno()).st_mode):
+                raise error(f"{path}: not a regular file (a FIFO, device or socket); a {what} must be one")
+            data = handle.read(max_bytes + 1)
+    except OSError as exc:
+        raise error(f"{path}: cannot read {what}: {exc.strerror or exc}") from None
+    if len(data) > max_bytes:
+        raise error(f"{path}: larger than a {what} may be ({format_bytes(max_bytes)})")
+    return data
+
+
+def read_input_text(path: str | Path, what: str, max_bytes: int, error: ErrorType = DataError) -> str:
+    """:func:`read_input_bytes` decoded as UTF-8."""
+    try:
+        return read_input_bytes(path, what, max_bytes, error).decode("utf-8")
+    except UnicodeDecodeError:
+        raise error(f"{path}: not a text (UTF-8) file") from None
+
+
+_BaseLoader: Any = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
+
+
+class _NoDuplicateKeys:
+    """Mixed into a safe loader: a mapping with a key twice is an error, not "the last one wins"."""
+
+    def construct_mapping(self, node: yaml.MappingNode, deep: bool = False) -> dict[Any, Any]:
+        seen: set[Any] = set()
+        for key_node, _ in node.value:
+            if key_node.tag == "tag:yaml.org,2002:merge":
+                continue
+            key = self.construct_object(key_node, deep=True)  # type: ignore[attr-defined]
+            try:
+                duplicate = key in seen
+                seen.add(key)
+            except TypeError:  # an unhashable key; the base class reports it
+                continue
+            if duplicate:
+                raise yaml.constructor.ConstructorError(
+                    None, None, f"duplicate key {key!r} (the last would win silently)", key_node.start_mark
+                )
+        mapping: dict[Any, Any] = super().construct_mapping(node, deep=deep)  # type: ignore[misc]
+        return mapping
+
+
+class _StrictLoader(_NoDuplicateKeys, _BaseLoader):  # type: ignore[misc]
+    """``yaml.safe_load``'s loader (libyaml when installed) that refuses duplicate keys."""
+
+
+class _PureStrictLoader(_NoDuplicateKeys, yaml.SafeLoader):
+    """The same with PyYAML's own parser, whose error messages the documentation quotes."""
+
+
+def _yaml_error(source: str, exc: yaml.YAMLError, error: ErrorType) -> PedsimkitError:
+    mark = getattr(exc, "problem_mark", None)
+    where = f" at line {mark.line + 1}" if mark is not None else ""
+    problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]
+    return error(f"{source}: invalid YAML{where}: {problem}")
+
+
+def load_yaml_text(text: str, source: str, error: ErrorType = ConfigError, max_depth: int = MAX_YAML_DEPTH) -> Any:
+    """``yaml.safe_load`` with nesting at most ``max_depth`` deep and no duplicate keys.
+
+    The nesting is measured on libyaml's event stream first (iterative, no recursion), so a
+    crafted file fails with a message rather than a ``RecursionError``.
+    """
+    try:
+        depth = 0
+        for event in yaml.parse(text, Loader=_BaseLoader):
+            if isinstance(event, yaml.CollectionStartEvent):
+                depth += 1
+                if depth > max_depth:
+                    line = event.start_mark.line + 1 if event.start_mark is not None else "?"
+                    raise error(f"{source}: nested deeper than {max_depth} levels at line {line}")
+            elif isinstance(event, yaml.CollectionEndEvent):
+                depth -= 1
+        return yaml.load(text, Loader=_StrictLoader)  # a SafeLoader subclass: no arbitrary objects
+    except yaml.YAMLError as exc:
+        problem = exc
+    except RecursionError:
+        raise error(f"{source}: nested too deeply") from None
+    if _BaseLoader is not yaml.SafeLoader:
+        # libyaml words its errors differently; PyYAML's parser gives the documented message.
+        try:
+            yaml.load(text, Loader=_PureStrictLoader)
+        except yaml.YAMLError as exc:
+            problem = exc
+        except RecursionError:
+            pass
+    raise _yaml_error(source, problem, error)
+
+
+def load_yaml_file(path: str | Path, what: str, max_bytes: int, error: ErrorType = ConfigError) -> Any:
+    """Read a YAML file (regular, at most ``max_bytes``) with :func:`load_yaml_text`."""
+    return load_yaml_text(read_input_text(path, what, max_bytes, error), str(path), error)
+
+
+def _depth(value: Any) -> int:
+    """Nesting depth of decoded JSON, iteratively (a list of lists is 2)."""
+    deepest, stack = 0, [(value, 1)]
+    while stack:
+        node, level = stack.pop()
+        if isinstance(node, dict):
+            node = list(node.values())
+        if isinstance(node, list):
+            deepest = max(deepest, level)
+            stack.extend((child, level + 1) for child in node)
+    return deepest
+
+
+def load_json_text(
+    text: str | bytes, source: str, error: ErrorType = DataError, max_depth: int = MAX_JSON_DEPTH
+) -> Any:
+    """``json.loads`` that reports bad syntax, non-standard numbers and deep nesting in one line."""
+
+    def refuse_constant(name: str) -> Any:
+        raise ValueError(f"{name} is not JSON")
+
+    try:
+        value = json.loads(text, parse_constant=refuse_constant)
+    except RecursionError:
+        raise error(f"{source}: JSON nested too deeply") from None
+    except (ValueError, UnicodeDecodeError) as exc:
+        raise error(f"{source}: invalid JSON: {str(exc).splitlines()[0]}") from None
+    if _depth(value) > max_depth:
+        raise error(f"{source}: JSON nested deeper than {max_depth} levels")
+    return value
+
+
+def check_npz(path: str | Path, what: str, max_bytes: int, error: ErrorType = DataError) -> dict[str, tuple[int, ...]]:
+    """Check an ``.npz`` from its zip directory and array headers alone, before numpy inflates it.
+
+    Every member must be an ``.npy`` whose header (shape x dtype) accounts for exactly the bytes the
+    zip says it holds, and all of them together must fit in ``max_bytes``: a 3 MB file cannot make
+    pedsimkit allocate 7 TiB (a crafted header) or inflate 4 GB (a zip bomb) before it is refused.
+
+    Returns:
+        {array name: shape}.
+    """
+    import numpy as np
+
+    path = Path(path)
+    check_input_file(path, what, None, error)
+    shapes: dict[str, tuple[int, ...]] = {}
+    total = 0
+    try:
+        with zipfile.ZipFile(path) as archive:
+            for member in archive.infolist():
+                name = member.filename.removesuffix(".npy")
+                if not member.filename.endswith(".npy"):
+                    raise error(f"{path}: {member.filename!r} is not an array (.npy) member of a {what}")
+                with archive.open(member) as handle:
+                    version = np.lib.format.read_magic(handle)
+                    if version == (1, 0):
+                        shape, _, dtype = np.lib.format.read_array_header_1_0(handle)
+                    else:
+                        shape, _, dtype = np.lib.format.read_array_header_2_0(handle)
+                    header = handle.tell() if hasattr(handle, "tell") else 0
+                if dtype.hasobject:
+                    raise error(f"{path}: {name}: holds Python objects; a {what} holds plain arrays only")
+                payload = math.prod(shape) * dtype.itemsize
+                if payload + header != member.file_size:
+                    raise error(
+                        f"{path}: {name}: the header claims {format_bytes(payload)} ({shape} {dtype}) but the "
+                        f"file holds {format_bytes(max(member.file_size - header, 0))}: damaged or crafted"
+                    )
+                total += member.file_size
+                shapes[name] = tuple(shape)
+    except (zipfile.BadZipFile, zipfile.LargeZipFile, EOFError, OSError, ValueError) as exc:
+        first = (str(exc).splitlines() or [""])[0]
+        raise error(f"{path}: not a readable .npz {what} ({type(exc).__name__}: {first})") from None
+    if total > max_bytes:
+        limit = format_bytes(max_bytes)
+        raise error(f"{path}: the arrays unpack to {format_bytes(total)}, more than a {what} may hold ({limit})")
+    return shapes
