@@ -59,7 +59,8 @@ def check_output_file(path: str | Path, option: str = "") -> Path:
         raise ConfigError(f"{label}: not a regular file (a device, FIFO or socket); pedsimkit replaces only files")
     parent = path.parent
     if not parent.exists():
-        raise ConfigError(f"{label}: the directory {parent} does not exist")
+        where = f"{option}: the directory {parent} of {path}" if option else f"{path}: the directory {parent}"
+        raise ConfigError(f"{where} does not exist")
     if not parent.is_dir():
         raise ConfigError(f"{label}: {parent} is not a directory")
     if not os.access(parent, os.W_OK | os.X_OK):

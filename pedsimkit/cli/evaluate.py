@@ -8,7 +8,7 @@ from pathlib import Path
 
 import typer
 
-from pedsimkit._atomic import atomic_write_text
+from pedsimkit._atomic import atomic_write_text, staged_path
 from pedsimkit.cli.common import parse_behavior_choice
 from pedsimkit.errors import ConfigError
 
@@ -86,7 +86,8 @@ class _Recording:
             from pedsimkit.viz import RecorderConfig, open_recorder
 
             if self.recorder is None:
-                self.recorder = open_recorder(self.rrd, RecorderConfig(envs=[0]))
+                # A temporary sibling, moved into place only when the whole command succeeded.
+                self.recorder = open_recorder(staged_path(self.rrd), RecorderConfig(envs=[0]))
             policy_info = None
             loaded = getattr(self.policy, "loaded", None)
             if loaded is not None and observation:
@@ -110,7 +111,7 @@ class _Recording:
         if self.png is not None and self.trace is not None:
             from pedsimkit.viz import save_trajectory_png
 
-            save_trajectory_png(self.trace, self.png)  # type: ignore[arg-type]
+            save_trajectory_png(self.trace, staged_path(self.png))  # type: ignore[arg-type]
             lines.append(f"wrote {self.png}")
         return lines
 

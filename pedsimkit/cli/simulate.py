@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import os
-import tempfile
 from collections.abc import Callable
 from pathlib import Path
 from typing import Annotated, Any
@@ -11,7 +9,8 @@ from typing import Annotated, Any
 import numpy as np
 import typer
 
-from pedsimkit._atomic import atomic_write_text
+from pedsimkit._atomic import atomic_write_text, staged_path
+from pedsimkit._limits import check_memory
 from pedsimkit.cli.common import parse_behavior_choice
 from pedsimkit.core.plugins import get_registry
 from pedsimkit.core.scenario_file import load_scenario_file
@@ -156,9 +155,10 @@ def simulate(
         step_dt = dt or 0.1
     if step_dt <= 0:
         raise ConfigError(f"--dt: must be positive, got {dt}")
-    for option, path in (("--rrd", rrd), ("--png", png)):
-        if path is not None and not path.parent.is_dir():
-            raise ConfigError(f"{option}: the directory {path.parent} of {path} does not exist")
+    # Output paths were checked before any work (cli/_guard.py); the rows are checked before allocating.
+    agents = len(scene.pedestrians) + len(scene.robots)
+    per_row = 32 + (150 if out is not None else 0) + (32 if png is not None else 0)  # array, CSV text, picture
+    check_memory("--steps", (steps + 1) * max(agents, 1) * per_row, f"{steps + 1} rows of {agents} agents")
     with _Visuals(rrd, png, f"simulate-{scene.name}-seed{seed}") as visuals:
         hook = visuals.on_step if visuals.active else None
         rows, summary, _ = run_simulation(scene, steps, step_dt, seed, policy, hook)
@@ -187,9 +187,7 @@ class _Visuals:
         if self.rrd is not None:
             from pedsimkit.viz import Recorder  # rerun loads only when asked for
 
-            fd, name = tempfile.mkstemp(prefix=f".{self.rrd.name}.", suffix=".tmp", dir=self.rrd.parent)
-            os.close(fd)
-            self._tmp = Path(name)
+            self._tmp = staged_path(self.rrd)  # moved into place when the whole command succeeded
             self._recorder = Recorder(self._tmp, recording_id=self.recording_id)
         return self
 
@@ -206,18 +204,11 @@ class _Visuals:
 
     def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: object) -> None:
         if self._recorder is not None:
-            self._recorder.close()
-            assert self._tmp is not None and self.rrd is not None
-            if exc_type is None:
-                from pedsimkit.viz.png import publish
-
-                publish(self._tmp, self.rrd)
-            else:
-                self._tmp.unlink(missing_ok=True)
+            self._recorder.close()  # the staged file is moved into place, or removed, with the command's outputs
         if exc_type is None and self._trace is not None and self.png is not None:
             from pedsimkit.viz import save_trajectory_png
 
-            save_trajectory_png(self._trace, self.png, title=self.recording_id)
+            save_trajectory_png(self._trace, staged_path(self.png), title=self.recording_id)
 
 
 def register(app: typer.Typer) -> None:

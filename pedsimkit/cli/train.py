@@ -90,7 +90,7 @@ def export(
 
     target = out_dir or checkpoint.parent
     outputs = current_outputs()
-    if outputs is not None:  # both files appear only once both were written and checked
+    if outputs is not None and out_dir is None:  # both files appear only once both were written and checked
         for suffix in (".ts", ".onnx"):
             outputs.file(target / f"{checkpoint.stem}{suffix}", "--out-dir")
     report = export_policy(checkpoint, target, samples=samples)

@@ -80,7 +80,8 @@ def export_policy(checkpoint: str | Path, out_dir: str | Path, samples: int = 25
     ts_path = out_dir / f"{stem}.ts"
     onnx_path = out_dir / f"{stem}.onnx"
     scripted = torch.jit.script(module)
-    atomic_write(ts_path, lambda tmp: torch.jit.save(scripted, str(tmp)))
+    # Inside a CLI command the files wait under temporary names until it succeeds: read them from there.
+    ts_written = atomic_write(ts_path, lambda tmp: torch.jit.save(scripted, str(tmp)))
     example = tuple(x[:2] for x in inputs)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
@@ -97,16 +98,16 @@ def export_policy(checkpoint: str | Path, out_dir: str | Path, samples: int = 25
                 dynamo=False,
             )
 
-        atomic_write(onnx_path, write_onnx)
+        onnx_written = atomic_write(onnx_path, write_onnx)
     report = ExportReport(onnx_path, ts_path, samples)
-    reloaded = torch.jit.load(str(ts_path))
+    reloaded = torch.jit.load(str(ts_written))
     with torch.inference_mode():
         ts_out = reloaded(*inputs).numpy()
     report.torchscript_max_error = float(np.max(np.abs(ts_out - reference)))
     report.torchscript_action_agreement = float(np.mean(np.all(np.abs(ts_out - reference) < 1e-6, axis=1)))
     import onnxruntime
 
-    session = onnxruntime.InferenceSession(str(onnx_path), providers=["CPUExecutionProvider"])
+    session = onnxruntime.InferenceSession(str(onnx_written), providers=["CPUExecutionProvider"])
     feed = {i.name: inputs[INPUT_NAMES.index(i.name)].numpy() for i in session.get_inputs()}
     if len(feed) < len(INPUT_NAMES):
         report.notes.append(f"ONNX graph inputs: {sorted(feed)} (unused inputs were removed by the exporter)")
