@@ -1,7 +1,10 @@
-"""Two reference strategies: ``constant-velocity`` and ``static``.
+"""Three reference strategies: ``constant-velocity``, ``keep-velocity`` and ``static``.
 
 ``constant-velocity`` is CrowdNav's "non-cooperative" human: it walks straight at its goal at its
-max speed and ignores everyone (robots, pedestrians and obstacles). ``static`` stands still.
+max speed and ignores everyone (robots, pedestrians and obstacles). ``keep-velocity`` is the
+constant-velocity predictor of trajectory prediction (Schöller et al., "What the constant velocity
+model can teach us about pedestrian motion prediction", RA-L 2020): it keeps the velocity it has
+(the one it starts with), ignoring its goal and everyone. ``static`` stands still.
 """
 
 from __future__ import annotations
@@ -16,7 +19,7 @@ from pedsimkit.core.behavior import Behavior, StepContext
 from pedsimkit.core.hookspecs import hookimpl
 from pedsimkit.core.state import WorldState
 
-__all__ = ["ConstantVelocity", "Static"]
+__all__ = ["ConstantVelocity", "KeepVelocity", "Static"]
 
 
 class ConstantVelocity(Behavior):
@@ -29,6 +32,20 @@ class ConstantVelocity(Behavior):
         self, world: WorldState, controlled: NDArray[np.bool_], ctx: StepContext
     ) -> NDArray[np.float64]:
         return preferred_velocity(world)
+
+
+class KeepVelocity(Behavior):
+    """Keeps its current velocity for ever (capped at max speed by the world)."""
+
+    name = "keep-velocity"
+    description = "keeps the velocity it starts with, ignoring its goal, robots, pedestrians and obstacles"
+
+    def compute_velocities(
+        self, world: WorldState, controlled: NDArray[np.bool_], ctx: StepContext
+    ) -> NDArray[np.float64]:
+        velocity = world.pedestrians.velocity.copy()
+        velocity[~world.pedestrians.valid] = 0.0
+        return velocity
 
 
 class Static(Behavior):
@@ -45,4 +62,4 @@ class Static(Behavior):
 
 @hookimpl
 def pedsimkit_behaviors() -> Sequence[type[Behavior]]:
-    return [ConstantVelocity, Static]
+    return [ConstantVelocity, KeepVelocity, Static]

@@ -109,10 +109,16 @@ class PluginRegistry:
         return sorted(self.plugins[kind])
 
     def info(self, kind: PluginKind, name: str) -> PluginInfo:
-        """The plug-in ``name`` of ``kind``; a :class:`PluginError` listing the known names otherwise."""
+        """The plug-in ``name`` of ``kind``; a :class:`PluginError` listing the known names otherwise.
+
+        A behaviour ``NAME@PRESET`` is plug-in ``NAME`` with a preset's parameters
+        (:mod:`pedsimkit.core.presets`).
+        """
         try:
             return self.plugins[kind][name]
         except KeyError:
+            if kind == "behavior" and "@" in name:
+                return self._preset_info(name)
             known = self.names(kind)
             broken = [f.entry_point for f in self.failures]
             hint = f"; plug-ins that failed to load: {', '.join(broken)}" if broken else ""
@@ -120,6 +126,16 @@ class PluginRegistry:
                 f"unknown {kind} {name!r}{did_you_mean(name, known)}; known: {', '.join(known) or 'none'}{hint}",
                 plugin=name,
             ) from None
+
+    def _preset_info(self, name: str) -> PluginInfo:
+        """A :class:`PluginInfo` for ``NAME@PRESET``, built from plug-in ``NAME`` and the preset file."""
+        from pedsimkit.core.presets import preset_class, split_preset
+
+        parts = split_preset(name)
+        assert parts is not None
+        base = self.info("behavior", parts[0])
+        cls = preset_class(base.cls, name, parts[1])
+        return PluginInfo(name, "behavior", cls, base.distribution, base.version, f"{base.entry_point} @{parts[1]}")
 
     def create(self, kind: PluginKind, name: str, params: Mapping[str, Any] | None = None) -> Any:
         """Instantiate plug-in ``name`` with validated ``params``.

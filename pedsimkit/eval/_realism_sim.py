@@ -1,0 +1,454 @@
+"""Batched simulation of recorded pedestrians with a behaviour plug-in (the realism score's runs).
+
+Mode ``"focal"``: every selected track is one environment of a batch. Its pedestrian (slot 0)
+starts at the track's first sample with the recorded initial velocity, takes the track's last
+sample as its goal and its median walking speed as max speed, and is driven by the strategy under
+test; every other track that overlaps it in time walks its recording (slots 1..), entering and
+leaving the scene at its recorded times (those present at the start enter after the first step of
+0.1 s, so that recorded couples closer than two body radii are no overlap at the start).
+
+Mode ``"all"``: every pedestrian of the recording is simulated from its recorded start, entering
+at its recorded time and leaving once it reaches its goal (or after its time limit). One
+environment per scene.
+
+Both give, per track, the simulated positions on the world's grid from the track's start, the
+step it arrived at its goal, and the distance to its nearest neighbour at every step.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from pedsimkit.core.behavior import Behavior, StepContext
+from pedsimkit.core.plugins import PluginInfo, PluginRegistry, get_registry
+from pedsimkit.core.scene import PedestrianSpec, Scene
+from pedsimkit.core.state import GoalMode, WorldState
+from pedsimkit.core.world import World, WorldConfig
+from pedsimkit.errors import ConfigError
+from pedsimkit.eval._realism_tracks import SceneTracks
+
+__all__ = ["PLAYBACK", "SimulatedTracks", "simulate_all", "simulate_focal"]
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.int64]
+BoolArray = NDArray[np.bool_]
+
+PLAYBACK = "realism-recorded"
+"""Strategy name of the pedestrians that walk their recordings (registered only in the realism run's registry)."""
+_PLAYBACK_SPEED_MARGIN = 1.0  # m/s above a track's fastest step: the world's speed cap never bends a recording
+_TIME_EPS = 1e-6  # s
+_FIRST_STEP = 0.1 * _TIME_EPS
+"""s: recorded people present at a track's start enter after the first step, so that the scene starts
+with one pedestrian (the simulated one) and recorded couples closer than two radii are no error."""
+
+
+class _Playback(Behavior):
+    """Pedestrians on their recordings: the velocity that lands on the next grid sample of the track.
+
+    The run hands it the scene's tracks after the world is built (:meth:`attach`); until then (the
+    world's first reset) it has nothing to play.
+    """
+
+    name = PLAYBACK
+    description = "walks recorded tracks exactly (realism runs only)"
+
+    def __init__(self, params: Mapping[str, Any] | None = None) -> None:
+        super().__init__(params)
+        self._tracks: FloatArray = np.zeros((0, 0, 2))
+        self._track_of = np.zeros((0, 0), np.int64)
+        self._start_frame = np.zeros(0)
+        self._frame_dt = 1.0
+
+    def attach(self, scene: SceneTracks, track_of: IntArray, start_frame: FloatArray) -> None:
+        """Play ``scene``'s tracks: slot (e, n) walks track ``track_of[e, n]`` (-1: none).
+
+        Environment e starts at the (fractional) frame ``start_frame[e]`` of the scene.
+        """
+        self._tracks = scene.positions
+        self._track_of = track_of
+        self._start_frame = start_frame
+        self._frame_dt = scene.frame_dt
+
+    def compute_velocities(self, world: WorldState, controlled: BoolArray, ctx: StepContext) -> FloatArray:
+        """(E, N, 2) m/s: onto the track's position one step later; zero without one."""
+        p = world.pedestrians
+        out = np.zeros_like(p.velocity)
+        if self._track_of.size == 0:
+            return out
+        e_idx, n_idx = np.nonzero(controlled & (self._track_of >= 0))  # only the present recorded people
+        frame = (self._start_frame + (world.step_count + 1) * ctx.dt / self._frame_dt)[e_idx]
+        target = _interpolate(self._tracks, frame, self._track_of[e_idx, n_idx])  # (P, 2)
+        usable = np.isfinite(target[:, 0])
+        e_idx, n_idx = e_idx[usable], n_idx[usable]
+        out[e_idx, n_idx] = (target[usable] - p.position[e_idx, n_idx]) / ctx.dt
+        return out
+
+
+def _interpolate(tracks: FloatArray, frame: FloatArray, track: IntArray) -> FloatArray:
+    """Positions (..., 2) of tracks ``track`` (...) at fractional frames ``frame`` (broadcast to it); NaN outside."""
+    f_count = tracks.shape[0]
+    frame = np.broadcast_to(frame, track.shape)
+    lo = np.clip(np.floor(frame + 1e-9).astype(np.int64), 0, f_count - 1)
+    hi = np.minimum(lo + 1, f_count - 1)
+    a = np.clip(frame - lo, 0.0, 1.0)[..., None]
+    safe = np.maximum(track, 0)
+    p_lo, p_hi = tracks[lo, safe], tracks[hi, safe]
+    on_lo = a <= 1e-6  # on a frame only that frame counts: a track's last sample still has a position
+    value = np.where(on_lo, p_lo, (1.0 - a) * p_lo + a * p_hi)
+    outside = (track < 0) | (frame < -1e-9) | (frame > f_count - 1 + 1e-9)
+    value[outside] = np.nan
+    out: FloatArray = value
+    return out
+
+
+def _registry() -> PluginRegistry:
+    """The installed plug-ins plus the playback strategy."""
+    base = get_registry()
+    registry = PluginRegistry({kind: dict(table) for kind, table in base.plugins.items()}, list(base.failures))
+    registry.add(PluginInfo(PLAYBACK, "behavior", _Playback, "pedsimkit", "", "pedsimkit.eval._realism_sim"))
+    return registry
+
+
+@dataclass
+class SimulatedTracks:
+    """The simulated paths of a set of tracks, each on the world grid from its own start.
+
+    Attributes:
+        track: (J,) int64, index of each simulated track in its scene (over U).
+        dt: grid step, s.
+        positions: (J, K + 1, 2) float64, m: position at ``k dt`` after the track's start; NaN after
+            its run ended.
+        steps: (J,) int64, the last k of each run (arrival, or its time limit).
+        arrived_step: (J,) int64, the k it first reached its goal, -1 if it never did.
+        nearest: (J, K + 1) float64, m: centre distance to the nearest other pedestrian present, inf
+            when alone; NaN after the run ended.
+    """
+
+    track: IntArray
+    dt: float
+    positions: FloatArray
+    steps: IntArray
+    arrived_step: IntArray
+    nearest: FloatArray
+
+
+def _steps_per_frame(scene: SceneTracks, dt: float) -> int:
+    ratio = scene.frame_dt / dt
+    if abs(ratio - round(ratio)) > 1e-6 or round(ratio) < 1:
+        raise ConfigError(f"--dt {dt:g}: must divide the annotation interval of {scene.name} ({scene.frame_dt:g} s)")
+    return round(ratio)
+
+
+def _time_limit(duration: FloatArray, factor: float, slack: float, dt: float) -> IntArray:
+    """(J,) steps each run may last: ``factor`` times the recorded duration plus ``slack`` s."""
+    limit: IntArray = np.ceil((factor * duration + slack) / dt - 1e-9).astype(np.int64)
+    return limit
+
+
+def _nearest_distance(world: World, focal: BoolArray) -> FloatArray:
+    """(E, N) m: for pedestrians in ``focal``, the centre distance to the nearest other valid one; inf if none."""
+    p = world.state.pedestrians
+    out = np.full(p.valid.shape, np.inf)
+    e_idx, n_idx = np.nonzero(focal & p.valid)
+    if e_idx.size == 0:
+        return out
+    gap = np.linalg.norm(p.position[e_idx, n_idx][:, None, :] - p.position[e_idx], axis=-1)  # (F, N)
+    others = p.valid[e_idx].copy()
+    others[np.arange(e_idx.size), n_idx] = False
+    out[e_idx, n_idx] = np.min(np.where(others, gap, np.inf), axis=-1)
+    return out
+
+
+def _separate_starts(specs: list[PedestrianSpec]) -> None:
+    """Delay by a fraction of a microsecond the pedestrians whose start at t = 0 overlaps an earlier one.
+
+    Recorded people walk closer than two body radii (couples, groups); a scene may not start with
+    overlapping discs, a later entrance may (docs/scenario-format.md).
+    """
+    at_start = [i for i, spec in enumerate(specs) if spec.appear_time == 0]
+    if len(at_start) < 2:
+        return
+    centre = np.array([specs[i].position for i in at_start])
+    radius = np.array([specs[i].radius for i in at_start])
+    overlap = np.linalg.norm(centre[:, None] - centre[None], axis=-1) < radius[:, None] + radius[None]
+    kept = np.zeros(len(at_start), bool)
+    for a in range(len(at_start)):  # greedy in slot order: the simulated pedestrian (slot 0) is always kept
+        if np.any(overlap[a, :a] & kept[:a]):
+            specs[at_start[a]].appear_time = _FIRST_STEP
+        else:
+            kept[a] = True
+
+
+def _initial_velocity(scene: SceneTracks, u: IntArray) -> FloatArray:
+    """(J, 2) m/s: the first finite difference of each track (zero for a single sample)."""
+    first = scene.first[u]
+    nxt = np.minimum(first + 1, scene.last[u])
+    v: FloatArray = (scene.positions[nxt, u] - scene.positions[first, u]) / scene.frame_dt
+    return np.nan_to_num(v)
+
+
+def simulate_focal(
+    scene: SceneTracks,
+    behavior: str,
+    params: Mapping[str, Any],
+    tracks: IntArray,
+    *,
+    dt: float,
+    radius: float,
+    preferred_speed: float | None,
+    time_limit_factor: float,
+    time_limit_slack: float,
+    goal_tolerance: float,
+    neighbor_range: float,
+    batch_size: int,
+    seed: int,
+) -> SimulatedTracks:
+    """Simulate each of ``tracks`` (J,) among the others' recordings (module docstring, mode ``"focal"``).
+
+    Tracks are grouped into batches of ``batch_size`` environments in order of their time limits,
+    so that short runs do not wait for long ones; each batch is one world.
+
+    Args:
+        preferred_speed: max speed of the simulated pedestrians, m/s; None: each track's median
+            walking speed.
+        neighbor_range: recorded people who never come this close (m) to the track's recorded
+            position are left out of its environment (inf: nobody is).
+        seed: seeds every batch's world (``SeedSequence(seed)`` spawned per batch).
+    """
+    per_frame = _steps_per_frame(scene, dt)
+    tracks = np.asarray(tracks, np.int64)
+    limit = _time_limit(scene.duration[tracks], time_limit_factor, time_limit_slack, dt)
+    order = np.argsort(limit, kind="stable")
+    k_max = int(limit.max()) if limit.size else 0
+    out = SimulatedTracks(
+        tracks,
+        dt,
+        np.full((tracks.size, k_max + 1, 2), np.nan),
+        limit.copy(),
+        np.full(tracks.size, -1, np.int64),
+        np.full((tracks.size, k_max + 1), np.nan),
+    )
+    registry = _registry()
+    seeds = np.random.SeedSequence(seed).spawn(max(1, -(-tracks.size // batch_size)))
+    speed = scene.preferred_speed if preferred_speed is None else np.full(scene.ids.size, preferred_speed)
+    peak = _peak_speed(scene)
+    for b, start in enumerate(range(0, tracks.size, batch_size)):
+        rows = order[start : start + batch_size]
+        _run_focal_batch(
+            scene, behavior, params, tracks[rows], limit[rows], rows, out, registry, seeds[b],
+            dt=dt, per_frame=per_frame, radius=radius, speed=speed, peak=peak, goal_tolerance=goal_tolerance,
+            neighbor_range=neighbor_range,
+        )  # fmt: skip
+    return out
+
+
+def _neighbours(scene: SceneTracks, u: int, end_frame: float, reach: float) -> IntArray:
+    """Tracks other than ``u`` seen in frames ``[first[u], end_frame]`` that come within ``reach`` m of it.
+
+    "Within reach" compares positions at the same frame, the track's goal standing in for it after
+    its recorded end: people who never come that near cannot affect a strategy that sees no farther.
+    """
+    t_first = int(scene.first[u])
+    last = min(int(np.floor(end_frame)), scene.positions.shape[0] - 1)
+    candidates: IntArray = np.flatnonzero((scene.first <= last) & (scene.last >= t_first)).astype(np.int64)
+    candidates = candidates[candidates != u]
+    if candidates.size == 0 or not np.isfinite(reach):
+        return candidates
+    frames = np.arange(t_first, last + 1)
+    own = scene.positions[np.minimum(frames, scene.last[u]), u]  # (F, 2), held at the goal after the end
+    gap = np.linalg.norm(scene.positions[frames][:, candidates] - own[:, None], axis=-1)  # (F, C), NaN when absent
+    near = np.any(gap < reach, axis=0)
+    out: IntArray = candidates[near]
+    return out
+
+
+def _peak_speed(scene: SceneTracks) -> FloatArray:
+    """(U,) m/s: each track's fastest step between frames."""
+    step = np.linalg.norm(np.diff(scene.positions, axis=0), axis=-1) / scene.frame_dt
+    return np.nanmax(np.where(np.isfinite(step), step, 0.0), axis=0) if step.size else np.zeros(scene.ids.size)
+
+
+def _run_focal_batch(
+    scene: SceneTracks,
+    behavior: str,
+    params: Mapping[str, Any],
+    focal: IntArray,
+    limit: IntArray,
+    rows: IntArray,
+    out: SimulatedTracks,
+    registry: PluginRegistry,
+    seed: np.random.SeedSequence,
+    *,
+    dt: float,
+    per_frame: int,
+    radius: float,
+    speed: FloatArray,
+    peak: FloatArray,
+    goal_tolerance: float,
+    neighbor_range: float,
+) -> None:
+    frame_dt = scene.frame_dt
+    velocity0 = _initial_velocity(scene, focal)
+    scenes: list[Scene] = []
+    slot_tracks: list[IntArray] = []
+    for j, u in enumerate(focal):  # scene set-up, once per track (not per step)
+        t_first = int(scene.first[u])
+        others = _neighbours(scene, int(u), t_first + limit[j] / per_frame, neighbor_range)
+        goal = scene.positions[scene.last[u], u]
+        specs = [
+            PedestrianSpec(
+                tuple(scene.positions[t_first, u]),
+                (float(goal[0]), float(goal[1])),
+                behavior,
+                radius,
+                float(max(speed[u], 0.05)),
+                (float(velocity0[j, 0]), float(velocity0[j, 1])),
+                GoalMode.STOP,
+            )
+        ]
+        appear = np.maximum(0, np.ceil((scene.first[others] - t_first) * per_frame - 1e-9)).astype(np.int64)
+        start = _interpolate(scene.positions, t_first + appear / per_frame, others)  # on its track at that step
+        leave = (scene.last[others] - t_first) * frame_dt + _TIME_EPS
+        cap = peak[others] + _PLAYBACK_SPEED_MARGIN
+        for i in range(others.size):
+            xy = (float(start[i, 0]), float(start[i, 1]))
+            specs.append(
+                PedestrianSpec(
+                    xy,
+                    xy,
+                    PLAYBACK,
+                    radius,
+                    float(cap[i]),
+                    (0.0, 0.0),
+                    GoalMode.STOP,
+                    appear_time=max(appear[i] * dt - _TIME_EPS, _FIRST_STEP),
+                    leave_time=float(leave[i]),
+                )
+            )
+        scenes.append(Scene(pedestrians=specs, name=f"{scene.name}:{scene.ids[u]}"))
+        slot_tracks.append(np.concatenate([[-1], others]).astype(np.int64))
+    world = World(
+        scenes,
+        WorldConfig(dt=dt, pedestrian_goal_tolerance=goal_tolerance),
+        rngs=[np.random.default_rng(s) for s in seed.spawn(len(scenes))],
+        registry=registry,
+        behavior_params={behavior: params},
+    )
+    n = world.state.pedestrians.valid.shape[1]
+    track_of = np.full((len(scenes), n), -1, np.int64)
+    for e, ids in enumerate(slot_tracks):
+        track_of[e, : ids.size] = ids
+    playback = world.behaviors.get(PLAYBACK)
+    if isinstance(playback, _Playback):
+        playback.attach(scene, track_of, scene.first[focal].astype(np.float64))
+    _step_and_record(world, limit, rows, out)
+
+
+def _step_and_record(world: World, limit: IntArray, rows: IntArray, out: SimulatedTracks) -> None:
+    """Step until every environment's slot-0 pedestrian arrived or ran out of time; write into ``out``."""
+    st = world.state
+    focal = np.zeros(st.pedestrians.valid.shape, bool)
+    focal[:, 0] = True
+    running = np.ones(world.num_envs, bool)
+    out.positions[rows, 0] = st.pedestrians.position[:, 0]
+    out.nearest[rows, 0] = _nearest_distance(world, focal)[:, 0]
+    k = 0
+    while running.any():
+        events = world.step()
+        k += 1
+        arrived = events.pedestrian_arrived[:, 0] & running
+        live = rows[running]
+        out.positions[live, k] = st.pedestrians.position[running, 0]
+        out.nearest[live, k] = _nearest_distance(world, focal)[running, 0]
+        out.arrived_step[rows[arrived]] = k
+        out.steps[rows[arrived]] = k
+        running &= ~arrived & (k < limit)
+
+
+def simulate_all(
+    scene: SceneTracks,
+    behavior: str,
+    params: Mapping[str, Any],
+    tracks: IntArray,
+    *,
+    dt: float,
+    radius: float,
+    preferred_speed: float | None,
+    time_limit_factor: float,
+    time_limit_slack: float,
+    goal_tolerance: float,
+    seed: int,
+) -> SimulatedTracks:
+    """Simulate every pedestrian of the scene at once from its recorded start (module docstring, mode ``"all"``).
+
+    One environment; a pedestrian enters at its recorded first sample and leaves the scene when it
+    reaches its goal or its time limit. Only ``tracks`` are reported, every track is simulated.
+    """
+    per_frame = _steps_per_frame(scene, dt)
+    everyone = np.arange(scene.ids.size)
+    limit_all = _time_limit(scene.duration, time_limit_factor, time_limit_slack, dt)
+    speed = scene.preferred_speed if preferred_speed is None else np.full(scene.ids.size, preferred_speed)
+    velocity0 = _initial_velocity(scene, everyone)
+    t0 = int(scene.first.min())
+    specs = []
+    for u in everyone:
+        appear = (scene.first[u] - t0) * per_frame
+        goal = scene.positions[scene.last[u], u]
+        specs.append(
+            PedestrianSpec(
+                tuple(scene.positions[scene.first[u], u]),
+                (float(goal[0]), float(goal[1])),
+                behavior,
+                radius,
+                float(max(speed[u], 0.05)),
+                (float(velocity0[u, 0]), float(velocity0[u, 1])),
+                GoalMode.STOP,
+                appear_time=max(appear * dt - _TIME_EPS, 0.0),
+                leave_time=(appear + limit_all[u]) * dt + _TIME_EPS,
+            )
+        )
+    _separate_starts(specs)
+    world = World(
+        [Scene(pedestrians=specs, name=scene.name)],
+        WorldConfig(dt=dt, pedestrian_goal_tolerance=goal_tolerance),
+        seed=seed,
+        registry=_registry(),
+        behavior_params={behavior: params},
+    )
+    appear_step = ((scene.first - t0) * per_frame).astype(np.int64)
+    total = int(np.max(appear_step + limit_all))
+    k_max = int(limit_all.max())
+    positions = np.full((scene.ids.size, k_max + 1, 2), np.nan)
+    nearest = np.full((scene.ids.size, k_max + 1), np.nan)
+    arrived_step = np.full(scene.ids.size, -1, np.int64)
+    steps = limit_all.copy()
+    st = world.state
+    p = st.pedestrians
+    everyone_mask = np.ones((1, scene.ids.size), bool)
+    for k in range(total + 1):
+        local = k - appear_step  # (U,) each pedestrian's own step
+        if k:
+            events = world.step()
+            arrived = events.pedestrian_arrived[0] & (local >= 1) & (local <= steps) & (arrived_step < 0)
+            arrived_step[arrived] = local[arrived]
+            steps[arrived] = local[arrived]
+        live = np.flatnonzero((local >= 0) & (local <= steps))
+        positions[live, local[live]] = p.position[0, live]
+        nearest[live, local[live]] = _nearest_distance(world, everyone_mask)[0, live]
+        if k:
+            gone = arrived
+            p.leave_time[0, gone] = st.time[0]  # leaves at its goal: nobody waits behind it
+            p.valid[0, gone] = False
+    return SimulatedTracks(
+        np.asarray(tracks, np.int64),
+        dt,
+        positions[tracks],
+        steps[tracks],
+        arrived_step[tracks],
+        nearest[tracks],
+    )

@@ -1,0 +1,166 @@
+"""The realism score on synthetic recordings whose answers are known, and on ETH/UCY when present."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+from realism_synthetic import ANNOTATION_DT, HEAD_ON, SEPARATED, Walker, write_obsmat
+
+from pedsimkit.errors import ConfigError
+from pedsimkit.eval._realism_tracks import load_scene
+from pedsimkit.eval.realism import METRICS, RealismConfig, load_scenes, realism, score_behavior, scored_tracks
+
+FAST = RealismConfig(bootstrap=50)
+
+
+@pytest.fixture
+def separated(tmp_path):
+    return load_scene("separated", write_obsmat(tmp_path / "separated" / "obsmat.txt", SEPARATED))
+
+
+@pytest.fixture
+def head_on(tmp_path):
+    return load_scene("head_on", write_obsmat(tmp_path / "head_on" / "obsmat.txt", HEAD_ON))
+
+
+def test_scene_tracks_follow_the_file(separated):
+    assert separated.frame_dt == pytest.approx(ANNOTATION_DT)
+    assert separated.ids.tolist() == [1, 3, 2]  # by first sample, then id
+    walker = SEPARATED[0]
+    u = 0
+    got = separated.positions[separated.first[u] : separated.last[u] + 1, u]
+    np.testing.assert_allclose(got, walker.positions(), atol=1e-6)
+    assert separated.preferred_speed[u] == pytest.approx(1.2)
+    assert scored_tracks(separated, FAST).tolist() == [0, 2]  # the one standing about is not scored
+
+
+def test_straight_walkers_alone_are_reproduced_by_both_references(separated):
+    for name in ("constant-velocity", "keep-velocity"):
+        score, _ = score_behavior(separated, name, FAST)
+        m = score.metrics
+        assert m["ade"].value < 0.02, name
+        assert m["ade_4.8"].value < 0.02, name
+        assert m["speed_w1"].value < 0.05, name
+        assert m["path_ratio"].value == pytest.approx(1.0, abs=0.03), name
+        assert m["overlap"].value == 0.0
+        assert m["ade"].count == 2
+    score, _ = score_behavior(separated, "constant-velocity", FAST)
+    assert score.metrics["arrival"].value == 1.0
+    # Arrives within the goal tolerance (0.3 m) of the end: up to 0.3 / 1.0 m/s earlier.
+    assert 0.95 < score.metrics["time_ratio"].value <= 1.0
+
+
+def test_standing_still_scores_the_distance_walked(separated):
+    score, _ = score_behavior(separated, "static", FAST)
+    # Walker 1 (1.2 m/s) and walker 2 (1.0 m/s): the error at 0.4 k s is v * 0.4 k.
+    ade_48 = np.mean([v * np.mean(np.arange(1, 13) * ANNOTATION_DT) for v in (1.2, 1.0)])
+    assert score.metrics["ade_4.8"].value == pytest.approx(ade_48, abs=1e-6)
+    assert score.metrics["fde"].value == pytest.approx(np.mean([1.2 * 8.0, 1.0 * 8.0]), abs=1e-6)
+    assert score.metrics["arrival"].value == 0.0
+    assert math.isnan(score.metrics["time_ratio"].value)
+    assert score.metrics["path_ratio"].value == 0.0
+    lo, hi = score.metrics["ade_4.8"].low, score.metrics["ade_4.8"].high
+    assert lo <= score.metrics["ade_4.8"].value <= hi
+
+
+def test_recorded_people_walk_their_recordings(head_on):
+    # Straight at the goal, the simulated walker meets the recorded one exactly as in the recording.
+    score, samples = score_behavior(head_on, "constant-velocity", FAST)
+    np.testing.assert_allclose(samples["min_dist_sim"], samples["min_dist_rec"], atol=0.05)
+    assert score.metrics["overlap"].value == 1.0
+    assert score.metrics["min_dist_w1"].value < 0.05
+
+
+def test_a_batch_equals_its_tracks_one_at_a_time(tmp_path):
+    walkers = [*HEAD_ON, Walker(5, 2, (1.0, -3.0), (0.3, 0.9), 15), Walker(6, 1, (6.0, 3.0), (-0.8, -0.8), 12)]
+    scene = load_scene("mixed", write_obsmat(tmp_path / "obsmat.txt", walkers))
+    together, _ = score_behavior(scene, "sfm", FAST.model_copy(update={"batch_size": 64}))
+    alone, _ = score_behavior(scene, "sfm", FAST.model_copy(update={"batch_size": 1}))
+    for key in ("ade", "fde", "path_ratio"):
+        np.testing.assert_allclose(together.per_track[key], alone.per_track[key], atol=1e-9, err_msg=key)
+    again, _ = score_behavior(scene, "sfm", FAST.model_copy(update={"batch_size": 64}))
+    np.testing.assert_array_equal(together.simulated.positions, again.simulated.positions)
+
+
+def test_everyone_simulated_mode(separated):
+    config = FAST.model_copy(update={"mode": "all"})
+    score, _ = score_behavior(separated, "constant-velocity", config)
+    assert score.metrics["ade"].value < 0.02
+    assert score.metrics["arrival"].value == 1.0
+
+
+def test_pooled_scores_and_references_are_included(separated, head_on):
+    result = realism({"separated": separated, "head_on": head_on}, ["static"], FAST)
+    names = {(s.scene, s.behavior) for s in result.scores}
+    for scene in ("separated", "head_on", "all"):
+        for name in ("static", "constant-velocity", "keep-velocity"):
+            assert (scene, name) in names
+    pooled = result.score("static", "all")
+    assert pooled.metrics["ade"].count == 4
+    assert set(pooled.metrics) == set(METRICS)
+    assert result.recorded["head_on"]["overlap"].value == 1.0
+
+
+def test_bad_inputs_name_the_problem(tmp_path, separated):
+    with pytest.raises(ConfigError, match="must divide the annotation interval"):
+        score_behavior(separated, "static", FAST.model_copy(update={"dt": 0.3}))
+    with pytest.raises(ConfigError, match="no such file or folder"):
+        load_scenes([str(tmp_path / "missing.txt")])
+    with pytest.raises(ConfigError, match="--data-root"):
+        load_scenes(["zara01"], None)
+
+
+def test_cli_writes_every_output(tmp_path, cli, separated):
+    from realism_rrd import read_line_strips
+
+    data = separated.source
+    out = tmp_path / "out"
+    out.mkdir()
+    result = cli(
+        "realism", data, "--behavior", "static", "--bootstrap", "20",
+        "--markdown", str(out / "t.md"), "--json", str(out / "t.json"), "--png", str(out / "t.png"),
+        "--rrd", str(out / "t.rrd"),
+    )  # fmt: skip
+    assert result.returncode == 0, result.stderr
+    assert "constant-velocity" in result.stdout and "keep-velocity" in result.stdout
+    table = (out / "t.md").read_text()
+    assert table.startswith("| scene | behavior |") and "| separated | static |" in table
+    body = json.loads((out / "t.json").read_text())
+    rows = {s["behavior"]: s for s in body["scores"]}
+    assert rows["static"]["metrics"]["arrival"]["value"] == 0.0
+    assert (out / "t.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    strips = read_line_strips(out / "t.rrd")
+    assert {"/separated/recorded", "/separated/static", "/separated/constant-velocity"} <= set(strips)
+    np.testing.assert_allclose(strips["/separated/recorded"][0], SEPARATED[0].positions(), atol=1e-4)
+
+
+def test_cli_errors_are_one_line(cli, separated):
+    result = cli("realism", separated.source, "--behavior", "no-such-strategy", "--bootstrap", "0")
+    assert result.returncode == 2
+    assert result.stderr.startswith("error: unknown behavior 'no-such-strategy'")
+    assert "Traceback" not in result.stderr
+    result = cli("realism", separated.source, "--dt", "0.3")
+    assert result.returncode == 2 and "must divide" in result.stderr
+
+
+def test_a_third_party_plugin_is_scored(separated):
+    from pedsimkit.core.plugins import get_registry
+
+    if "distracted" not in get_registry().names("behavior"):
+        pytest.skip("the example plug-in pedsimkit-distracted is not installed")
+    score, _ = score_behavior(separated, "distracted", FAST)
+    assert score.metrics["ade"].count == 2 and np.isfinite(score.metrics["ade"].value)
+
+
+def test_eth_ucy_scene_when_present(shared_data):
+    root = shared_data / "opentraj"
+    scenes = load_scenes(["zara01"], root)
+    config = RealismConfig(max_tracks=8, bootstrap=50)
+    result = realism(scenes, ["sfm", "static"], config)
+    sfm, static = result.score("sfm"), result.score("static")
+    assert sfm.metrics["ade"].count == 8
+    assert sfm.metrics["ade_4.8"].value < static.metrics["ade_4.8"].value
+    assert sfm.metrics["arrival"].value > 0.5
