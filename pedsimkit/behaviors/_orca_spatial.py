@@ -1,6 +1,7 @@
 """Spatial structures of the ``orca`` behaviour, as numba kernels: who is near whom.
 
-- :func:`build_grids` -- a uniform grid per environment over all candidates (pedestrians, robots);
+- :func:`build_grids` -- a uniform grid per environment over all candidates (pedestrians, robots),
+  the kernel of the core neighbour index (:mod:`pedsimkit.core._grid`);
   :func:`agent_neighbors` then returns the ``max_neighbors`` nearest within ``neighbor_dist``,
   sorted by distance: the same set as RVO2's agent kd-tree.
 - :func:`build_obstacle_tree` -- RVO2 2.0.3's obstacle BSP tree, including the edges it splits, and
@@ -12,10 +13,12 @@ Rewritten from RVO2's published structure (snape/RVO2, Apache-2.0) in pedsimkit'
 
 from __future__ import annotations
 
-import math
-
 import numba
 import numpy as np
+
+from pedsimkit.core._grid import build_grids
+
+__all__ = ["agent_neighbors", "build_grids", "build_obstacle_tree", "obstacle_neighbors"]
 
 RVO_EPSILON = 1e-5
 """RVO2's one tolerance: (almost) parallel lines in the programs, side tests in the obstacle tree."""
@@ -139,59 +142,6 @@ def agent_neighbors(
                     if count == k_max:
                         range_sq = out_dist[k_max - 1]
     return count
-
-
-@numba.njit(cache=True)
-def _grid_layout(pos, valid):
-    """Origin, cell size and (nx, ny) of a uniform grid over the valid rows of pos (K, 2), about two
-    candidates per cell and at most 4 K + 4 cells."""
-    count = 0
-    x0, y0, x1, y1 = np.inf, np.inf, -np.inf, -np.inf
-    for j in range(pos.shape[0]):
-        if valid[j]:
-            count += 1
-            x0, x1 = min(x0, pos[j, 0]), max(x1, pos[j, 0])
-            y0, y1 = min(y0, pos[j, 1]), max(y1, pos[j, 1])
-    if count == 0:
-        return 0.0, 0.0, 1.0, 1, 1
-    w, h = max(x1 - x0, 1e-6), max(y1 - y0, 1e-6)
-    cell = max(math.sqrt(w * h * 2.0 / count), max(w, h) / 256.0, 1e-3)
-    limit = 4 * count + 4
-    nx, ny = int(w / cell) + 1, int(h / cell) + 1
-    while nx * ny > limit:
-        cell *= 1.1
-        nx, ny = int(w / cell) + 1, int(h / cell) + 1
-    return x0, y0, cell, nx, ny
-
-
-@numba.njit(cache=True)
-def build_grids(pos, valid, origin, cell, dims, cell_start, cell_items):
-    """Lay out a uniform grid per environment and counting-sort its valid candidates into it.
-
-    Args: pos (E, K, 2) m; valid (E, K). Written: origin (E, 2) m, cell (E,) m, dims (E, 2) cells
-    (nx, ny), cell_start (E, 4 K + 5) (start of each cell's run in cell_items, then the end),
-    cell_items (E, K) (candidate indices, ascending within a cell).
-    """
-    cells = np.empty(pos.shape[1], np.int64)
-    for e in range(pos.shape[0]):
-        x0, y0, size, nx, ny = _grid_layout(pos[e], valid[e])
-        origin[e, 0], origin[e, 1], cell[e], dims[e, 0], dims[e, 1] = x0, y0, size, nx, ny
-        cell_start[e, :] = 0
-        for j in range(pos.shape[1]):
-            if not valid[e, j]:
-                cells[j] = -1
-                continue
-            gx = min(max(int((pos[e, j, 0] - x0) / size), 0), nx - 1)
-            gy = min(max(int((pos[e, j, 1] - y0) / size), 0), ny - 1)
-            cells[j] = gy * nx + gx
-            cell_start[e, cells[j] + 1] += 1
-        for c in range(nx * ny):
-            cell_start[e, c + 1] += cell_start[e, c]
-        fill = cell_start[e, : nx * ny].copy()
-        for j in range(pos.shape[1]):
-            if cells[j] >= 0:
-                cell_items[e, fill[cells[j]]] = j
-                fill[cells[j]] += 1
 
 
 # --- the obstacle tree ---------------------------------------------------------------------------

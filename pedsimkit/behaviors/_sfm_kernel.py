@@ -20,6 +20,8 @@ import numba
 import numpy as np
 from numpy.typing import NDArray
 
+from pedsimkit.core._grid import cell_span
+
 __all__ = ["PARAM_INDEX", "sfm_step"]
 
 FloatArray = NDArray[np.float64]
@@ -218,12 +220,19 @@ def _nearest_obstacle(
 @numba.njit(cache=True)
 def interaction_forces(
     position: NDArray[np.float64],
+    velocity: NDArray[np.float64],
+    valid: NDArray[np.bool_],
     radius: NDArray[np.float64],
     direction: NDArray[np.float64],
     controlled: NDArray[np.bool_],
-    other_position: NDArray[np.float64],
-    other_velocity: NDArray[np.float64],
-    other_valid: NDArray[np.bool_],
+    robot_position: NDArray[np.float64],
+    robot_velocity: NDArray[np.float64],
+    robot_present: NDArray[np.bool_],
+    grid_origin: NDArray[np.float64],
+    grid_cell: NDArray[np.float64],
+    grid_dims: NDArray[np.int64],
+    grid_start: NDArray[np.int64],
+    grid_items: NDArray[np.int64],
     seg_a: NDArray[np.float64],
     seg_b: NDArray[np.float64],
     seg_valid: NDArray[np.bool_],
@@ -235,13 +244,15 @@ def interaction_forces(
     """Social, obstacle and look-ahead forces (unscaled, m/s^2) of the controlled pedestrians.
 
     Args:
-        position: (E, N, 2) m, world frame, pedestrians.
+        position, velocity: (E, N, 2) m, m/s, world frame, pedestrians; valid: (E, N) bool.
         radius: (E, N) m.
         direction: (E, N, 2) unit desired direction e (zero at the goal).
         controlled: (E, N) bool, pedestrians to compute.
-        other_position, other_velocity: (E, M, 2) everyone who exerts a social force: the N
-            pedestrian slots first (their velocities are the pedestrians'), then robots.
-        other_valid: (E, M) bool.
+        robot_position, robot_velocity: (E, R, 2); robot_present: (E, R) bool, the robots that
+            exert a social force (after the pedestrians, as neighbours N..N+R-1).
+        grid_*: the step's neighbour index over the pedestrians at ``position``
+            (:class:`pedsimkit.core.neighbors.NeighborIndex`: origin, cell, dims, cell_start,
+            cell_items); only neighbours within max(social_cutoff, look_ahead_range) are visited.
         seg_a, seg_b: (E, S, 2) m, wall segments (polygon edges, then room walls).
         seg_valid: (E, S) bool.
         seg_group: (E, S) int64, polygon id of the segment, -1 for a room wall.
@@ -254,46 +265,80 @@ def interaction_forces(
     """
     lam, gamma, n, n_prime = params[0], params[1], params[2], params[3]
     social_cut_sq, look_sq, sigma, obstacle_radius = params[4] ** 2, params[5] ** 2, params[6], params[7]
+    reach = max(params[4], params[5])
     num_envs, num_peds = position.shape[0], position.shape[1]
+    num_robots = robot_position.shape[1]
     social = np.zeros((num_envs, num_peds, 2))
     obstacle = np.zeros((num_envs, num_peds, 2))
     look = np.zeros((num_envs, num_peds, 2))
-    other_speed = np.sqrt(other_velocity[..., 0] ** 2 + other_velocity[..., 1] ** 2)
+    speed = np.sqrt(velocity[..., 0] ** 2 + velocity[..., 1] ** 2)
+    robot_speed = np.sqrt(robot_velocity[..., 0] ** 2 + robot_velocity[..., 1] ** 2)
+    near = np.empty(num_peds, np.int64)
     for e in range(num_envs):
         votes = np.zeros(num_peds, dtype=np.int64)
+        x0, y0, size = grid_origin[e, 0], grid_origin[e, 1], grid_cell[e]
+        nx, ny = grid_dims[e, 0], grid_dims[e, 1]
         # Each pair once: the social force is antisymmetric bit for bit (D_ji = -D_ij, the same B and
-        # theta), so f_ji = -f_ij. Rows run in slot order, so every pedestrian still sums its
-        # neighbours in slot order, exactly as a loop over all neighbours would.
+        # theta), so f_ji = -f_ij. Rows run in slot order and each row's neighbours j > i are sorted,
+        # so every pedestrian sums its neighbours in slot order, exactly as the all-pairs loop did.
         for i in range(num_peds):
-            if not other_valid[e, i]:
+            if not valid[e, i]:
                 continue
             ci = controlled[e, i]
             px, py = position[e, i, 0], position[e, i, 1]
-            vx, vy = other_velocity[e, i, 0], other_velocity[e, i, 1]
-            for j in range(i + 1, other_position.shape[1]):
-                cj = j < num_peds and controlled[e, j]
-                if not (ci or cj) or not other_valid[e, j]:
+            vx, vy = velocity[e, i, 0], velocity[e, i, 1]
+            found = 0
+            gx0, gx1, gy0, gy1 = cell_span(px, py, reach, x0, y0, size, nx, ny)
+            for gy in range(gy0, gy1 + 1):
+                for gx in range(gx0, gx1 + 1):
+                    c = gy * nx + gx
+                    for slot in range(grid_start[e, c], grid_start[e, c + 1]):
+                        j = grid_items[e, slot]
+                        if j <= i or not valid[e, j]:
+                            continue
+                        cj = controlled[e, j]
+                        if not (ci or cj):
+                            continue
+                        dx, dy = position[e, j, 0] - px, position[e, j, 1] - py
+                        dist_sq = dx * dx + dy * dy
+                        if dist_sq <= social_cut_sq:
+                            near[found] = j
+                            found += 1
+                        if dist_sq < look_sq:  # integer votes: their order does not matter
+                            if ci:
+                                ex, ey = direction[e, i, 0], direction[e, i, 1]
+                                ovx, ovy = velocity[e, j, 0], velocity[e, j, 1]
+                                votes[i] += _look_ahead_vote(dx, dy, dist_sq, ex, ey, ovx, ovy, speed[e, j])
+                            if cj:
+                                votes[j] += _look_ahead_vote(
+                                    -dx, -dy, dist_sq, direction[e, j, 0], direction[e, j, 1], vx, vy, speed[e, i]
+                                )
+            for j in np.sort(near[:found]):
+                dx, dy = position[e, j, 0] - px, position[e, j, 1] - py
+                dvx, dvy = vx - velocity[e, j, 0], vy - velocity[e, j, 1]
+                sx, sy = _social_pair(dx, dy, dx * dx + dy * dy, dvx, dvy, 1.0, lam, gamma, n, n_prime)
+                if ci:
+                    social[e, i, 0] += sx
+                    social[e, i, 1] += sy
+                if controlled[e, j]:
+                    social[e, j, 0] -= sx
+                    social[e, j, 1] -= sy
+            if not ci:
+                continue
+            for k in range(num_robots):  # robots come after every pedestrian, in slot order
+                if not robot_present[e, k]:
                     continue
-                dx, dy = other_position[e, j, 0] - px, other_position[e, j, 1] - py
+                dx, dy = robot_position[e, k, 0] - px, robot_position[e, k, 1] - py
                 dist_sq = dx * dx + dy * dy
-                ovx, ovy = other_velocity[e, j, 0], other_velocity[e, j, 1]
+                ovx, ovy = robot_velocity[e, k, 0], robot_velocity[e, k, 1]
                 if dist_sq <= social_cut_sq:
                     sx, sy = _social_pair(dx, dy, dist_sq, vx - ovx, vy - ovy, 1.0, lam, gamma, n, n_prime)
-                    if ci:
-                        social[e, i, 0] += sx
-                        social[e, i, 1] += sy
-                    if cj:
-                        social[e, j, 0] -= sx
-                        social[e, j, 1] -= sy
+                    social[e, i, 0] += sx
+                    social[e, i, 1] += sy
                 if dist_sq < look_sq:
-                    if ci:
-                        votes[i] += _look_ahead_vote(
-                            dx, dy, dist_sq, direction[e, i, 0], direction[e, i, 1], ovx, ovy, other_speed[e, j]
-                        )
-                    if cj:
-                        votes[j] += _look_ahead_vote(
-                            -dx, -dy, dist_sq, direction[e, j, 0], direction[e, j, 1], vx, vy, other_speed[e, i]
-                        )
+                    votes[i] += _look_ahead_vote(
+                        dx, dy, dist_sq, direction[e, i, 0], direction[e, i, 1], ovx, ovy, robot_speed[e, k]
+                    )
         for i in range(num_peds):
             if not controlled[e, i]:
                 continue
@@ -304,40 +349,14 @@ def interaction_forces(
                 look[e, i, 0], look[e, i, 1] = 0.5 * ey, -0.5 * ex
             elif votes[i] > 0:
                 look[e, i, 0], look[e, i, 1] = -0.5 * ey, 0.5 * ex
-            dist, bx, by, found = _nearest_obstacle(
+            dist, bx, by, found_obstacle = _nearest_obstacle(
                 px, py, e, seg_a, seg_b, seg_valid, seg_group, circles, circle_valid
             )
-            if found:
+            if found_obstacle:
                 offset = radius[e, i] if obstacle_radius < 0.0 else obstacle_radius
                 amount = math.exp(min(MAX_EXPONENT, -(dist - offset) / sigma))
                 obstacle[e, i, 0], obstacle[e, i, 1] = amount * bx, amount * by
     return social, obstacle, look
-
-
-@numba.njit(cache=True)
-def _others(
-    position: NDArray[np.float64],
-    velocity: NDArray[np.float64],
-    valid: NDArray[np.bool_],
-    robot_position: NDArray[np.float64],
-    robot_velocity: NDArray[np.float64],
-    robot_present: NDArray[np.bool_],
-    with_robots: bool,
-) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.bool_]]:
-    """Everyone who exerts a social force: the N pedestrian slots, then the R robots if ``with_robots``."""
-    num_envs, num_peds = position.shape[0], position.shape[1]
-    num_robots = robot_position.shape[1] if with_robots else 0
-    other_position = np.zeros((num_envs, num_peds + num_robots, 2))
-    other_velocity = np.zeros((num_envs, num_peds + num_robots, 2))
-    other_valid = np.zeros((num_envs, num_peds + num_robots), dtype=np.bool_)
-    other_position[:, :num_peds] = position
-    other_velocity[:, :num_peds] = velocity
-    other_valid[:, :num_peds] = valid
-    if num_robots:
-        other_position[:, num_peds:] = robot_position
-        other_velocity[:, num_peds:] = robot_velocity
-        other_valid[:, num_peds:] = robot_present
-    return other_position, other_velocity, other_valid
 
 
 @numba.njit(cache=True)
@@ -352,6 +371,11 @@ def sfm_step(
     robot_position: NDArray[np.float64],
     robot_velocity: NDArray[np.float64],
     robot_present: NDArray[np.bool_],
+    grid_origin: NDArray[np.float64],
+    grid_cell: NDArray[np.float64],
+    grid_dims: NDArray[np.int64],
+    grid_start: NDArray[np.int64],
+    grid_items: NDArray[np.int64],
     seg_a: NDArray[np.float64],
     seg_b: NDArray[np.float64],
     seg_valid: NDArray[np.bool_],
@@ -367,6 +391,7 @@ def sfm_step(
         radius, max_speed: (E, N) m, m/s.
         valid, controlled: (E, N) bool; ``controlled`` is a subset of ``valid``.
         robot_position, robot_velocity: (E, R, 2); robot_present: (E, R) bool.
+        grid_*: the neighbour index over the pedestrians at ``position`` (``WorldState.neighbor_index``).
         seg_a, seg_b, seg_valid: (E, S, 2), (E, S, 2), (E, S): ``ObstacleState.segments()``, the
             polygon edges then the four room walls, m, world frame.
         seg_group: (E, S) polygon id of each edge, -1 for a wall (the nearest point is taken per
@@ -395,17 +420,22 @@ def sfm_step(
             # v0 = min(v_max, |g - p| / t_slow): a damped stop at the goal.
             v0 = min(max_speed[e, i], dist / slowdown)
             desired[e, i, 0], desired[e, i, 1] = v0 * direction[e, i, 0], v0 * direction[e, i, 1]
-    other_position, other_velocity, other_valid = _others(
-        position, velocity, valid, robot_position, robot_velocity, robot_present, params[17] > 0.5
-    )
+    robots_as_agents = params[17] > 0.5
     social, obstacle, look = interaction_forces(
         position,
+        velocity,
+        valid,
         radius,
         direction,
         controlled,
-        other_position,
-        other_velocity,
-        other_valid,
+        robot_position,
+        robot_velocity,
+        robot_present & robots_as_agents,
+        grid_origin,
+        grid_cell,
+        grid_dims,
+        grid_start,
+        grid_items,
         seg_a,
         seg_b,
         seg_valid,

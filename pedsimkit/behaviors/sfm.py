@@ -7,8 +7,9 @@ direction e (unit vector to the goal) and max speed v_max (``world.pedestrians.m
   current velocity u (``integration="relaxation"``, the default); in both, the desired speed is
   v = min(v_max, |g - p| / t_slow) so that a pedestrian slows down at its goal (libpedsim uses v_max);
 - social force: Moussaïd et al. (2009) in libpedsim's form (λ 2.0, γ 0.35, n 2, n' 3, factor 2.1),
-  summed over every valid pedestrian of the environment within 8 m, whatever its strategy, and
-  over the present robots when ``robot_mode="agent"``;
+  summed over every valid pedestrian of the environment within 8 m (``social_cutoff``), whatever
+  its strategy, and over the present robots when ``robot_mode="agent"``; the neighbours come from
+  the world's neighbour index (``WorldState.neighbor_index``), so a step costs O(N) at a given density;
 - obstacle force: exp(-(d - r)/σ)·n from the nearest obstacle surface only (σ 0.8 m, r the
   pedestrian's radius), over polygon edges, room walls and circles;
 - look-ahead force: 0.5·(a unit normal of e), away from the side where more oncoming walkers are.
@@ -119,6 +120,7 @@ class SocialForce(Behavior):
         mask = np.ascontiguousarray(controlled & p.valid)
         c = np.ascontiguousarray
         f64 = np.float64
+        index = world.neighbor_index()  # the step's grid: only neighbours within the cut-offs are visited
         seg_a, seg_b, seg_valid = o.segments()
         walls = np.full((o.polygon_id.shape[0], seg_a.shape[1] - o.polygon_id.shape[1]), -1, np.int64)
         seg_group = np.concatenate([o.polygon_id.astype(np.int64), walls], axis=1)
@@ -133,6 +135,11 @@ class SocialForce(Behavior):
             c(r.position, f64),
             c(r.velocity, f64),
             c(r.present, np.bool_),
+            index.origin,
+            index.cell,
+            index.dims,
+            index.cell_start,
+            index.cell_items,
             c(seg_a, f64),
             c(seg_b, f64),
             c(seg_valid, np.bool_),

@@ -7,6 +7,7 @@ field, so a bad scene never reaches the world.
 
 from __future__ import annotations
 
+import hashlib
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -19,6 +20,7 @@ from pedsimkit.core.geometry import (
     point_segment_distance,
     polygon_signed_area,
 )
+from pedsimkit.core.neighbors import NeighborIndex
 from pedsimkit.core.state import GoalMode
 from pedsimkit.errors import ScenarioError
 
@@ -107,6 +109,7 @@ class Scene:
     behavior_params: dict[str, dict[str, Any]] = field(default_factory=dict)
     start_circle: tuple[float, float, float] | None = None
     name: str = "scene"
+    _validated: bytes | None = field(default=None, init=False, repr=False, compare=False)
 
     def region(self) -> tuple[float, float, float, float]:
         """The region for new goals and respawns (see ``goal_region``)."""
@@ -137,20 +140,19 @@ class Scene:
             _check_point((x1, y1), f"{source}: bounds")
             if not (x1 > x0 and y1 > y0):
                 raise ScenarioError(f"{source}: bounds: need x_min < x_max and y_min < y_max, got {self.bounds}")
-        discs: list[tuple[str, NDArray[np.float64], float]] = []
-        for i, ped in enumerate(self.pedestrians):
-            where = f"{source}: pedestrians[{i}]"
-            _check_positive(ped.radius, f"{where}.radius")
-            _check_positive(ped.max_speed, f"{where}.max_speed")
-            _check_point(ped.position, f"{where}.position")
-            _check_point(ped.goal, f"{where}.goal")
-            _check_point(ped.velocity, f"{where}.velocity")
-            if not (ped.appear_time >= 0 and ped.leave_time > ped.appear_time):
-                raise ScenarioError(
-                    f"{where}: need 0 <= appear_time < leave_time, got {ped.appear_time}, {ped.leave_time}"
-                )
-            if ped.appear_time == 0:  # a later arrival may start where someone stands now
-                discs.append((f"{where}.position", np.asarray(ped.position, dtype=np.float64), ped.radius))
+        # The pedestrians' checks run on arrays; the first offender is then checked alone, so the
+        # message is the one a loop over them would give.
+        table = _pedestrian_table(self.pedestrians)
+        key = _fingerprint(self, table)
+        if key is not None and key == self._validated:
+            return  # checked before and unchanged since (a world validates the scenes it is given)
+        if table is None:
+            for i, ped in enumerate(self.pedestrians):
+                _check_pedestrian(ped, f"{source}: pedestrians[{i}]")
+            raise ScenarioError(f"{source}: pedestrians: every field must be a number or an [x, y] pair")
+        first_bad = _first_bad_pedestrian(table, len(self.pedestrians))
+        if first_bad is not None:
+            _check_pedestrian(self.pedestrians[first_bad], f"{source}: pedestrians[{first_bad}]")
         for i, robot in enumerate(self.robots):
             where = f"{source}: robots[{i}]"
             _check_positive(robot.radius, f"{where}.radius")
@@ -158,20 +160,55 @@ class Scene:
             _check_point(robot.goal, f"{where}.goal")
             if not np.isfinite(robot.heading):
                 raise ScenarioError(f"{where}.heading: must be finite, got {robot.heading}")
-            discs.append((f"{where}.position", np.asarray(robot.position, dtype=np.float64), robot.radius))
-        for label, centre, radius in discs:
-            hit = self.obstacle_overlap(centre, radius)
+        # Discs at the start: pedestrians present at t = 0 (a later arrival may start where
+        # someone stands now), then the robots.
+        at_start = np.flatnonzero(table["appear_time"] == 0)
+        labels = [f"{source}: pedestrians[{i}].position" for i in at_start]
+        labels += [f"{source}: robots[{i}].position" for i in range(len(self.robots))]
+        centres = np.concatenate(
+            [table["position"][at_start], np.array([r.position for r in self.robots], np.float64).reshape(-1, 2)]
+        )
+        radii = np.concatenate([table["radius"][at_start], np.array([r.radius for r in self.robots], np.float64)])
+        for k in np.flatnonzero(self._may_overlap_obstacles(centres, radii)):
+            hit = self.obstacle_overlap(centres[k], float(radii[k]))
             if hit:
-                raise ScenarioError(f"{label}: the start ({centre[0]:.3g}, {centre[1]:.3g}) overlaps {hit}")
-        for a in range(len(discs)):
-            for b in range(a + 1, len(discs)):
-                gap = np.linalg.norm(discs[a][1] - discs[b][1]) - discs[a][2] - discs[b][2]
-                if gap < -1e-9:
+                raise ScenarioError(f"{labels[k]}: the start ({centres[k, 0]:.3g}, {centres[k, 1]:.3g}) overlaps {hit}")
+        if len(centres) > 1:
+            # Start overlaps from the neighbour index: O(N) pairs at a given density, not N²; the
+            # first pair in (a, b) order is reported, as a double loop would.
+            index = NeighborIndex.build(centres[None], np.ones((1, len(centres)), bool))
+            _, first, second = index.pairs_within(2.0 * float(radii.max()))
+            for a, b in zip(first.tolist(), second.tolist(), strict=True):
+                distance = float(np.linalg.norm(centres[a] - centres[b]))
+                if distance - radii[a] - radii[b] < -1e-9:
                     raise ScenarioError(
-                        f"{discs[b][0]}: the start overlaps {discs[a][0].split(': ', 1)[-1]} "
-                        f"(centres {np.linalg.norm(discs[a][1] - discs[b][1]):.3f} m apart, "
-                        f"radii {discs[a][2]} + {discs[b][2]})"
+                        f"{labels[b]}: the start overlaps {labels[a].split(': ', 1)[-1]} "
+                        f"(centres {distance:.3f} m apart, radii {radii[a]} + {radii[b]})"
                     )
+        self._validated = key
+
+    def _may_overlap_obstacles(self, centres: NDArray[np.float64], radii: NDArray[np.float64]) -> NDArray[np.bool_]:
+        """(M,) bool: discs that may overlap an obstacle or cross the bounds (a superset; the exact
+        test is :meth:`obstacle_overlap`). Each polygon and circle looks only at the discs inside
+        its bounding box, found by bisection on the discs sorted by x."""
+        flagged = np.zeros(len(centres), bool)
+        if not len(centres):
+            return flagged
+        reach = float(radii.max()) + 1e-6
+        order = np.argsort(centres[:, 0], kind="stable")
+        xs = centres[order, 0]
+        boxes = [(poly.min(axis=0), poly.max(axis=0)) for poly in self.polygons]
+        boxes += [(np.array([x - r, y - r]), np.array([x + r, y + r])) for x, y, r in self.circles]
+        for low, high in boxes:
+            lo, hi = np.searchsorted(xs, [low[0] - reach, high[0] + reach])
+            near = order[lo:hi]
+            near = near[(centres[near, 1] > low[1] - reach) & (centres[near, 1] < high[1] + reach)]
+            flagged[near] = True
+        if self.bounds is not None:
+            x0, y0, x1, y1 = self.bounds
+            x, y = centres[:, 0], centres[:, 1]
+            flagged |= (x - radii < x0) | (x + radii > x1) | (y - radii < y0) | (y + radii > y1)
+        return flagged
 
     def obstacle_overlap(self, centre: NDArray[np.float64], radius: float) -> str:
         """Name of the obstacle a disc overlaps (``"obstacles[2]"``, ``"circles[0]"``, ``"the bounds"``), or ``""``."""
@@ -211,6 +248,64 @@ def _check_point(value: tuple[float, float], where: str) -> None:
         raise ScenarioError(f"{where}: must be two finite numbers [x, y], got {value!r}")
     if np.any(np.abs(arr) > MAX_COORDINATE):
         raise ScenarioError(f"{where}: coordinates beyond ±{MAX_COORDINATE:g} m, got {value!r}")
+
+
+_TABLE_FIELDS = ("radius", "max_speed", "appear_time", "leave_time")
+
+
+def _pedestrian_table(pedestrians: list[PedestrianSpec]) -> dict[str, NDArray[np.float64]] | None:
+    """The pedestrians' numbers as arrays (position, goal, velocity (N, 2); the rest (N,)), or None
+    when some entry is not a number or not a pair (its own checks then name it)."""
+    try:
+        table: dict[str, NDArray[np.float64]] = {
+            name: np.array([getattr(p, name) for p in pedestrians], dtype=np.float64).reshape(len(pedestrians), 2)
+            for name in ("position", "goal", "velocity")
+        }
+        for name in _TABLE_FIELDS:
+            table[name] = np.array([getattr(p, name) for p in pedestrians], dtype=np.float64).reshape(-1)
+    except (TypeError, ValueError):
+        return None
+    return table
+
+
+def _fingerprint(scene: Scene, table: dict[str, NDArray[np.float64]] | None) -> bytes | None:
+    """A digest of everything :meth:`Scene.validate` checks (None when the table could not be built)."""
+    if table is None:
+        return None
+    digest = hashlib.blake2b(digest_size=16)
+    for name in ("position", "goal", "velocity", *_TABLE_FIELDS):
+        digest.update(np.ascontiguousarray(table[name]).tobytes())
+    for robot in scene.robots:
+        digest.update(repr((robot.position, robot.goal, robot.heading, robot.radius)).encode())
+    for poly in scene.polygons:
+        digest.update(np.ascontiguousarray(poly, dtype=np.float64).tobytes() + b"|")
+    digest.update(repr((scene.circles, scene.bounds, len(scene.robots))).encode())
+    return digest.digest()
+
+
+def _first_bad_pedestrian(table: dict[str, NDArray[np.float64]], count: int) -> int | None:
+    """Index of the first pedestrian whose fields fail a check of :func:`_check_pedestrian`, or None."""
+    bad = np.zeros(count, bool)
+    for name in ("radius", "max_speed"):
+        v = table[name]
+        bad |= ~(np.isfinite(v) & (v > 0) & (v < MAX_COORDINATE))
+    for name in ("position", "goal", "velocity"):
+        v = table[name]
+        bad |= ~np.all(np.isfinite(v) & (np.abs(v) <= MAX_COORDINATE), axis=1)
+    bad |= ~((table["appear_time"] >= 0) & (table["leave_time"] > table["appear_time"]))
+    hits = np.flatnonzero(bad)
+    return int(hits[0]) if len(hits) else None
+
+
+def _check_pedestrian(ped: PedestrianSpec, where: str) -> None:
+    """The checks of one pedestrian, in order; raises on the first failure."""
+    _check_positive(ped.radius, f"{where}.radius")
+    _check_positive(ped.max_speed, f"{where}.max_speed")
+    _check_point(ped.position, f"{where}.position")
+    _check_point(ped.goal, f"{where}.goal")
+    _check_point(ped.velocity, f"{where}.velocity")
+    if not (ped.appear_time >= 0 and ped.leave_time > ped.appear_time):
+        raise ScenarioError(f"{where}: need 0 <= appear_time < leave_time, got {ped.appear_time}, {ped.leave_time}")
 
 
 def _checked_polygon(poly: NDArray[np.float64] | list[Any], where: str) -> NDArray[np.float64]:

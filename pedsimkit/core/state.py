@@ -23,6 +23,8 @@ from enum import IntEnum
 import numpy as np
 from numpy.typing import NDArray
 
+from pedsimkit.core.neighbors import NeighborIndex
+
 __all__ = ["GoalMode", "ObstacleState", "PedestrianState", "RobotState", "WorldState"]
 
 FloatArray = NDArray[np.float64]
@@ -229,6 +231,21 @@ class WorldState:
     time: FloatArray
     step_count: IntArray
     strategy_names: list[str] = field(default_factory=list)
+    _neighbors: NeighborIndex | None = field(default=None, init=False, repr=False, compare=False)
+
+    def neighbor_index(self) -> NeighborIndex:
+        """The neighbour index over the pedestrians that exist, at their current positions.
+
+        Built on the first call after the positions or ``exists`` changed (the world calls it once
+        at the start of every step, so strategies get it without a rebuild), cached otherwise.
+        See :class:`~pedsimkit.core.neighbors.NeighborIndex` and docs/plugins.md.
+        """
+        p = self.pedestrians
+        index = self._neighbors
+        if index is None or not index.matches(p.position, p.exists):
+            index = NeighborIndex.build(p.position, p.exists)
+            self._neighbors = index
+        return index
 
     @property
     def num_envs(self) -> int:

@@ -11,6 +11,10 @@ One :meth:`World.step`:
 5. collisions are detected and classified (robot-pedestrian, robot-robot, robot-obstacle;
    pedestrian-pedestrian overlaps are counted).
 
+The step builds one neighbour index over the pedestrians at its start
+(:meth:`WorldState.neighbor_index`); the strategies read it, and the overlap count after the
+integration reuses it (see :mod:`pedsimkit.core.neighbors`).
+
 The world owns the state; plug-ins only read it.
 """
 
@@ -24,9 +28,10 @@ import numpy as np
 from numpy.typing import NDArray
 from pydantic import BaseModel, ConfigDict, Field
 
-from pedsimkit.core._kernels import count_overlapping_pairs
+from pedsimkit.core._kernels import nearest_pedestrians
 from pedsimkit.core.behavior import Behavior, StepContext
 from pedsimkit.core.geometry import cross2, point_segment_distance, wrap_angle
+from pedsimkit.core.neighbors import NeighborIndex
 from pedsimkit.core.plugins import PluginRegistry, get_registry
 from pedsimkit.core.scene import Scene
 from pedsimkit.core.state import GoalMode, ObstacleState, PedestrianState, RobotState, WorldState
@@ -296,21 +301,27 @@ class World:
         p.strategy[e] = -1
         p.velocity[e] = 0.0
         p.gait_phase[e] = 0.0
-        for i, spec in enumerate(scene.pedestrians):
-            p.position[e, i] = spec.position
-            p.velocity[e, i] = spec.velocity
-            p.goal[e, i] = spec.goal
-            p.start[e, i] = spec.position
-            p.radius[e, i] = spec.radius
-            p.max_speed[e, i] = spec.max_speed
-            p.exists[e, i] = True
-            p.appear_time[e, i] = spec.appear_time
-            p.leave_time[e, i] = spec.leave_time
-            p.valid[e, i] = spec.appear_time <= 0.0 < spec.leave_time
-            p.strategy[e, i] = self._behavior_index(spec.behavior, scene)
-            p.goal_mode[e, i] = int(spec.on_goal)
-            # Desynchronise the gaits of a crowd deterministically from the environment's stream.
-            p.gait_phase[e, i] = self.rngs[e].uniform(0.0, 2.0 * np.pi) if self.rngs else 0.0
+        n = len(scene.pedestrians)
+        if n:
+            specs = scene.pedestrians
+            p.position[e, :n] = [spec.position for spec in specs]
+            p.velocity[e, :n] = [spec.velocity for spec in specs]
+            p.goal[e, :n] = [spec.goal for spec in specs]
+            p.start[e, :n] = p.position[e, :n]
+            p.radius[e, :n] = [spec.radius for spec in specs]
+            p.max_speed[e, :n] = [spec.max_speed for spec in specs]
+            p.exists[e, :n] = True
+            p.appear_time[e, :n] = [spec.appear_time for spec in specs]
+            p.leave_time[e, :n] = [spec.leave_time for spec in specs]
+            p.valid[e, :n] = (p.appear_time[e, :n] <= 0.0) & (p.leave_time[e, :n] > 0.0)
+            names = [spec.behavior for spec in specs]
+            # Strategies are created in the order pedestrians first name them.
+            strategy_of = {name: self._behavior_index(name, scene) for name in dict.fromkeys(names)}
+            p.strategy[e, :n] = [strategy_of[name] for name in names]
+            p.goal_mode[e, :n] = [int(spec.on_goal) for spec in specs]
+            # Desynchronise the gaits of a crowd deterministically from the environment's stream
+            # (one draw per pedestrian in slot order, as n scalar draws would be).
+            p.gait_phase[e, :n] = self.rngs[e].uniform(0.0, 2.0 * np.pi, size=n) if self.rngs else 0.0
         # Robots.
         r.valid[e] = False
         r.active[e] = False
@@ -397,6 +408,7 @@ class World:
             PluginError: a behaviour raised, or returned a wrong shape or non-finite velocities.
         """
         st = self.state
+        index = st.neighbor_index()  # the step's one neighbour index, shared with the strategies
         pedestrian_velocity = self._decide_pedestrian_velocities()
         self._apply_robot_commands(robot_commands)
         # Integrate pedestrians (explicit Euler) and advance their gait by the distance walked.
@@ -411,7 +423,7 @@ class World:
         st.step_count += 1
         # Scheduled pedestrians (recorded tracks) enter and leave the scene.
         p.valid = p.exists & (p.appear_time <= st.time[:, None] + 1e-9) & (st.time[:, None] + 1e-9 < p.leave_time)
-        return self._detect_events(arrived)
+        return self._detect_events(arrived, index)
 
     def _decide_pedestrian_velocities(self) -> FloatArray:
         st = self.state
@@ -561,26 +573,22 @@ class World:
             return candidate
         return fallback
 
-    def _detect_events(self, pedestrian_arrived: BoolArray) -> StepEvents:
+    def _detect_events(self, pedestrian_arrived: BoolArray, index: NeighborIndex) -> StepEvents:
         st = self.state
         p, r = st.pedestrians, st.robots
         present = r.present
         e_count, r_count = present.shape
-        # Robot-pedestrian: surface distance of every pair (E, R, N).
-        if p.count:
-            centre = np.linalg.norm(r.position[:, :, None, :] - p.position[:, None, :, :], axis=-1)
-            surface = centre - r.radius[:, :, None] - p.radius[:, None, :]
-            surface = np.where(p.valid[:, None, :] & present[:, :, None], surface, np.inf)
-            nearest_index = np.argmin(surface, axis=-1)
-            nearest = np.take_along_axis(surface, nearest_index[..., None], axis=-1)[..., 0]
-            robot_ped = nearest < 0.0
-            nearest_index = np.where(np.isfinite(nearest), nearest_index, -1)
-            collided_index = np.where(robot_ped, nearest_index, -1)
-        else:
-            nearest = np.full((e_count, r_count), np.inf)
-            nearest_index = np.full((e_count, r_count), -1)
-            robot_ped = np.zeros((e_count, r_count), bool)
-            collided_index = nearest_index.copy()
+        # Robot-pedestrian: the nearest pedestrian of each robot by surface distance (O(R N), no temporaries).
+        nearest, nearest_index = nearest_pedestrians(
+            np.ascontiguousarray(r.position, dtype=np.float64),
+            np.ascontiguousarray(r.radius, dtype=np.float64),
+            np.ascontiguousarray(present),
+            np.ascontiguousarray(p.position, dtype=np.float64),
+            np.ascontiguousarray(p.radius, dtype=np.float64),
+            np.ascontiguousarray(p.valid),
+        )
+        robot_ped = nearest < 0.0
+        collided_index = np.where(robot_ped, nearest_index, -1)
         # Robot-robot.
         if r_count > 1:
             gap = np.linalg.norm(r.position[:, :, None] - r.position[:, None, :], axis=-1)
@@ -590,13 +598,8 @@ class World:
         else:
             robot_robot = np.zeros((e_count, r_count), bool)
         robot_obstacle = self._robot_obstacle_overlap() & present
-        # Pedestrian-pedestrian overlaps, counted once per pair (a kernel: no N x N temporaries).
-        if p.count > 1:
-            ped_pairs = count_overlapping_pairs(
-                np.ascontiguousarray(p.position), np.ascontiguousarray(p.radius), np.ascontiguousarray(p.valid)
-            )
-        else:
-            ped_pairs = np.zeros(e_count, np.int64)
+        # Pedestrian-pedestrian overlaps, each pair once, from the step's index (built before the move).
+        ped_pairs = index.count_overlaps(p.position, p.radius, p.valid)
         arrived = present & (np.linalg.norm(r.goal - r.position, axis=-1) < self.config.robot_goal_tolerance)
         return StepEvents(
             robot_pedestrian=robot_ped & present,

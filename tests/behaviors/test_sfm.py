@@ -353,3 +353,74 @@ def test_two_walkers_pass_each_other_like_pysocialforce(tmp_path, monkeypatch, o
         # Both models pass on the side of the initial offset: walker 0 swerves to +y, walker 1 to -y.
         crossing = int(np.argmin(np.abs(track[:, 0, 0] - track[:, 1, 0])))
         assert track[crossing, 0, 1] > offset and track[crossing, 1, 1] < -offset
+
+
+# --- the neighbour index: the same forces as the all-pairs loop -------------------------------
+
+
+def _large_crowd(count_side: int = 45, seed: int = 11) -> World:
+    """count_side² walkers on a jittered 1.5 m grid, mixed strategies and velocities, two robots."""
+    rng = np.random.default_rng(seed)
+    peds = []
+    for gx in range(count_side):
+        for gy in range(count_side):
+            start = (gx * 1.5 + rng.uniform(-0.3, 0.3), gy * 1.5 + rng.uniform(-0.3, 0.3))
+            peds.append(
+                PedestrianSpec(
+                    start,
+                    tuple(rng.uniform(0, count_side * 1.5, 2)),
+                    "sfm" if rng.random() < 0.8 else "constant-velocity",
+                    velocity=tuple(rng.uniform(-0.5, 0.5, 2)),
+                )
+            )
+    robots = [RobotSpec((-2.0, -2.0), (30.0, 30.0)), RobotSpec((20.0, -3.0), (20.0, 60.0))]
+    scene = Scene(pedestrians=peds, robots=robots, polygons=[np.array([[-6.0, 30.0], [-3.0, 30.0], [-4.0, 33.0]])])
+    return World([scene], config=WorldConfig(dt=0.1), seed=0)
+
+
+def test_index_forces_equal_the_all_pairs_loop_on_a_large_crowd() -> None:
+    from pedsimkit.core.neighbors import NeighborIndex
+
+    world = _large_crowd()
+    st = world.state
+    st.robots.velocity[0] = [(0.3, 0.2), (0.0, 0.4)]
+    grid_velocity, grid_debug = _decide(world)
+    index = st.neighbor_index()
+    assert index.dims[0].prod() > 100  # a real grid
+    # One cell holding everyone turns every neighbour search into the all-pairs loop.
+    st._neighbors = NeighborIndex.build(st.pedestrians.position, st.pedestrians.exists, min_cell=1e6)
+    assert st.neighbor_index().dims[0].prod() == 1
+    all_velocity, all_debug = _decide(world)
+    np.testing.assert_array_equal(grid_velocity, all_velocity)  # bit for bit: same sums, same order
+    for key in grid_debug:
+        np.testing.assert_array_equal(grid_debug[key], all_debug[key])
+    # ... and libpedsim's formulas for a few of them, summed over everyone.
+    p = st.pedestrians
+    n = p.count
+    others = [(p.position[0, j], p.velocity[0, j]) for j in range(n)]
+    others += [(st.robots.position[0, k], st.robots.velocity[0, k]) for k in range(2)]
+    sfm_slots = np.flatnonzero(st.strategy_mask("sfm")[0])
+    for i in sfm_slots[:: len(sfm_slots) // 6]:
+        rest = others[:i] + others[i + 1 :]
+        social = 2.1 * oracle_social(p.position[0, i], p.velocity[0, i], rest)
+        np.testing.assert_allclose(grid_debug["sfm/social"][0, i], social, rtol=1e-9, atol=1e-12)
+        to_goal = p.goal[0, i] - p.position[0, i]
+        look = oracle_look_ahead(p.position[0, i], to_goal / np.linalg.norm(to_goal), rest)
+        np.testing.assert_allclose(grid_debug["sfm/look_ahead"][0, i], look, atol=1e-15)
+
+
+def test_the_social_cutoff_keeps_trajectories_close_to_no_cutoff() -> None:
+    # docs/behaviors/sfm.md: at 8 m a pair's force is below 1e-3 of its value at contact for
+    # walkers of 0.5 m/s. A dense crowd is chaotic, so the paths are compared over 1 s: most stay
+    # within millimetres, all within centimetres.
+    runs = []
+    for cutoff in (8.0, 1000.0):
+        world = _large_crowd(count_side=20, seed=12)
+        world.behaviors["sfm"].params.social_cutoff = cutoff
+        for _ in range(10):
+            world.step()
+        runs.append(world.state.pedestrians.position[0].copy())
+    gap = np.linalg.norm(runs[0] - runs[1], axis=-1)
+    assert np.percentile(gap, 95) < 0.01, np.percentile(gap, 95)
+    assert gap.max() < 0.05, gap.max()
+    assert gap.max() > 0.0  # the cut-off does drop something
