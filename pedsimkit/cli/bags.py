@@ -2,17 +2,20 @@
 
 from __future__ import annotations
 
+import os
+import time
 from pathlib import Path
-from typing import TYPE_CHECKING, Annotated
+from typing import TYPE_CHECKING, Annotated, Any
 
 import typer
 
+from pedsimkit._atomic import check_replaceable
 from pedsimkit.errors import ConfigError
 
 if TYPE_CHECKING:
     from pedsimkit.io import ImportResult
 
-__all__ = ["register"]
+__all__ = ["check_output", "register"]
 
 
 def _floats(text: str, count: int, flag: str) -> tuple[float, ...]:
@@ -24,6 +27,19 @@ def _floats(text: str, count: int, flag: str) -> tuple[float, ...]:
     if len(values) != count or not all(abs(v) < float("inf") for v in values):
         raise ConfigError(f"{flag}: expected {count} comma-separated finite numbers, got {text!r}")
     return values
+
+
+def check_output(path: Path | None, flag: str) -> None:
+    """Before any work: ``path`` can be written (not a directory, its directory exists and is writable)."""
+    if path is None:
+        return
+    if path.is_dir():
+        raise ConfigError(f"{flag}: {path} is a directory")
+    parent = path.parent if str(path.parent) else Path(".")
+    if not parent.is_dir():
+        raise ConfigError(f"{flag}: the directory {parent} does not exist")
+    if not os.access(parent, os.W_OK):
+        raise ConfigError(f"{flag}: the directory {parent} is not writable")
 
 
 def _print_topics(bags: list[Path]) -> None:
@@ -88,6 +104,9 @@ def import_bag_cmd(
     map_size: Annotated[int, typer.Option(help="map cells per side")] = 48,
     map_resolution: Annotated[float, typer.Option(help="map cell side, m")] = 0.125,
     laser_mount: Annotated[str | None, typer.Option(help="X,Y,YAW_DEG of laser frames without a transform")] = None,
+    drop_scanless: Annotated[
+        bool, typer.Option("--drop-scanless", help="leave out frames without a laser scan (default: keep, warn)")
+    ] = False,
     rrd: Annotated[
         Path | None, typer.Option(help="also write the dataset as a rerun recording (pedsimkit view)")
     ] = None,
@@ -100,8 +119,10 @@ def import_bag_cmd(
         return
     if out is None:
         raise ConfigError("--out: give the dataset file to write (or --list to only list the topics)")
-    if out.is_dir() or not out.parent.is_dir():  # checked before a long import, not after
-        raise ConfigError(f"--out: {out} is a directory" if out.is_dir() else f"--out: {out.parent} does not exist")
+    check_output(out, "--out")  # both outputs checked before a long import, not after
+    check_output(rrd, "--rrd")
+    if rrd is not None and rrd.resolve() == out.resolve():
+        raise ConfigError(f"--rrd: {rrd} is also the --out dataset")
     mount = _floats(laser_mount, 3, "--laser-mount") if laser_mount else None
     options = ImportOptions(
         tracks_topic=tracks_topic,
@@ -124,18 +145,45 @@ def import_bag_cmd(
         map_size=map_size,
         map_resolution=map_resolution,
         laser_mount=mount,  # type: ignore[arg-type]  # three floats, checked
+        drop_scanless=drop_scanless,
     )
+    started = time.perf_counter()
     result = import_bag(bags, options)
     for warning in result.warnings:
         typer.echo(f"warning: {warning}", err=True)
-    result.dataset.save(out)
+    # The recording goes to a temporary sibling first: a failure leaves neither output behind.
+    pending = _record_pending(result.dataset, rrd) if rrd is not None else None
+    try:
+        result.dataset.save(out)
+    except BaseException:
+        if pending is not None:
+            pending.unlink(missing_ok=True)
+        raise
+    if pending is not None and rrd is not None:
+        os.replace(pending, rrd)
     _print_summary(result)
-    typer.echo(f"wrote {out}")
+    typer.echo(f"wrote {out} ({out.stat().st_size / 1e6:.2f} MB) in {time.perf_counter() - started:.1f} s")
     if rrd is not None:
-        from pedsimkit.viz.dataset import record_dataset
-
-        record_dataset(result.dataset, rrd)
         typer.echo(f"wrote {rrd}")
+
+
+def _record_pending(dataset: Any, rrd: Path) -> Path:
+    """The dataset's rerun recording, written to a temporary sibling of ``rrd`` (renamed by the caller)."""
+    import tempfile
+
+    from pedsimkit._atomic import _UMASK
+    from pedsimkit.viz.dataset import record_dataset
+
+    fd, name = tempfile.mkstemp(prefix=f".{rrd.name}.", suffix=".tmp", dir=rrd.parent if str(rrd.parent) else ".")
+    os.close(fd)
+    tmp = Path(name)
+    try:
+        record_dataset(dataset, tmp)
+        os.chmod(tmp, 0o666 & ~_UMASK)  # mkstemp makes 0600; give the file the usual permissions
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+    return tmp
 
 
 def convert_trajectories_cmd(
@@ -166,6 +214,11 @@ def convert_trajectories_cmd(
     chosen = [x is not None for x in (ego_id, virtual_robot, follow_id)]
     if sum(chosen) != 1:
         raise ConfigError("give exactly one of --ego-id ID, --virtual-robot X0,Y0,X1,Y1 or --follow-id ID")
+    if not out.parent.is_dir():  # before reading the trajectories
+        raise ConfigError(f"--out: the directory {out.parent} does not exist")
+    if out.exists() and not overwrite:
+        raise ConfigError(f"--out: {out} exists already (pass --overwrite to replace it)")
+    check_replaceable(out, "--out")  # only a file or a bag pedsimkit wrote, even with --overwrite
     traj = read_trajectories(trajectories, frame_rate, annotation_rate)
     if ego_id is not None:
         ego: EgoPedestrian | VirtualRobot | PathFollower = EgoPedestrian(ego_id)

@@ -36,7 +36,67 @@ from pedsimkit.eval.metrics import INTIMATE_DISTANCE, PERSONAL_DISTANCE, Episode
 from pedsimkit.eval.runner import EvalScenario, _env_config
 from pedsimkit.io import Dataset
 
-__all__ = ["ReplayConfig", "ReplayWindow", "recorded_records", "replay_scene", "replay_windows", "run_replay"]
+__all__ = [
+    "IMITATION_HORIZONS",
+    "ReplayConfig",
+    "ReplayMode",
+    "ReplayWindow",
+    "parse_reactive",
+    "recorded_records",
+    "replay_scene",
+    "replay_windows",
+    "run_replay",
+    "unavoidable_starts",
+]
+
+IMITATION_HORIZONS: tuple[float, ...] = (2.4, 4.8)
+"""s: horizons of the distance between the robot's path and the recorded one (ADE/FDE); 4.8 s is
+the prediction horizon of the ETH/UCY benchmarks (12 annotations at 2.5 Hz)."""
+
+
+@dataclass(frozen=True)
+class ReplayMode:
+    """How the recorded pedestrians react to the virtual robot.
+
+    Attributes:
+        base: strategy that takes a pedestrian over near the robot (any behaviour plug-in).
+        trigger_radius: robot centre distance that hands a pedestrian over, m; 0: never (the
+            pedestrians follow their recordings whatever the robot does).
+    """
+
+    base: str = "orca"
+    trigger_radius: float = 0.0
+
+    @property
+    def reactive(self) -> bool:
+        return self.trigger_radius > 0.0
+
+    @property
+    def name(self) -> str:
+        """``non-reactive`` or ``reactive BASE:RADIUS``, as in the tables."""
+        return f"reactive {self.base}:{self.trigger_radius:.1f}" if self.reactive else "non-reactive"
+
+
+NON_REACTIVE = ReplayMode()
+
+
+def parse_reactive(text: str) -> ReplayMode:
+    """``--reactive`` value ``STRATEGY:DIST`` (``orca:2.0``; ``STRATEGY`` alone: 2 m) -> a reactive mode.
+
+    Raises:
+        ConfigError: not ``NAME[:METRES]`` with a positive distance (the strategy's name is checked
+            against the registry by the caller).
+    """
+    name, _, dist = text.partition(":")
+    name = name.strip()
+    try:
+        radius = float(dist) if dist.strip() else 2.0
+    except ValueError:
+        radius = math.nan
+    if not name or not (math.isfinite(radius) and radius > 0):
+        raise ConfigError(f"--reactive: expected STRATEGY:DIST with DIST > 0 m (e.g. orca:2.0), got {text!r}")
+    return ReplayMode(name, radius)
+
 
 FloatArray = NDArray[np.float64]
 
@@ -278,8 +338,10 @@ def _run_batch(
     label: str,
     world_config: WorldConfig | None,
     on_step: Callable[[CrowdNavVecEnv, dict[str, Any], NDArray[np.float64], StepInfo], None] | None = None,
+    on_batch: Callable[[CrowdNavVecEnv, list[ReplayWindow]], None] | None = None,
 ) -> list[EpisodeRecord]:
-    """Episodes of one batch of windows (one environment each); ``on_step`` as in ``evaluate``."""
+    """Episodes of one batch of windows (one environment each); ``on_step`` as in ``evaluate``,
+    ``on_batch`` once the batch's scenes are loaded (before the first step)."""
     count = len(windows)
     env_config = _env_config(policy, EvalScenario("replay", "empty", "static", "replay"), count, 1, None)
     world_settings = (world_config or env_config.world).model_copy(update={"kinematics": policy.kinematics})
@@ -294,6 +356,7 @@ def _run_batch(
     world = env.world
     dt = world.config.dt
     tracks = recorded_tracks(path)
+    mode_name = ReplayMode(config.base, config.trigger_radius).name
     scenes = []
     for w in windows:
         window = window_tracks(tracks, w.start, w.length, dt, config.exclude_ids)
@@ -304,7 +367,7 @@ def _run_batch(
                 robot,
                 config.pedestrian_radius,
                 config.bounds,
-                name=f"replay window {w.index} (t0 = {w.start:.1f} s)",
+                name=f"{mode_name} replay, {label}, window {w.index} (t0 = {w.start:.1f} s)",
             )
         )
     env.load_scenes(np.arange(count), scenes, [np.random.default_rng([config.seed, w.index]) for w in windows])
@@ -318,6 +381,10 @@ def _run_batch(
     holonomic = world.config.kinematics == "holonomic"
     records: list[EpisodeRecord] = []
     observation = env.observe() if env.sensors else {}
+    if on_batch is not None:
+        on_batch(env, windows)
+    history = [r.position[:, 0].copy()]  # (E, 2) per step: the robots' paths, for ADE/FDE
+    recorded_path = [_recorded_path(dataset, w, dt) for w in windows]
     while world.state.robots.present[:, 0].any():
         per_env = {k: v.reshape(count, 1, *v.shape[1:]) for k, v in observation.items()}
         _pin_torch_threads(config.torch_threads)
@@ -328,9 +395,38 @@ def _run_batch(
         if on_step is not None:
             on_step(env, acted_on, commands, info)
         _track(trackers, info, env, r.position[:, 0] - before, replay, config.base)
+        history.append(r.position[:, 0].copy())
         for e in np.flatnonzero(info.done):
-            records.append(_record(windows[e], info, trackers, int(e), dt, holonomic, label))
+            record = _record(windows[e], info, trackers, int(e), dt, holonomic, label)
+            record.extra.update(_imitation(np.asarray(history)[:, e], recorded_path[e], dt))
+            records.append(record)
     return records
+
+
+def _recorded_path(dataset: Dataset, window: ReplayWindow, dt: float) -> FloatArray:
+    """(K + 1, 2) m: the recorded robot position at t0 + k dt over the window (held past the recording's end)."""
+    times = window.start + dt * np.arange(round(window.length / dt) + 1)
+    pose = dataset.robot_pose
+    return np.stack([np.interp(times, dataset.time, pose[:, 0]), np.interp(times, dataset.time, pose[:, 1])], -1)
+
+
+def _imitation(path: FloatArray, recorded: FloatArray, dt: float) -> dict[str, float]:
+    """ADE / FDE (m) of the robot's ``path`` (n, 2) from the ``recorded`` one over :data:`IMITATION_HORIZONS`.
+
+    After the episode ends (arrival, collision) the robot is held where it was; a horizon longer
+    than the window gives NaN.
+    """
+    out: dict[str, float] = {}
+    for horizon in IMITATION_HORIZONS:
+        k = round(horizon / dt)
+        if k >= len(recorded):
+            out[f"ade_{horizon:g}"] = out[f"fde_{horizon:g}"] = math.nan
+            continue
+        held = path[np.minimum(np.arange(1, k + 1), len(path) - 1)]
+        error = np.linalg.norm(held - recorded[1 : k + 1], axis=-1)
+        out[f"ade_{horizon:g}"] = float(error.mean())
+        out[f"fde_{horizon:g}"] = float(error[-1])
+    return out
 
 
 def _track(
@@ -404,6 +500,7 @@ def run_replay(
     label: str = "",
     world_config: WorldConfig | None = None,
     on_step: Callable[[CrowdNavVecEnv, dict[str, Any], NDArray[np.float64], StepInfo], None] | None = None,
+    on_batch: Callable[[CrowdNavVecEnv, list[ReplayWindow]], None] | None = None,
 ) -> tuple[list[EpisodeRecord], list[ReplayWindow], int]:
     """Closed-loop episodes of ``policy`` over every window of the recording.
 
@@ -431,9 +528,45 @@ def run_replay(
     with _torch_threads(config.torch_threads):
         for first in range(0, len(windows), config.batch):
             chunk = windows[first : first + config.batch]
-            records += _run_batch(policy, dataset, path, chunk, config, label, world_config, on_step)
+            records += _run_batch(policy, dataset, path, chunk, config, label, world_config, on_step, on_batch)
     records.sort(key=lambda rec: rec.seed)
     return records, windows, skipped
+
+
+def unavoidable_starts(
+    dataset: Dataset, windows: list[ReplayWindow], config: ReplayConfig, horizon: float = 1.0, dt: float = 0.1
+) -> list[dict[str, Any]]:
+    """Which windows start in a collision no robot could avoid.
+
+    From the window's start pose, each of the 28 discrete actions and standing still is held for
+    ``horizon`` s (unicycle arcs every ``dt``) against the pedestrians present at the start, each
+    on its recorded path (as in the open loop). A window is ``unavoidable`` when every one of them
+    brings the robot disc onto a pedestrian disc: the time to collision is shorter than the robot
+    needs to get out of the way, whatever it does.
+
+    Returns:
+        per window: ``{"unavoidable": bool, "ttc_s": float}``, the time to collision of the robot
+        standing still (0: overlapping at the start; inf: none within ``horizon``).
+    """
+    from pedsimkit.envs.actions import DISCRETE_ACTIONS
+    from pedsimkit.eval._replay_open_loop import _future_positions, unicycle_rollout
+
+    candidates = np.concatenate([np.zeros((1, 2)), DISCRETE_ACTIONS])  # row 0: standing still
+    count = max(1, round(horizon / dt))
+    times = horizon * np.arange(0, count + 1) / count  # from t = 0: overlapping at the start counts
+    reach = config.robot_radius + config.pedestrian_radius
+    out: list[dict[str, Any]] = []
+    for w in windows:
+        frames = np.full(len(candidates), w.start_frame)
+        path = unicycle_rollout(np.repeat(dataset.robot_pose[frames[:1]], len(candidates), 0), candidates, times)
+        peds, present = _future_positions(dataset, frames, times)  # (C, J, P, 2), (C, P)
+        if config.exclude_ids:
+            present = present & ~np.isin(dataset.track_ids[frames], np.asarray(config.exclude_ids))
+        hit = (np.linalg.norm(peds - path[:, :, None, :], axis=-1) < reach) & present[:, None, :]  # (C, J, P)
+        when = hit.any(axis=2)  # (C, J)
+        ttc = float(times[np.argmax(when[0])]) if when[0].any() else math.inf
+        out.append({"unavoidable": bool(when.any(axis=1).all()), "ttc_s": ttc})
+    return out
 
 
 def recorded_records(

@@ -8,6 +8,12 @@ the recorded pose with constant (v, w) on the unicycle's exact arcs, every ``rol
 its track goes on (linear between frames), at constant velocity from ``t`` where it does not. A
 rollout collides when the robot disc comes within ``robot_radius + pedestrian_radius`` of a
 pedestrian's centre at any rollout time after ``t``.
+
+Laser safety (datasets with ``laser_points``): the clearance of the robot footprint to the nearest
+laser return, measured on every frame where the robot was, and predicted for each command over
+the horizon against the frame's *static* returns (those not within ``dynamic_radius`` of a tracked
+person, who is checked by its track instead). A clearance below ``collision_margin`` is a
+collision. Rates have Wilson intervals, percentiles distribution-free (order-statistic) ones.
 """
 
 from __future__ import annotations
@@ -29,9 +35,15 @@ from pedsimkit.io import Dataset
 __all__ = [
     "OpenLoopConfig",
     "OpenLoopResult",
+    "clearance_summary",
+    "laser_clearance_now",
     "motion_summary",
     "predicted_collisions",
+    "predicted_laser_clearance",
+    "quantile_interval",
     "recorded_motion",
+    "straight_commands",
+    "track_clearance_now",
     "unicycle_rollout",
 ]
 
@@ -52,6 +64,12 @@ class OpenLoopConfig:
         tolerance_v: |v - v_recorded| counted as agreeing, m/s (half the 0.2 m/s step of the discrete actions).
         tolerance_w: |w - w_recorded| counted as agreeing, rad/s (half the 0.3 rad/s step).
         batch: frames per policy call and per rollout chunk.
+        collision_margin: a clearance (footprint to laser return, or disc to disc) below this is a
+            collision, m: laser range noise (a few cm) and the rollout's 0.1 s sampling (up to
+            3 cm between samples at 0.6 m/s) make a smaller gap indistinguishable from contact.
+        near_distance: clearances below this are counted as "near", m.
+        dynamic_radius: laser returns this close to a tracked person's centre are that person's
+            (checked through the track), not static obstacles, m.
     """
 
     horizon: float = 1.5
@@ -61,6 +79,9 @@ class OpenLoopConfig:
     tolerance_v: float = 0.1
     tolerance_w: float = 0.15
     batch: int = 512
+    collision_margin: float = 0.05
+    near_distance: float = 0.2
+    dynamic_radius: float = 0.5
 
     def __post_init__(self) -> None:
         for option, value in (("--horizon", self.horizon), ("rollout_dt", self.rollout_dt)):
@@ -86,8 +107,16 @@ class OpenLoopResult:
         collision: {"policy": (T,) bool, "recorded": (T,) bool} predicted collisions.
         min_distance: {"policy": (T,), "recorded": (T,)} float64, m, smallest predicted surface
             distance over the horizon (inf without pedestrians).
-        rows: {"policy": {...}, "recorded": {...}} metric -> (mean, low, high) with 95 % intervals.
+        rows: {"policy": {...}, "straight": {...}, "recorded": {...}} metric -> (value, low, high)
+            with 95 % intervals.
         distribution: action statistics (histograms) for the report and the JSON file.
+        laser_clearance: {row: (T,)} float64, m, smallest predicted clearance of the footprint to
+            the static laser returns over the horizon (inf: no return; NaN: no scan at the frame).
+        clearance_now: {"laser": (T,), "people": (T,)} float64, m, the recorded robot's clearance at
+            each frame (laser: footprint to nearest return, NaN without a scan; people: disc to
+            disc, inf without anyone).
+        straight: (T, 2) the ``straight`` reference's (v, w) toward the frame's local target.
+        agreement: whether the command agreement is reported (not for a synthetic recorded robot).
     """
 
     commands: FloatArray
@@ -98,6 +127,10 @@ class OpenLoopResult:
     min_distance: dict[str, FloatArray]
     rows: dict[str, dict[str, Interval]] = field(default_factory=dict)
     distribution: dict[str, Any] = field(default_factory=dict)
+    laser_clearance: dict[str, FloatArray] = field(default_factory=dict)
+    clearance_now: dict[str, FloatArray] = field(default_factory=dict)
+    straight: FloatArray | None = None
+    agreement: bool = True
 
 
 def recorded_motion(dataset: Dataset) -> tuple[FloatArray, BoolArray]:
@@ -178,6 +211,125 @@ def predicted_collisions(
         nearest[frames] = smallest
         collision[frames] = smallest < 0.0
     return collision, nearest
+
+
+def straight_commands(
+    goal: NDArray[np.floating[Any]],
+    dt: float = 0.1,
+    max_linear_speed: float = 0.6,
+    max_angular_speed: float = 0.9,
+    heading_gain: float = 2.0,
+    turn_in_place_above: float = 0.6,
+) -> FloatArray:
+    """(T, 2) (v m/s, w rad/s) of the ``straight`` policy toward ``goal`` (T, 3) (x m, y m in the robot frame).
+
+    The same rule as :class:`~pedsimkit.policies.straight.StraightToGoal` with its defaults: turn
+    toward the target, drive at it once the heading error is below ``turn_in_place_above``.
+    """
+    g = np.asarray(goal, dtype=np.float64)
+    error = np.arctan2(g[:, 1], g[:, 0])
+    distance = np.hypot(g[:, 0], g[:, 1])
+    w = np.clip(heading_gain * error, -max_angular_speed, max_angular_speed)
+    v = np.where(np.abs(error) > turn_in_place_above, 0.0, np.minimum(max_linear_speed, distance / dt))
+    return np.stack([v, w], axis=-1)
+
+
+def _static_returns(dataset: Dataset, frames: NDArray[np.int64], config: OpenLoopConfig) -> FloatArray:
+    """(M, B, 2) laser returns of ``frames`` in the robot frame; NaN for no return and for a tracked person's."""
+    points = dataset.laser_points[frames].astype(np.float64)
+    if dataset.track_positions.shape[1]:
+        pose = dataset.robot_pose[frames]
+        rel = dataset.track_positions[frames] - pose[:, None, :2]
+        c, s = np.cos(pose[:, 2])[:, None], np.sin(pose[:, 2])[:, None]
+        local = np.stack([c * rel[..., 0] + s * rel[..., 1], -s * rel[..., 0] + c * rel[..., 1]], axis=-1)
+        gap = np.linalg.norm(points[:, :, None, :] - local[:, None, :, :], axis=-1)  # (M, B, P)
+        person = np.any((gap < config.dynamic_radius) & dataset.track_mask[frames][:, None, :], axis=-1)
+        points = np.where(person[..., None], np.nan, points)
+    return points
+
+
+def laser_clearance_now(dataset: Dataset, config: OpenLoopConfig | None = None) -> FloatArray:
+    """(T,) m, clearance of the recorded robot's footprint to the nearest laser return at each frame.
+
+    Every return counts (people's legs too). NaN on frames without a scan, inf where a scan has no return.
+    """
+    cfg = config or OpenLoopConfig()
+    out = np.full(len(dataset), np.nan)
+    if dataset.laser_points.shape[1] == 0:
+        return out
+    with np.errstate(invalid="ignore"):
+        distance = np.linalg.norm(dataset.laser_points.astype(np.float64), axis=-1)
+        nearest = np.where(np.isfinite(distance), distance, np.inf).min(axis=1)
+    out[dataset.has_laser] = nearest[dataset.has_laser] - cfg.robot_radius
+    return out
+
+
+def track_clearance_now(dataset: Dataset, config: OpenLoopConfig | None = None) -> FloatArray:
+    """(T,) m, disc-to-disc clearance of the recorded robot to the nearest tracked person (inf: nobody)."""
+    cfg = config or OpenLoopConfig()
+    if dataset.track_positions.shape[1] == 0:
+        return np.full(len(dataset), np.inf)
+    centre = np.linalg.norm(dataset.track_positions - dataset.robot_pose[:, None, :2], axis=-1)
+    gap = np.where(dataset.track_mask, centre - cfg.robot_radius - cfg.pedestrian_radius, np.inf)
+    return np.asarray(gap.min(axis=1), dtype=np.float64)
+
+
+def predicted_laser_clearance(dataset: Dataset, commands: FloatArray, config: OpenLoopConfig) -> FloatArray:
+    """(T,) m, smallest clearance of the footprint to the frame's static laser returns while
+    ``commands`` (T, 2) are held over the horizon (inf: no static return; NaN: no scan at the frame).
+
+    The rollout runs in the robot frame of each frame, where the returns were measured.
+    """
+    count = len(dataset)
+    out = np.full(count, np.nan)
+    if dataset.laser_points.shape[1] == 0:
+        return out
+    times = config.rollout_times
+    chunk = max(1, config.batch // 8)  # (chunk, J, B, 2) distances: about 8 MB for 512 beams
+    for lo in range(0, count, chunk):
+        frames = np.arange(lo, min(lo + chunk, count))
+        path = unicycle_rollout(np.zeros((len(frames), 3)), commands[frames], times)  # (M, J, 2) robot frame
+        points = _static_returns(dataset, frames, config)  # (M, B, 2)
+        with np.errstate(invalid="ignore"):
+            gap = np.linalg.norm(points[:, None, :, :] - path[:, :, None, :], axis=-1)  # (M, J, B)
+            nearest = np.where(np.isfinite(gap), gap, np.inf).min(axis=(1, 2))
+        out[frames] = nearest - config.robot_radius
+    out[~dataset.has_laser] = np.nan
+    return out
+
+
+def quantile_interval(values: FloatArray, q: float, z: float = 1.96) -> Interval:
+    """The ``q`` quantile of finite ``values`` with a distribution-free 95 % interval (order statistics
+    whose ranks bound ``n q`` by ``z`` binomial standard deviations). NaN values are left out, inf
+    values kept (a clearance of inf: nothing in range); NaN without values."""
+    x = np.sort(values[~np.isnan(values)])
+    n = x.size
+    if n == 0:
+        return (math.nan, math.nan, math.nan)
+    half = z * math.sqrt(n * q * (1.0 - q))
+    lo = int(np.clip(math.floor(n * q - half), 0, n - 1))
+    hi = int(np.clip(math.ceil(n * q + half), 0, n - 1))
+    return (float(np.quantile(x, q, method="inverted_cdf")), float(x[lo]), float(x[hi]))
+
+
+def clearance_summary(
+    clearance: FloatArray, config: OpenLoopConfig, prefix: str, margin: float | None = None
+) -> dict[str, Interval]:
+    """Rates below ``margin`` (default the collision margin) and the near distance, minimum, 5th
+    percentile and median of a clearance (m) over the frames where it is defined (NaN frames left
+    out; inf counts as clear). Keys ``{prefix}_collision_rate``, ``_near_rate``, ``_min``, ``_p05``, ``_p50``."""
+    defined = clearance[~np.isnan(clearance)]
+    out: dict[str, Interval] = {}
+    if defined.size == 0:
+        return out
+    finite = defined[np.isfinite(defined)]
+    out[f"{prefix}_collision_rate"] = _rate(defined < (config.collision_margin if margin is None else margin))
+    out[f"{prefix}_near_rate"] = _rate(defined < config.near_distance)
+    smallest = float(finite.min()) if finite.size else math.inf
+    out[f"{prefix}_min"] = (smallest, math.nan, math.nan)
+    out[f"{prefix}_p05"] = quantile_interval(defined, 0.05)
+    out[f"{prefix}_p50"] = quantile_interval(defined, 0.5)
+    return out
 
 
 def _rate(flags: BoolArray) -> Interval:

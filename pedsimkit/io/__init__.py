@@ -10,7 +10,15 @@
 
 from pedsimkit.io._bagreader import Bag, TopicInfo
 from pedsimkit.io._bagwriter import SPENCER_TRACKS_TOPIC, SpencerBagWriter
-from pedsimkit.io._dataset import DATASET_KEYS, DATASET_VERSION, Dataset, KeySpec, load_dataset
+from pedsimkit.io._dataset import (
+    DATASET_KEYS,
+    DATASET_VERSION,
+    OPTIONAL_KEYS,
+    Dataset,
+    KeySpec,
+    load_dataset,
+    sniff_recording,
+)
 from pedsimkit.io._importer import ImportOptions, ImportResult, import_bag, list_topics
 from pedsimkit.io._trajectories import (
     EgoPedestrian,
@@ -24,6 +32,7 @@ from pedsimkit.io._trajectories import (
 __all__ = [
     "DATASET_KEYS",
     "DATASET_VERSION",
+    "OPTIONAL_KEYS",
     "SPENCER_TRACKS_TOPIC",
     "Bag",
     "Dataset",
@@ -40,5 +49,6 @@ __all__ = [
     "list_topics",
     "load_dataset",
     "read_trajectories",
+    "sniff_recording",
     "write_trajectory_bag",
 ]

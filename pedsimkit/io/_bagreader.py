@@ -30,6 +30,7 @@ from rosbags.typesys.base import Nodetype
 from rosbags.typesys.store import Typestore
 
 from pedsimkit.errors import DataError
+from pedsimkit.io._dataset import sniff_recording
 from pedsimkit.io._fastdecode import spencer_tracks_cdr, spencer_tracks_ros1
 from pedsimkit.io._msgdefs import TRACKED_PERSONS, builtin_typestore
 
@@ -155,6 +156,11 @@ class Bag:
         for path in self.paths:
             if not path.exists():
                 raise DataError(f"{path}: no such file or directory")
+            if sniff_recording(path) == "dataset":
+                raise DataError(
+                    f"{path}: this is a pedsimkit dataset (.npz), not a bag: it is already imported "
+                    "(give it to `pedsimkit validate` or `pedsimkit view`)"
+                )
         self.ros2 = any(p.suffix != ".bag" for p in self.paths)
         if self.ros2 and len(self.paths) > 1:
             raise DataError(f"{self.label}: give a list of ROS1 .bag files or one ROS2 bag (directory, .db3 or .mcap)")
@@ -221,6 +227,9 @@ class Bag:
         if has_def:
             try:
                 store = self._store_for(conn)
+                looping = _contains_itself(store, conn.msgtype)
+                if looping is not None:  # rosbags would recurse until Python's stack runs out
+                    raise ValueError(f"{looping} contains itself")
                 digest = self._digest(store, conn.msgtype)
             except Exception as exc:
                 note = f"its embedded definition does not parse ({_reason(exc)})"
@@ -327,6 +336,37 @@ class Bag:
                 self.skipped[conn.topic] = self.skipped.get(conn.topic, 0) + 1
                 continue
             yield conn.topic, t_ns, msg
+
+
+def _field_types(store: Typestore, msgtype: str) -> list[str]:
+    """The message types ``msgtype``'s fields refer to (through arrays and sequences too)."""
+    found = []
+    for _, desc in store.fielddefs[msgtype][1]:
+        while desc[0] in (Nodetype.ARRAY, Nodetype.SEQUENCE):
+            desc = desc[1][0]
+        if desc[0] == Nodetype.NAME:
+            found.append(desc[1])
+    return found
+
+
+def _contains_itself(store: Typestore, msgtype: str) -> str | None:
+    """A type on a cycle reachable from ``msgtype`` (a crafted definition; ROS types cannot nest
+    themselves), or None. Iterative: the check itself cannot overflow the stack."""
+    visiting, done = {msgtype}, set()
+    stack = [(msgtype, iter(_field_types(store, msgtype)))]
+    while stack:
+        name, children = stack[-1]
+        child = next(children, None)
+        if child is None:
+            stack.pop()
+            visiting.discard(name)
+            done.add(name)
+        elif child in visiting:
+            return child
+        elif child not in done and child in store.fielddefs:
+            visiting.add(child)
+            stack.append((child, iter(_field_types(store, child))))
+    return None
 
 
 def _reason(exc: BaseException) -> str:

@@ -27,13 +27,18 @@ from rosbags.rosbag1 import Writer as Writer1
 from rosbags.rosbag2 import StoragePlugin
 from rosbags.rosbag2 import Writer as Writer2
 
+from pedsimkit._atomic import BAG_MARKER, check_replaceable
 from pedsimkit.errors import ConfigError, DataError
 from pedsimkit.io._msgdefs import GENMSG_MD5, TF_MESSAGE, TRACKED_PERSONS, builtin_typestore, genmsg_full_text
 
-__all__ = ["SPENCER_TRACKS_TOPIC", "BagFormat", "SpencerBagWriter", "bag_format_for"]
+__all__ = ["EGO_TOPIC", "SPENCER_TRACKS_TOPIC", "BagFormat", "SpencerBagWriter", "bag_format_for"]
 
 BagFormat = Literal["ros1", "sqlite3", "mcap"]
 SPENCER_TRACKS_TOPIC = "/spencer/perception/tracked_persons"
+EGO_TOPIC = "/pedsimkit/ego"
+"""``std_msgs/String`` with a JSON object saying what the robot of a converted recording is
+(``{"kind": "virtual-robot" | "path-follower" | "pedestrian", ...}``); ``import-bag`` keeps it in
+``meta["ego"]``, and ``validate`` drops the command agreement of a synthetic robot."""
 
 _UNSET_VARIANCE = 999999.0  # SPENCER: "unset dimensions have a variance > 99999"
 
@@ -71,6 +76,7 @@ class SpencerBagWriter:
         self.ros2 = self.format != "ros1"
         if self.path.exists() and not overwrite:
             raise ConfigError(f"{self.path} exists already (pass --overwrite to replace it)")
+        check_replaceable(self.path)  # never a directory pedsimkit did not write, even with overwrite
         if not self.path.parent.is_dir():
             raise ConfigError(f"{self.path}: the directory {self.path.parent} does not exist")
         self.store = builtin_typestore(self.ros2)
@@ -91,6 +97,8 @@ class SpencerBagWriter:
             plugin = StoragePlugin.SQLITE3 if self.format == "sqlite3" else StoragePlugin.MCAP
             self._writer = Writer2(inner, version=9, storage_plugin=plugin)
         self._writer.open()
+        if isinstance(self._writer, Writer2):  # the mark check_replaceable looks for before replacing a directory
+            self._writer.set_custom_data(BAG_MARKER, "SpencerBagWriter")
         self._inner = inner
         return self
 
@@ -278,6 +286,11 @@ class SpencerBagWriter:
         T = self._types
         msg = T["geometry_msgs/msg/Twist"](linear=self._vector3(v, 0.0), angular=self._vector3(0.0, 0.0, w))
         self.write(topic, "geometry_msgs/msg/Twist", record_ns, msg)
+
+    def text(self, topic: str, record_ns: int, text: str) -> None:
+        """One latched ``std_msgs/String`` (e.g. :data:`EGO_TOPIC`, what made a converted recording)."""
+        msg = self._types["std_msgs/msg/String"](data=text)
+        self.write(topic, "std_msgs/msg/String", record_ns, msg, latching=True)
 
     def odometry(
         self, topic: str, stamp_ns: int, frame_id: str, child: str, pose: ArrayLike, v: float, w: float

@@ -12,19 +12,31 @@ from __future__ import annotations
 
 import json
 import zipfile
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
+from pedsimkit._inputs import check_npz, load_json_text
+from pedsimkit._limits import memory_budget
 from pedsimkit.errors import DataError
 
-__all__ = ["DATASET_FORMAT", "DATASET_KEYS", "DATASET_VERSION", "Dataset", "KeySpec", "load_dataset"]
+__all__ = [
+    "DATASET_FORMAT",
+    "DATASET_KEYS",
+    "DATASET_VERSION",
+    "OPTIONAL_KEYS",
+    "Dataset",
+    "KeySpec",
+    "load_dataset",
+    "sniff_recording",
+]
 
 DATASET_FORMAT = "pedsimkit-dataset"
-DATASET_VERSION = 1
+DATASET_VERSION = 2
+"""2 added ``laser_points``; version-1 files load with no laser points (``B = 0``)."""
 
 
 @dataclass(frozen=True)
@@ -63,6 +75,16 @@ DATASET_KEYS: dict[str, KeySpec] = {
 }
 """Every array key of a dataset file (besides ``meta``, a JSON string)."""
 
+OPTIONAL_KEYS: dict[str, KeySpec] = {
+    "laser_points": KeySpec(
+        ("T", "B", 2),
+        "float32",
+        "m, robot frame: end point of every beam of the frame's scans (lasers concatenated); NaN for a "
+        "beam without a return and on frames without a scan",
+    ),
+}
+"""Keys that files of older versions lack: they load as empty arrays (B = 0)."""
+
 _REQUIRED_META = (
     "format",
     "version",
@@ -95,6 +117,11 @@ class Dataset:
     track_occluded: NDArray[np.bool_]
     track_mask: NDArray[np.bool_]
     meta: dict[str, Any]
+    laser_points: NDArray[np.float32] = field(default_factory=lambda: np.zeros((0, 0, 2), np.float32))
+
+    def __post_init__(self) -> None:
+        if self.laser_points.size == 0 and self.laser_points.shape[0] != self.time.shape[0]:
+            self.laser_points = np.zeros((self.time.shape[0], 0, 2), np.float32)
 
     def __len__(self) -> int:
         return int(self.time.shape[0])
@@ -108,7 +135,10 @@ class Dataset:
         _validate(self.arrays(), self.meta, source)
 
     def save(self, path: str | Path) -> Path:
-        """Write atomically as an uncompressed ``.npz`` (a temporary sibling, then a rename).
+        """Write atomically as a compressed ``.npz`` (a temporary sibling, then a rename).
+
+        The maps are mostly zeros: compressed, a 2-minute laser bag takes about 1 MB instead of
+        47 MB (docs/datasets.md). ``np.load`` reads both kinds the same way.
 
         Returns:
             the path written.
@@ -120,7 +150,7 @@ class Dataset:
 
         def write(tmp: Path) -> None:
             with open(tmp, "wb") as handle:  # a handle: np.savez would append ".npz" to a name
-                np.savez(handle, **payload)
+                np.savez_compressed(handle, **payload)
 
         return atomic_write(path, write)
 
@@ -157,6 +187,11 @@ def _validate(arrays: dict[str, np.ndarray], meta: dict[str, Any], source: str) 
         if array.dtype != np.dtype(spec.dtype):
             raise DataError(f"{source}: {key}: expected dtype {spec.dtype}, got {array.dtype}")
         _dims(spec, array, sizes, f"{source}: {key}")
+    for key, spec in OPTIONAL_KEYS.items():
+        if key in arrays:
+            if arrays[key].dtype != np.dtype(spec.dtype):
+                raise DataError(f"{source}: {key}: expected dtype {spec.dtype}, got {arrays[key].dtype}")
+            _dims(spec, arrays[key], sizes, f"{source}: {key}")
     t = arrays["time"]
     if t.size and (not np.all(np.isfinite(t)) or np.any(np.diff(t) <= 0.0)):
         raise DataError(f"{source}: time: must be finite and strictly increasing")
@@ -175,8 +210,15 @@ def load_dataset(path: str | Path) -> Dataset:
             (the message names the file and the key).
     """
     path = Path(path)
+    kind = sniff_recording(path)
+    if kind is not None and kind != "dataset":
+        raise DataError(
+            f"{path}: this is a {kind}, not a dataset: import it first with "
+            f"`pedsimkit import-bag {path} --out DATASET.npz`"
+        )
     if not path.is_file():
         raise DataError(f"{path}: no such dataset file")
+    check_npz(path, "dataset", memory_budget())  # headers against the file, before inflating anything
     try:
         with np.load(path, allow_pickle=False) as npz:
             arrays = {key: npz[key] for key in npz.files}
@@ -185,10 +227,36 @@ def load_dataset(path: str | Path) -> Dataset:
     if "meta" not in arrays:
         raise DataError(f"{path}: missing key 'meta'")
     try:
-        meta = json.loads(str(arrays.pop("meta")[()]))
+        meta = load_json_text(str(arrays.pop("meta")[()]), f"{path}: meta")  # bounded nesting
     except (json.JSONDecodeError, TypeError, IndexError) as exc:
         raise DataError(f"{path}: meta: not a JSON string ({exc})") from None
     if not isinstance(meta, dict):
         raise DataError(f"{path}: meta: expected a JSON object")
     _validate(arrays, meta, str(path))
-    return Dataset(**{key: arrays[key] for key in DATASET_KEYS}, meta=meta)
+    optional = {key: arrays[key] for key in OPTIONAL_KEYS if key in arrays}
+    return Dataset(**{key: arrays[key] for key in DATASET_KEYS}, meta=meta, **optional)
+
+
+_MAGIC = (
+    (b"#ROSBAG V2.0", "ROS1 bag"),
+    (b"\x89MCAP", "ROS2 bag (mcap)"),
+    (b"SQLite format 3\x00", "ROS2 bag (sqlite3)"),
+    (b"PK\x03\x04", "dataset"),
+)
+
+
+def sniff_recording(path: str | Path) -> str | None:
+    """What a file is by its first bytes: ``"dataset"`` (a zip, i.e. ``.npz``), ``"ROS1 bag"``,
+    ``"ROS2 bag (mcap)"``, ``"ROS2 bag (sqlite3)"``, ``"ROS2 bag (directory)"`` (a folder with a
+    ``metadata.yaml``), or None (missing, unreadable or anything else)."""
+    path = Path(path)
+    if path.is_dir():
+        return "ROS2 bag (directory)" if (path / "metadata.yaml").is_file() else None
+    if not path.is_file():
+        return None  # opening a FIFO would wait for a writer
+    try:
+        with open(path, "rb") as handle:
+            head = handle.read(16)
+    except OSError:
+        return None
+    return next((kind for magic, kind in _MAGIC if head.startswith(magic)), None)

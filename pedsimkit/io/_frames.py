@@ -108,6 +108,7 @@ class FrameBuilder:
         self.start_ns = 0
         self.pose_source = "tf"
         self.velocity_source = "tf differences"
+        self.dropped_scanless = 0
 
     # -- clock and transforms ------------------------------------------------------------------
     def _frame_times(self) -> NDArray[np.int64]:
@@ -287,14 +288,22 @@ class FrameBuilder:
         sensor = np.zeros((k, 1, size, size), np.float32)
         ped = np.zeros((k, 3, size, size), np.float32)
         has_laser = np.zeros(k, bool)
+        beams = sum(log.ranges.shape[1] for log in self.scans.values() if len(log.stamps))
+        laser_points = np.full((k, beams, 2), np.nan, np.float32)
         heading = np.stack([np.cos(pose[:, 2]), np.sin(pose[:, 2])], axis=-1)
         for lo in range(0, k, _CHUNK):
             sl = slice(lo, min(lo + _CHUNK, k))
             pts, valid, has = self._scan_points(times[sl], pose[sl])
             has_laser[sl] = has
-            if has.any():
-                maps = rasterize_sensor_map(pts[has], valid[has], geometry, o.footprint_radius, o.inflation_radius)
-                sensor[np.flatnonzero(has) + lo] = maps
+            # A frame without a scan still shows the robot's footprint, as the simulator draws it.
+            sensor[sl] = rasterize_sensor_map(
+                np.where(has[:, None, None], pts, 0.0),
+                valid & has[:, None],
+                geometry,
+                o.footprint_radius,
+                o.inflation_radius,
+            )
+            laser_points[sl] = np.where((valid & has[:, None])[..., None], pts, np.nan)
             if track_pos.shape[1]:
                 rel = (
                     track_vel[sl] - (robot_vel[sl, :1] * heading[sl])[:, None, :]
@@ -309,7 +318,7 @@ class FrameBuilder:
                     o.pedestrian_radius,
                     o.scale,
                 )
-        return {"sensor_map": sensor, "ped_map": ped, "has_laser": has_laser}
+        return {"sensor_map": sensor, "ped_map": ped, "has_laser": has_laser, "laser_points": laser_points}
 
     def frame_info(self) -> dict[str, Any]:
         """Frame ids used, for the dataset's meta."""
@@ -351,7 +360,7 @@ class FrameBuilder:
         maps = self._maps(times, pose, robot_vel, tpos, tvel, drawn)
         pose = pose.copy()
         pose[:, 2] = wrap_angle(pose[:, 2])
-        return {
+        out = {
             "time": (times - times[0]) * 1e-9,
             "stamp_ns": times.astype(np.int64),
             "robot_pose": pose,
@@ -366,3 +375,26 @@ class FrameBuilder:
             "track_occluded": tocc,
             "track_mask": tmask,
         }
+        return self._scanless(out)
+
+    def _scanless(self, out: dict[str, Any]) -> dict[str, Any]:
+        """Warn with counts about frames without a scan (when the recording has lasers); drop them on request."""
+        has = out["has_laser"]
+        if not self.scans or has.all():
+            return out
+        missing, total = int((~has).sum()), len(has)
+        if self.options.drop_scanless:
+            if missing == total:
+                raise DataError(f"{self.label}: no frame has a laser scan; nothing is left with --drop-scanless")
+            out = {key: value[has] for key, value in out.items()}
+            self.start_ns = int(out["stamp_ns"][0])
+            out["time"] = (out["stamp_ns"] - out["stamp_ns"][0]) * 1e-9
+            self.dropped_scanless = missing
+            self.warnings.append(f"{self.label}: dropped {missing} of {total} frames without a laser scan")
+        else:
+            age = self.options.max_age_s
+            self.warnings.append(
+                f"{self.label}: {missing} of {total} frames have no laser scan (none within {age:g} s): their "
+                "sensor maps hold only the robot footprint (--drop-scanless drops them)"
+            )
+        return out

@@ -8,7 +8,9 @@ Pipeline: pick the topics (:mod:`._select`), read every message once (:mod:`._ba
 
 from __future__ import annotations
 
+import contextlib
 import importlib.metadata
+import json
 import math
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field
@@ -17,6 +19,7 @@ from typing import Any
 
 from pedsimkit.errors import ConfigError, DataError
 from pedsimkit.io._bagreader import Bag, TopicInfo
+from pedsimkit.io._bagwriter import EGO_TOPIC
 from pedsimkit.io._dataset import DATASET_FORMAT, DATASET_VERSION, Dataset
 from pedsimkit.io._extract import CommandLog, OdometryLog, ScanLog, TrackLog, add_tf_message
 from pedsimkit.io._frames import FrameBuilder
@@ -58,6 +61,8 @@ class ImportOptions:
         map_resolution: cell side, m.
         laser_mount: (x m, y m, yaw deg) of every laser frame in the robot frame, used where the
             recording has no transform for it (e.g. the mount lives only in the URDF).
+        drop_scanless: leave out the frames without a laser scan (a recording with lasers only;
+            otherwise they are kept, with a warning that counts them).
     """
 
     tracks_topic: str | None = None
@@ -80,6 +85,7 @@ class ImportOptions:
     map_size: int = 48
     map_resolution: float = 0.125
     laser_mount: tuple[float, float, float] | None = None
+    drop_scanless: bool = False
 
     def __post_init__(self) -> None:
         checks = {
@@ -240,6 +246,20 @@ def _version(dist: str) -> str:
         return "unknown"
 
 
+def _ego(bag: Bag) -> dict[str, Any] | None:
+    """What made a converted recording (:data:`~pedsimkit.io._bagwriter.EGO_TOPIC`), or None (a real robot)."""
+    info = bag.topics.get(EGO_TOPIC)
+    if info is None or not info.decodable or info.msgtype != "std_msgs/msg/String":
+        return None
+    for _, _, msg in bag.messages([EGO_TOPIC]):
+        with contextlib.suppress(json.JSONDecodeError):
+            value = json.loads(msg.data)
+            if isinstance(value, dict):
+                return value
+        break
+    return None
+
+
 def import_bag(paths: Sequence[str | Path], options: ImportOptions | None = None) -> ImportResult:
     """Read a recording (ROS1 .bag files, or one ROS2 sqlite3/mcap bag) into a dataset.
 
@@ -265,7 +285,12 @@ def import_bag(paths: Sequence[str | Path], options: ImportOptions | None = None
         _report_skips(bag, logs, warnings)
         frames = FrameBuilder(bag.label, options, logs.tracks, logs.scans, logs.odom, logs.cmd, logs.tf, warnings)
         arrays = frames.build()
+        ego = _ego(bag)
     dataset = Dataset(**arrays, meta=_meta(paths, sel, options, frames))
+    if ego is not None:
+        dataset.meta["ego"] = ego
+    if frames.dropped_scanless:
+        dataset.meta["dropped_scanless_frames"] = frames.dropped_scanless
     dataset.meta["warnings"] = list(warnings)
     dataset.meta["message_counts"] = dict(sorted(logs.counts.items()))
     dataset.validate(bag.label)

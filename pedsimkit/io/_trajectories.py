@@ -17,6 +17,7 @@ everyone else to ``/spencer/perception/tracked_persons`` in ``odom``.
 
 from __future__ import annotations
 
+import json
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -25,7 +26,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from pedsimkit.errors import ConfigError, DataError
-from pedsimkit.io._bagwriter import SpencerBagWriter
+from pedsimkit.io._bagwriter import EGO_TOPIC, SpencerBagWriter
 
 __all__ = [
     "EgoPedestrian",
@@ -294,6 +295,15 @@ def ego_motion(traj: Trajectories, ego: Ego) -> tuple[FloatArray, FloatArray, Fl
     return times, np.column_stack([xy, yaw]), commands, None
 
 
+def ego_description(ego: Ego) -> dict[str, Any]:
+    """What the robot of a converted recording is, as written on :data:`EGO_TOPIC`."""
+    if isinstance(ego, EgoPedestrian):
+        return {"kind": "pedestrian", "id": int(ego.track_id), "synthetic": False}
+    if isinstance(ego, VirtualRobot):
+        return {"kind": "virtual-robot", "speed": float(ego.speed), "synthetic": True}
+    return {"kind": "path-follower", "id": int(ego.track_id), "speed": float(ego.speed), "synthetic": True}
+
+
 def write_trajectory_bag(
     traj: Trajectories,
     ego: Ego,
@@ -325,6 +335,8 @@ def write_trajectory_bag(
     stamps = np.round((start_stamp_s + times) * 1e9).astype(np.int64)
     written = 0
     with SpencerBagWriter(out, fmt, overwrite=overwrite) as w:
+        if len(times):
+            w.text(EGO_TOPIC, int(stamps[0]), json.dumps(ego_description(ego), sort_keys=True))
         for k in range(len(times)):  # one message per annotation time; the tracks within are batched
             s = int(stamps[k])
             w.transform(s, "odom", "base_footprint", poses[k, :2], float(poses[k, 2]))

@@ -1,8 +1,9 @@
 """Record an imported dataset (real robot, real tracks, real laser maps) to rerun.
 
 Every frame becomes one world state with one robot at the recorded pose and one pedestrian per
-track slot (present where the track is), and the robot's sensor map, pedestrian map and local target
-as panels: the same layout as a simulated episode, so a recording and its simulated re-run can be
+track slot (present where the track is), the robot's sensor map, pedestrian map and local target
+as panels, and every laser return in the world frame (scan ``laser``, also the returns beyond the
+3 m map): the same layout as a simulated episode, so a recording and its simulated re-run can be
 compared side by side in the viewer.
 """
 
@@ -18,7 +19,7 @@ from pedsimkit.viz._frame import RobotRows
 from pedsimkit.viz.config import RecorderConfig
 from pedsimkit.viz.recorder import open_recorder
 
-__all__ = ["record_dataset"]
+__all__ = ["laser_in_world", "log_dataset", "record_dataset"]
 
 _SPECS = {"sensor_map": (0.0, 1.0), "ped_map": (-1.0, 1.0), "goal": (-np.inf, np.inf)}
 
@@ -68,25 +69,50 @@ def _state(dataset: Any, t: int, dt: float) -> WorldState:
     return WorldState(peds, robots, obstacles, dt, np.array([float(dataset.time[t])]), np.array([t]), ["recorded"])
 
 
-def record_dataset(dataset: Any, path: str | Path, max_frames: int | None = None) -> Path:
-    """Write ``dataset`` (a :class:`pedsimkit.io.Dataset`) to a rerun recording at ``path``."""
+def laser_in_world(dataset: Any, t: int) -> tuple[np.ndarray, np.ndarray]:
+    """The laser returns of frame ``t`` in the world frame: points (1, B, 2) m and returned (1, B) bool.
+
+    Every return is shown, also those beyond the 3 m sensor map (``laser_points`` is in the robot
+    frame, placed with the recorded robot pose).
+    """
+    local = np.asarray(dataset.laser_points[t], dtype=np.float64)
+    returned = np.isfinite(local[:, 0])
+    x, y, yaw = dataset.robot_pose[t]
+    c, s = np.cos(yaw), np.sin(yaw)
+    local = np.where(returned[:, None], local, 0.0)
+    world = np.stack([x + c * local[:, 0] - s * local[:, 1], y + s * local[:, 0] + c * local[:, 1]], axis=-1)
+    return world[None], returned[None]
+
+
+def log_dataset(recorder: Any, dataset: Any, max_frames: int | None = None, scene: str = "recording") -> None:
+    """Log the frames of ``dataset`` into an open recorder (environment 0), as :func:`record_dataset` does."""
     frames = len(dataset) if max_frames is None else min(len(dataset), max_frames)
     # Each frame advances the timeline by its own interval, so it follows `time` even at an uneven rate.
     steps = np.diff(dataset.time, prepend=dataset.time[0] - 0.1) if len(dataset) else np.zeros(0)
     steps = np.where(steps > 0, steps, 1e-3)
+    for t in range(frames):
+        rows = RobotRows(
+            slots=np.array([0]),
+            observations={
+                "sensor_map": dataset.sensor_map[t : t + 1],
+                "ped_map": dataset.ped_map[t : t + 1],
+                "goal": dataset.goal[t : t + 1],
+            },
+            specs=_SPECS,
+        )
+        recorder.log_state(
+            _state(dataset, t, float(steps[t])),
+            robot_rows={0: rows},
+            scans={0: {"laser": laser_in_world(dataset, t)}},
+            scene_names=[scene],
+        )
+
+
+def record_dataset(dataset: Any, path: str | Path, max_frames: int | None = None) -> Path:
+    """Write ``dataset`` (a :class:`pedsimkit.io.Dataset`) to a rerun recording at ``path``."""
     recorder = open_recorder(path, RecorderConfig(envs=[0], legs=False))
     try:
-        for t in range(frames):
-            rows = RobotRows(
-                slots=np.array([0]),
-                observations={
-                    "sensor_map": dataset.sensor_map[t : t + 1],
-                    "ped_map": dataset.ped_map[t : t + 1],
-                    "goal": dataset.goal[t : t + 1],
-                },
-                specs=_SPECS,
-            )
-            recorder.log_state(_state(dataset, t, float(steps[t])), robot_rows={0: rows}, scene_names=["recording"])
+        log_dataset(recorder, dataset, max_frames)
     finally:
         recorder.close()
     return Path(path)

@@ -8,6 +8,7 @@ import numpy as np
 from _io_helpers import spencer_texts, write_scenario
 
 from pedsimkit.io import load_dataset
+from pedsimkit.sensors.maps import rasterize_sensor_map
 
 
 def test_convert_then_import_through_the_cli(cli, shared_data: Path, tmp_path: Path) -> None:
@@ -24,7 +25,10 @@ def test_convert_then_import_through_the_cli(cli, shared_data: Path, tmp_path: P
     assert imported.returncode == 0, imported.stderr
     d = load_dataset(out)
     assert len(d) == 393 and d.meta["rate_hz"] == 5.0 and d.meta["options"]["goal_horizon_s"] == 1.5
-    assert not d.sensor_map.any()  # no laser in ETH/UCY
+    # No laser in ETH/UCY: every sensor map holds only the robot footprint, as the simulator draws it.
+    footprint = rasterize_sensor_map(np.zeros((1, 0, 2)), np.zeros((1, 0), bool))[0]
+    assert not d.has_laser.any() and np.array_equal(d.sensor_map, np.broadcast_to(footprint, d.sensor_map.shape))
+    assert footprint.sum() > 0 and d.laser_points.shape == (len(d), 0, 2)
     again = cli("convert-trajectories", str(source), "--out", str(bag), "--ego-id", "8")
     assert again.returncode == 2 and "exists already (pass --overwrite to replace it)" in again.stderr
 
@@ -52,7 +56,10 @@ def test_usage_errors(cli, tmp_path: Path) -> None:
     mount = cli("import-bag", str(bag), "--out", str(tmp_path / "x.npz"), "--laser-mount", "1,2")
     assert mount.returncode == 2 and "--laser-mount: expected 3 comma-separated" in mount.stderr
     nowhere = cli("import-bag", str(bag), "--out", str(tmp_path / "missing" / "x.npz"))
-    assert nowhere.returncode == 2 and f"error: --out: {tmp_path / 'missing'} does not exist" in nowhere.stderr
+    assert (
+        nowhere.returncode == 2
+        and f"error: --out: the directory {tmp_path / 'missing'} does not exist" in nowhere.stderr
+    )
     none = cli("convert-trajectories", str(tmp_path / "t.txt"), "--out", str(tmp_path / "t.bag"))
     assert none.returncode == 2 and "give exactly one of --ego-id" in none.stderr
     assert sorted(p.name for p in tmp_path.iterdir()) == ["s.bag"]

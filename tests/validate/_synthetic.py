@@ -22,6 +22,7 @@ def make_dataset(
     goal: np.ndarray | None = None,
     map_size: int = 48,
     has_laser: bool = False,
+    laser_points: np.ndarray | None = None,
     meta: Mapping[str, object] | None = None,
 ) -> Dataset:
     """A dataset of T = len(robot_pose) frames ``1 / rate_hz`` apart.
@@ -31,6 +32,7 @@ def make_dataset(
         tracks: id -> (T, 2) positions, NaN where the track is absent.
         cmd_vel / robot_velocity: (T, 2) (v, w); default: NaN commands and pose differences.
         goal: (T, 3) robot-frame target; default: the pose 2 s ahead, as import-bag makes it.
+        laser_points: (T, B, 2) robot-frame returns, NaN for none; given, every frame has a scan.
     """
     pose = np.asarray(robot_pose, dtype=np.float64)
     t_count = pose.shape[0]
@@ -99,13 +101,16 @@ def make_dataset(
         goal_pose=goal_pose,
         sensor_map=np.zeros((t_count, 1, map_size, map_size), np.float32),
         ped_map=np.zeros((t_count, 3, map_size, map_size), np.float32),
-        has_laser=np.full(t_count, has_laser),
+        has_laser=np.full(t_count, has_laser or laser_points is not None),
         track_ids=track_ids,
         track_positions=positions,
         track_velocities=velocities,
         track_occluded=np.zeros((t_count, slots), bool),
         track_mask=track_ids >= 0,
         meta=full_meta,
+        laser_points=np.zeros((t_count, 0, 2), np.float32)
+        if laser_points is None
+        else np.asarray(laser_points, dtype=np.float32),
     )
 
 

@@ -123,10 +123,19 @@ def test_holonomic_orca_robot_and_recorded_reference(crossing: Path) -> None:
 def test_validate_replay_summary_and_json(crossing: Path) -> None:
     result = validate("straight", crossing, "replay", replay_config=ReplayConfig(window=8.0))
     assert result.replay is not None and result.recorded is not None
-    assert result.replay.episodes == len(result.windows) == result.recorded.episodes
+    flagged = sum(s["unavoidable"] for s in result.starts)
+    assert result.replay.episodes + flagged == len(result.windows) == len(result.recorded_records)
+    # The validated policy is `straight` itself: no second straight reference, one run per mode.
+    assert [(r.mode.name, r.policy) for r in result.runs] == [
+        ("non-reactive", "straight"),
+        ("reactive orca:2.0", "straight"),
+    ]
     data = result.to_json()
-    assert set(data["replay"]) == {"config", "policy", "recorded", "windows", "skipped_windows", "episodes"}
+    assert set(data["replay"]) == {"config", "runs", "recorded", "recorded_unavoidable", "windows", "results"} | {
+        "skipped_windows"
+    }
     assert data["replay"]["config"]["stride"] == 4.0 and data["replay"]["config"]["goal_horizon"] == 4.0
+    assert len(data["replay"]["results"]) == 3 * len(result.windows)  # two runs and the recorded robot
     assert "open_loop" not in data
 
 

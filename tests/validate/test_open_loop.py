@@ -135,7 +135,7 @@ def test_observation_checks(tmp_path: Path, psd_policy: Path, sd_policy: Path) -
     plain = make_dataset(robot, {})
     psd, sd = load_policy(psd_policy), load_policy(sd_policy)
     assert check_observations(psd, plain, "d.npz") == [
-        "the recording has no laser scans: its sensor maps are all zero (no obstacles, no footprint)"
+        "the recording has no laser scans: its sensor maps hold only the robot footprint (no obstacles)"
     ]
     with pytest.raises(ConfigError, match=re.escape("d.npz: no frame has a laser scan and the policy")):
         check_observations(sd, plain, "d.npz")

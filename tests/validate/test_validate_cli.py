@@ -29,7 +29,7 @@ def _run(capsys: pytest.CaptureFixture[str], *args: str) -> tuple[int, str, str]
 
 
 def test_learned_policy_both_modes_and_json(capsys, recording: Path, psd_policy: Path, tmp_path: Path) -> None:
-    out_json = tmp_path / "v.json"
+    out_json, out_jsonl, out_rrd = tmp_path / "v.json", tmp_path / "v.jsonl", tmp_path / "v.rrd"
     code, out, err = _run(
         capsys,
         str(psd_policy),
@@ -38,26 +38,49 @@ def test_learned_policy_both_modes_and_json(capsys, recording: Path, psd_policy:
         "10",
         "--horizon",
         "1.0",
-        "--base",
-        "sfm",
-        "--trigger-radius",
-        "1.5",
+        "--reactive",
+        "sfm:1.5",
         "--json",
         str(out_json),
+        "--jsonl",
+        str(out_jsonl),
+        "--rrd",
+        str(out_rrd),
     )
     assert code == 0, err
-    assert "**open loop:" in out and "**reactive replay:" in out and "base sfm, trigger 1.5 m" in out
+    assert "**open loop:" in out and "**replay:" in out
+    header = next(line for line in out.splitlines() if line.startswith("| metric | non-reactive"))
+    assert header == (
+        "| metric | non-reactive: policy | non-reactive: straight | reactive sfm:1.5: policy | "
+        "reactive sfm:1.5: straight | recorded |"
+    )
     assert "note: the recording has no laser scans" in out
     data = json.loads(out_json.read_text())
-    assert data["mode"] == "both" and data["frames"] == 300
+    assert data["mode"] == "both" and data["frames"] == 300 and data["synthetic_robot"] is False
     assert data["open_loop"]["config"]["horizon"] == 1.0 and data["open_loop"]["frames_with_cmd_vel"] == 300
     assert 0.0 <= data["open_loop"]["policy"]["predicted_collision_rate"] <= 1.0
+    assert data["open_loop"]["command_agreement"] is True and "mae_v" in data["open_loop"]["policy"]
+    assert "mae_v" not in data["open_loop"]["straight"] and data["open_loop"]["straight"]["mean_v"] > 0.5
     assert len(data["open_loop"]["distribution"]["policy_action_counts"]) == 28
     replay = data["replay"]
-    assert replay["config"]["base"] == "sfm" and replay["config"]["trigger_radius"] == 1.5
+    runs = [(r["mode"], r["policy"], r["trigger_radius"]) for r in replay["runs"]]
+    name = str(psd_policy)
+    assert runs == [
+        ("non-reactive", name, 0.0),
+        ("non-reactive", "straight", 0.0),
+        ("reactive sfm:1.5", name, 1.5),
+        ("reactive sfm:1.5", "straight", 1.5),
+    ]
     assert [w["start_s"] for w in replay["windows"]] == [0.0, 5.0, 10.0, 15.0]
-    assert replay["policy"]["episodes"] == 4 == replay["recorded"]["episodes"]
+    assert all(r["avoidable"]["episodes"] == 4 for r in replay["runs"]) and replay["recorded"]["episodes"] == 4
     assert set(data["wall_time_s"]) == {"open_loop", "replay"}
+    # One line per window and run (4 runs, the recorded robot), each consistent with the episodes in the JSON.
+    lines = [json.loads(line) for line in out_jsonl.read_text().splitlines()]
+    assert len(lines) == 5 * 4 and lines == replay["results"]
+    first = replay["runs"][0]["episodes"]
+    assert [r["outcome"] for r in lines[:4]] == [e["outcome"] for e in first]
+    assert {"window", "start_s", "outcome", "min_clearance_m", "flags", "ttc_start_s", "ade_4.8"} <= set(lines[0])
+    assert out_rrd.stat().st_size > 0 and not list(tmp_path.glob(".v.rrd.*"))
 
 
 def test_world_state_policy_runs_the_replay_only(capsys, recording: Path) -> None:
@@ -88,13 +111,55 @@ def test_bad_input_is_one_line_and_exit_2(capsys, recording: Path, sd_policy: Pa
     assert _bad(capsys, "orca", str(recording), "--mode", "closed") == (
         "error: --mode: expected one of open-loop, replay, both, got 'closed'"
     )
-    assert "unknown behavior 'sfn' (did you mean 'sfm'?)" in _bad(capsys, "orca", str(recording), "--base", "sfn")
+    assert "unknown behavior 'sfn' (did you mean 'sfm'?)" in _bad(capsys, "orca", str(recording), "--reactive", "sfn")
+    assert _bad(capsys, "orca", str(recording), "--reactive", "orca:-1") == (
+        "error: --reactive: expected STRATEGY:DIST with DIST > 0 m (e.g. orca:2.0), got 'orca:-1'"
+    )
     assert "--goal-horizon: 25 s is longer than the window (20 s)" in _bad(
         capsys, "orca", str(recording), "--goal-horizon", "25"
     )
     assert _bad(capsys, "orca", str(recording), "--bounds", "0,0,1").startswith("error: --bounds: expected")
     assert _bad(capsys, str(tmp_path / "nope.pt"), str(recording)).endswith("policy checkpoint not found")
     assert "unknown policy 'orka'" in _bad(capsys, "orka", str(recording))
+    assert _bad(capsys, "orca", str(recording), "--collision-margin", "-0.1").startswith("error: --collision-margin")
+
+
+def test_outputs_are_checked_before_any_work_and_none_is_left_behind(capsys, recording: Path, tmp_path: Path) -> None:
+    for flag in ("--json", "--jsonl", "--rrd"):
+        target = tmp_path / "missing_dir" / "out"
+        code, out, err = _run(
+            capsys,
+            "orca",
+            str(recording),
+            flag,
+            str(target),
+            "--rrd" if flag != "--rrd" else "--jsonl",
+            str(tmp_path / "other"),
+        )
+        assert code == 2 and err == f"error: {flag}: the directory {target.parent} does not exist\n"
+        assert out == ""  # failed before the replay ran
+        assert list(tmp_path.iterdir()) == []
+    same = tmp_path / "same.json"
+    assert "must be different files" in _bad(capsys, "orca", str(recording), "--json", str(same), "--jsonl", str(same))
+    # A failing run (here: a world-state policy in open loop) leaves no recording behind.
+    rrd = tmp_path / "v.rrd"
+    _bad(capsys, "orca", str(recording), "--mode", "open-loop", "--rrd", str(rrd))
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_a_bag_where_a_dataset_is_expected(capsys, tmp_path: Path) -> None:
+    from rosbags.rosbag1 import Writer
+
+    bag = tmp_path / "real.bag"
+    with Writer(bag):
+        pass
+    assert _bad(capsys, "orca", str(bag)) == (
+        f"error: {bag}: this is a ROS1 bag, not a dataset: import it first with "
+        f"`pedsimkit import-bag {bag} --out DATASET.npz`"
+    )
+    renamed = tmp_path / "real.npz"
+    renamed.write_bytes(bag.read_bytes())
+    assert "this is a ROS1 bag, not a dataset" in _bad(capsys, "orca", str(renamed))
 
 
 def test_help_lists_the_options(cli) -> None:
@@ -103,8 +168,10 @@ def test_help_lists_the_options(cli) -> None:
     for option in (
         "--mode",
         "--horizon",
-        "--base",
-        "--trigger-radius",
+        "--reactive",
+        "--collision-ma",  # rich's help may shorten the longest names
+        "--jsonl",
+        "--rrd",
         "--window",
         "--stride",
         "--goal-horizon",
@@ -133,14 +200,20 @@ def test_eth_ucy_end_to_end(shared_data: Path, tmp_path: Path, cli, psd_policy: 
     assert done.returncode == 0, done.stderr
     orca = json.loads(out_json.read_text())["replay"]
     assert len(orca["windows"]) == 4 and orca["skipped_windows"] == 0  # 55 s of recording, 20 s windows every 10 s
-    assert orca["policy"]["episodes"] == 4
-    assert set(orca["policy"]["by_strategy"]) <= {"replay", "orca"}
-    assert any(e["extra"]["handed_over"] > 0 for e in orca["episodes"])  # real people met the robot
+    reactive = next(r for r in orca["runs"] if r["mode"] == "reactive orca:2.0" and r["policy"] == "orca")
+    flagged = sum(w["unavoidable_start"] for w in orca["windows"])
+    assert reactive["avoidable"]["episodes"] == 4 - flagged
+    assert set(reactive["avoidable"].get("by_strategy", {})) <= {"replay", "orca"}
+    assert any(e["extra"]["handed_over"] > 0 for e in reactive["episodes"])  # real people met the robot
+    non_reactive = next(r for r in orca["runs"] if r["mode"] == "non-reactive" and r["policy"] == "orca")
+    assert all(e["extra"]["handed_over"] == 0 for e in non_reactive["episodes"])  # nobody reacts
     learned_json = tmp_path / "learned.json"
     done = cli("validate", str(psd_policy), str(dataset), "--mode", "open-loop", "--json", str(learned_json))
     assert done.returncode == 0, done.stderr
+    assert "note: the recorded robot is synthetic (virtual-robot from convert-trajectories)" in done.stdout
     learned = json.loads(learned_json.read_text())["open_loop"]
-    assert learned["frames_with_cmd_vel"] > 500
+    assert learned["frames_with_cmd_vel"] > 500 and learned["command_agreement"] is False
+    assert "mae_v" not in learned["policy"] and "within_tolerance" not in learned["policy"]
     # The recorded robot drove 0.4 m/s straight through the crowd: some of its rollouts hit someone.
     assert 0.0 < learned["recorded"]["predicted_collision_rate"] < 1.0
     assert learned["recorded"]["mean_v"] == pytest.approx(0.4, abs=0.01)
