@@ -25,6 +25,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from pedsimkit._inputs import read_input_text
 from pedsimkit.errors import ConfigError, DataError
 from pedsimkit.io._bagwriter import EGO_TOPIC, SpencerBagWriter
 
@@ -83,10 +84,8 @@ class Trajectories:
 
 def _parse(path: Path) -> tuple[FloatArray, int]:
     """The numeric table of a trajectory file and its column count (8 or 4)."""
-    try:
-        lines = path.read_text(encoding="utf-8", errors="strict").splitlines()
-    except (OSError, UnicodeDecodeError) as exc:
-        raise DataError(f"{path}: cannot read ({type(exc).__name__}: {exc})") from None
+    # A regular file of bounded size: a FIFO or /dev/urandom is refused before reading (pedsimkit/_inputs.py).
+    lines = read_input_text(path, "trajectories file", 256 << 20, DataError).splitlines()
     rows: list[list[float]] = []
     columns = 0
     for number, line in enumerate(lines, start=1):
