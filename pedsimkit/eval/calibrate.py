@@ -189,6 +189,7 @@ class CalibrationResult:
         evaluation: per split (``"train"``, ``"test"``) and strategy (``"fitted"``, ``"default"``,
             ``"constant-velocity"``), every metric as ``{"value", "low", "high", "n"}``.
         seconds: wall time of this worker, s.
+        train_tracks: tracks per training scene during the search (None: all).
     """
 
     behavior: str
@@ -199,6 +200,7 @@ class CalibrationResult:
     best_value: float
     evaluation: dict[str, dict[str, dict[str, dict[str, float | int]]]]
     seconds: float
+    train_tracks: int | None = None
 
 
 def _suggest(trial: Any, space: Sequence[ParamRange]) -> dict[str, Any]:
@@ -298,6 +300,7 @@ def calibrate(
         float(best.value),
         evaluation,
         time.perf_counter() - t0,
+        train_tracks,
     )
 
 
@@ -327,6 +330,7 @@ def write_parameter_file(
             "metric": result.metric,
             "trials": result.trials,
             "best_value": _plain(result.best_value),
+            "train_tracks": result.train_tracks,
             "train": list(train),
             "test": list(test),
             "space": {r.name: [_plain(r.low), _plain(r.high)] + (["log"] if r.log else []) for r in result.space},
