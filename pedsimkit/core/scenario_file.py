@@ -11,17 +11,22 @@ Example::
       - {position: [0.0, -4.0], goal: [0.0, 4.0], heading: 1.5708}
     behaviors:
       orca: {neighbor_dist: 10.0, max_neighbors: 10, time_horizon: 5.0, time_horizon_obst: 5.0}
+
+For large crowds ``pedestrians`` may name a table file instead (``pedestrians: crowd.csv``, or
+``.npz``, relative to the scenario file; :mod:`pedsimkit.core.pedestrian_table`).
 """
 
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any, Literal
+from typing import Annotated, Any, Literal
 
 import numpy as np
-import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
+from pedsimkit._inputs import MAX_SCENARIO_BYTES, load_yaml_text, read_input_text
+from pedsimkit.core.pedestrian_table import read_pedestrian_table
+from pedsimkit.core.plugins import get_registry
 from pedsimkit.core.scene import (
     DEFAULT_PEDESTRIAN_MAX_SPEED,
     DEFAULT_PEDESTRIAN_RADIUS,
@@ -31,15 +36,17 @@ from pedsimkit.core.scene import (
     Scene,
 )
 from pedsimkit.core.state import GoalMode
-from pedsimkit.errors import ScenarioError
+from pedsimkit.errors import PluginError, ScenarioError
 
 __all__ = ["ScenarioFile", "load_scenario_file", "parse_scenario"]
 
-Point = tuple[float, float]
+Coordinate = Annotated[float, Field(ge=-1e6, le=1e6)]
+"""A position in m: finite, within 1000 km of the origin (1e308 would overflow every distance)."""
+Point = tuple[Coordinate, Coordinate]
 
 
 class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", strict=False)
+    model_config = ConfigDict(extra="forbid", strict=False, allow_inf_nan=False)
 
 
 class PedestrianEntry(_Strict):
@@ -51,7 +58,7 @@ class PedestrianEntry(_Strict):
     velocity: Point = (0.0, 0.0)
     on_goal: Literal["stop", "return", "new_goal"] = "stop"
     appear_time: float = Field(0.0, ge=0)
-    leave_time: float = Field(float("inf"), gt=0)
+    leave_time: float = Field(float("inf"), gt=0, allow_inf_nan=True)
 
 
 class RobotEntry(_Strict):
@@ -70,7 +77,7 @@ class CircleEntry(_Strict):
 class ScenarioFile(_Strict):
     """Schema of a scenario file; every field but ``pedestrians`` is optional."""
 
-    dt: float = Field(0.1, gt=0)
+    dt: float = Field(0.1, gt=0, le=10.0)
     bounds: tuple[float, float, float, float] | None = None
     obstacles: list[list[Point]] = Field(default_factory=list)
     circles: list[CircleEntry] = Field(default_factory=list)
@@ -98,6 +105,9 @@ def parse_scenario(data: Any, source: str) -> tuple[Scene, float]:
         raise ScenarioError(
             f"{source}: a scenario file is a mapping with at least `pedestrians`, got {type(data).__name__}"
         )
+    table = data.get("pedestrians")
+    if isinstance(table, str):  # a pedestrian table file, read after the rest is valid
+        data = {**data, "pedestrians": []}
     try:
         parsed = ScenarioFile.model_validate(data)
     except ValidationError as exc:
@@ -106,9 +116,16 @@ def parse_scenario(data: Any, source: str) -> tuple[Scene, float]:
         shown = "" if isinstance(got, dict | list) else f" (got {got!r})"
         more = f" (and {len(exc.errors()) - 1} more problems)" if len(exc.errors()) > 1 else ""
         raise ScenarioError(f"{source}: {_location(err['loc'])}: {err['msg']}{shown}{more}") from None
-    scene = Scene(
-        name=Path(source).stem,
-        pedestrians=[
+    for name in parsed.behaviors:  # a misspelt section would otherwise be ignored silently
+        try:
+            get_registry().info("behavior", name)
+        except PluginError as exc:
+            raise ScenarioError(f"{source}: behaviors.{name}: {exc}") from None
+    if isinstance(table, str):
+        table_path = Path(table) if Path(table).is_absolute() else Path(source).parent / table
+        pedestrians = read_pedestrian_table(table_path, shown=str(table_path))
+    else:
+        pedestrians = [
             PedestrianSpec(
                 p.position,
                 p.goal,
@@ -121,7 +138,10 @@ def parse_scenario(data: Any, source: str) -> tuple[Scene, float]:
                 p.leave_time,
             )
             for p in parsed.pedestrians
-        ],
+        ]
+    scene = Scene(
+        name=Path(source).stem,
+        pedestrians=pedestrians,
         robots=[RobotSpec(r.position, r.goal, r.heading, r.radius, r.goal_heading) for r in parsed.robots],
         polygons=[np.asarray(poly, dtype=np.float64) for poly in parsed.obstacles],
         circles=[(c.center[0], c.center[1], c.radius) for c in parsed.circles],
@@ -141,16 +161,7 @@ def load_scenario_file(path: str | Path) -> tuple[Scene, float]:
         ScenarioError: unreadable file, YAML syntax error, or an invalid field (named).
     """
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise ScenarioError(f"{path}: cannot read scenario file: {exc.strerror or exc}") from None
-    except UnicodeDecodeError:
-        raise ScenarioError(f"{path}: not a text (UTF-8) file") from None
-    try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        where = f" at line {mark.line + 1}" if mark is not None else ""
-        raise ScenarioError(f"{path}: invalid YAML{where}: {getattr(exc, 'problem', exc)}") from None
-    return parse_scenario(data, str(path))
+    # A regular file of bounded size (no FIFO, no /dev/urandom), nesting and duplicate keys checked;
+    # libyaml when installed, PyYAML's own wording for errors (pedsimkit/_inputs.py).
+    text = read_input_text(path, "scenario file", MAX_SCENARIO_BYTES, ScenarioError)
+    return parse_scenario(load_yaml_text(text, str(path), ScenarioError), str(path))
