@@ -22,7 +22,7 @@ from gymnasium import spaces
 from pedsimkit.envs.actions import DISCRETE_ACTIONS
 from pedsimkit.envs.batched import CrowdNavVecEnv
 from pedsimkit.envs.config import DEFAULT_SENSORS, EnvConfig, EnvGroup
-from pedsimkit.envs.render import HumanWindow, TopDownRenderer, display_available, require_display
+from pedsimkit.envs.render import FramePresenter, TopDownRenderer, display_available, require_display
 
 __all__ = ["CrowdNavEnv", "make_env_config", "single_spaces"]
 
@@ -54,11 +54,13 @@ def make_env_config(
     action: str,
     scenario_params: dict[str, Any] | None,
     config: dict[str, Any],
+    one_robot: bool = True,
 ) -> EnvConfig:
-    """The :class:`EnvConfig` of ``count`` one-robot environments as the Gymnasium envs take them
-    (finished robots park; the adapter restarts the scene)."""
+    """The :class:`EnvConfig` of ``count`` environments as the Gymnasium and PettingZoo envs take
+    them: finished robots park and the adapter restarts the scene; with ``one_robot`` a generated
+    scenario gets one robot unless ``scenario_params`` sets ``robots``."""
     params = dict(scenario_params or {})
-    if not scenario.endswith((".yaml", ".yml")):
+    if one_robot and not scenario.endswith((".yaml", ".yml")):
         params.setdefault("robots", 1)
     return EnvConfig.model_validate(
         {
@@ -151,7 +153,7 @@ class CrowdNavEnv(gym.Env[dict[str, np.ndarray], Any]):
             "render_fps": 1.0 / self.config.world.dt,
         }
         self._renderer = TopDownRenderer(render_size, render_maps)
-        self._window: HumanWindow | None = None
+        self._presenter = FramePresenter(render_mode, self.metadata["render_fps"])
         self._last_observation: dict[str, np.ndarray] | None = None
         self._needs_reset = True
 
@@ -169,7 +171,10 @@ class CrowdNavEnv(gym.Env[dict[str, np.ndarray], Any]):
         super().reset(seed=seed)
         # Gymnasium seeds only here: a seed restarts the scene stream, no seed continues it.
         scene_seed = int(self.np_random.integers(0, 2**63 - 1))
-        observation = self._single(self._env.reset(seed=scene_seed))
+        # A new scene in the existing world, its streams restarted from the scene seed: the same as
+        # rebuilding the batch from that seed, without the rebuild.
+        self._env.restart_envs(np.array([0]), [scene_seed])
+        observation = self._single(self._env.observe())
         self._needs_reset = False
         self._last_observation = observation
         if self.render_mode == "human":
@@ -210,14 +215,7 @@ class CrowdNavEnv(gym.Env[dict[str, np.ndarray], Any]):
             gym.logger.warn('render() was called without a render_mode; pass render_mode="rgb_array"')
             return None
         frame = draw_frame(self._renderer, self._env, 0, self._last_observation, self.observation_space)
-        if self.render_mode == "rgb_array":
-            return frame
-        if self._window is None:
-            self._window = HumanWindow(self.metadata["render_fps"])
-        self._window.show(frame)
-        return None
+        return self._presenter.present(frame)
 
     def close(self) -> None:
-        if self._window is not None:
-            self._window.close()
-            self._window = None
+        self._presenter.close()

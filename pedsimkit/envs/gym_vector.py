@@ -44,7 +44,7 @@ from pedsimkit.envs.gym_env import (
     make_env_config,
     single_spaces,
 )
-from pedsimkit.envs.render import HumanWindow, TopDownRenderer, tile_frames
+from pedsimkit.envs.render import FramePresenter, TopDownRenderer, tile_frames
 
 __all__ = ["CrowdNavVectorEnv"]
 
@@ -113,7 +113,7 @@ class CrowdNavVectorEnv(VectorEnv[Observation, NDArray[Any], NDArray[Any]]):
         self.render_mode = render_mode
         self._renderer = TopDownRenderer(render_size, render_maps)
         self._render_envs = max(1, min(render_envs, num_envs))
-        self._window: HumanWindow | None = None
+        self._presenter = FramePresenter(render_mode, self.metadata["render_fps"])
         # Robot 0 of every environment is the controlled one; further robots of a scenario file stand still.
         self._controlled = np.flatnonzero(self.env.agent_robot == 0)
         self._one_robot_each = self.env.num_agents == num_envs
@@ -291,9 +291,7 @@ class CrowdNavVectorEnv(VectorEnv[Observation, NDArray[Any], NDArray[Any]]):
         frames = tuple(self._frame(e) for e in range(count))
         if self.render_mode == "rgb_array":
             return frames
-        if self._window is None:
-            self._window = HumanWindow(self.metadata["render_fps"])
-        self._window.show(tile_frames(list(frames)))
+        self._presenter.present(tile_frames(list(frames)))
         return None
 
     def _frame(self, e: int) -> NDArray[np.uint8]:
@@ -303,9 +301,7 @@ class CrowdNavVectorEnv(VectorEnv[Observation, NDArray[Any], NDArray[Any]]):
         return draw_frame(self._renderer, self.env, e, observation, self.single_observation_space)
 
     def close_extras(self, **kwargs: Any) -> None:
-        if self._window is not None:
-            self._window.close()
-            self._window = None
+        self._presenter.close()
 
 
 def _expand(mask: NDArray[np.bool_], like: NDArray[Any]) -> NDArray[np.bool_]:

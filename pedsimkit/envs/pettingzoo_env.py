@@ -25,9 +25,14 @@ from gymnasium.utils import seeding
 from pettingzoo import ParallelEnv
 
 from pedsimkit.envs.batched import CrowdNavVecEnv
-from pedsimkit.envs.config import DEFAULT_SENSORS, EnvConfig, EnvGroup
-from pedsimkit.envs.gym_env import available_render_modes, check_render_mode, draw_frame, single_spaces
-from pedsimkit.envs.render import HumanWindow, TopDownRenderer
+from pedsimkit.envs.gym_env import (
+    available_render_modes,
+    check_render_mode,
+    draw_frame,
+    make_env_config,
+    single_spaces,
+)
+from pedsimkit.envs.render import FramePresenter, TopDownRenderer
 
 __all__ = ["CrowdNavParallelEnv"]
 
@@ -71,17 +76,7 @@ class CrowdNavParallelEnv(ParallelEnv[str, AgentObservation, Any]):  # type: ign
         **config: Any,
     ) -> None:
         check_render_mode(render_mode)
-        self.config = EnvConfig.model_validate(
-            {
-                "groups": [
-                    EnvGroup(scenario=scenario, behavior=behavior, count=1, scenario_params=dict(scenario_params or {}))
-                ],
-                "sensors": sensors if sensors is not None else dict(DEFAULT_SENSORS),
-                "action": action,
-                "robot_reset": "park",
-                **config,
-            }
-        )
+        self.config = make_env_config(1, scenario, behavior, sensors, action, scenario_params, config, one_robot=False)
         self.env = CrowdNavVecEnv(self.config, auto_reset=False, keep_final_observation=True)
         self.possible_agents = [f"robot_{slot}" for slot in self.env.agent_robot.tolist()]
         self.agents: list[str] = []
@@ -95,7 +90,7 @@ class CrowdNavParallelEnv(ParallelEnv[str, AgentObservation, Any]):  # type: ign
             "render_fps": 1.0 / self.config.world.dt,
         }
         self._renderer = TopDownRenderer(render_size, render_maps)
-        self._window: HumanWindow | None = None
+        self._presenter = FramePresenter(render_mode, self.metadata["render_fps"])
         self._np_random: np.random.Generator | None = None
         self._observation: dict[str, np.ndarray] | None = None
         self._index = {agent: i for i, agent in enumerate(self.possible_agents)}
@@ -185,14 +180,7 @@ class CrowdNavParallelEnv(ParallelEnv[str, AgentObservation, Any]):  # type: ign
             return None
         maps = None if self._observation is None else {k: v[0] for k, v in self._observation.items()}
         frame = draw_frame(self._renderer, self.env, 0, maps, self._observation_space)
-        if self.render_mode == "rgb_array":
-            return frame
-        if self._window is None:
-            self._window = HumanWindow(self.metadata["render_fps"])
-        self._window.show(frame)
-        return None
+        return self._presenter.present(frame)
 
     def close(self) -> None:
-        if self._window is not None:
-            self._window.close()
-            self._window = None
+        self._presenter.close()

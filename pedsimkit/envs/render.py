@@ -27,7 +27,7 @@ from pedsimkit.viz._layers import scene_polygons
 from pedsimkit.viz._panels import map_channels, render_channel
 from pedsimkit.viz.colors import ROBOT_COLOR, strategy_color
 
-__all__ = ["HumanWindow", "TopDownRenderer", "display_available", "require_display", "tile_frames"]
+__all__ = ["FramePresenter", "HumanWindow", "TopDownRenderer", "display_available", "require_display", "tile_frames"]
 
 U8Image = NDArray[np.uint8]
 
@@ -210,13 +210,12 @@ def display_available() -> bool:
     if not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
         return False
     try:
-        import matplotlib
         import matplotlib.pyplot as plt
 
-        plt.switch_backend(matplotlib.rcParams["backend"])
-        return bool(plt.get_backend().lower() not in {"agg", "pdf", "svg", "ps", "cairo", "template"})
+        backend = plt.get_backend()  # resolves matplotlib's default: an interactive one where it can start
     except (ImportError, RuntimeError):
         return False
+    return backend.lower() not in {"agg", "pdf", "svg", "ps", "cairo", "template"}
 
 
 def require_display() -> None:
@@ -263,3 +262,28 @@ class HumanWindow:
         if self._figure is not None:
             self._plt.close(self._figure)
             self._figure = None
+
+
+class FramePresenter:
+    """What ``render()`` does with a frame: return it (``"rgb_array"``) or show it in a window
+    opened on first use (``"human"``)."""
+
+    def __init__(self, render_mode: str | None, fps: float) -> None:
+        self.render_mode = render_mode
+        self.fps = fps
+        self._window: HumanWindow | None = None
+
+    def present(self, frame: U8Image) -> U8Image | None:
+        """``frame`` in ``"rgb_array"`` mode; None after showing it in ``"human"`` mode."""
+        if self.render_mode == "rgb_array":
+            return frame
+        if self._window is None:
+            self._window = HumanWindow(self.fps)
+        self._window.show(frame)
+        return None
+
+    def close(self) -> None:
+        """Close the window, if one is open (safe to call twice)."""
+        if self._window is not None:
+            self._window.close()
+            self._window = None

@@ -137,3 +137,21 @@ def test_gymnasium_vector_wrappers_run_on_it():
         assert isinstance(infos, list) and len(infos) == 2
         episodes += [info["episode"] for info in infos if "episode" in info]
     assert episodes and all(int(e["l"]) == 4 for e in episodes)
+
+
+def test_restarting_a_slot_equals_a_batch_seeded_afresh():
+    """restart_envs(seed) in a running batch gives what a new one-environment batch seeded so gives."""
+    from pedsimkit.envs.batched import CrowdNavVecEnv
+    from pedsimkit.envs.gym_env import make_env_config
+
+    config = make_env_config(1, "random", {"orca": 0.5, "sfm": 0.5}, None, "discrete", None, {})
+    running = CrowdNavVecEnv(config, auto_reset=False, keep_final_observation=True)
+    for _ in range(5):
+        running.step(np.array([24]))
+    running.restart_envs(np.array([0]), [1234])
+    fresh = CrowdNavVecEnv(config, auto_reset=False, keep_final_observation=True)
+    observations = [(running.observe(), fresh.reset(seed=1234))]
+    for step in range(15):
+        observations.append((running.step(np.array([step % 28]))[0], fresh.step(np.array([step % 28]))[0]))
+    for mine, theirs in observations:
+        assert data_equivalence(mine, theirs, exact=True)
