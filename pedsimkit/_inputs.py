@@ -23,6 +23,7 @@ __all__ = [
     "MAX_CONFIG_BYTES",
     "MAX_JSON_DEPTH",
     "MAX_METRICS_BYTES",
+    "MAX_NPZ_RATIO",
     "MAX_SCENARIO_BYTES",
     "MAX_YAML_DEPTH",
     "check_input_file",
@@ -37,8 +38,13 @@ __all__ = [
 
 MAX_CONFIG_BYTES = 1 << 20
 """Largest training config (1 MiB; the shipped ones are under 4 KiB)."""
-MAX_SCENARIO_BYTES = 8 << 20
-"""Largest scenario file (8 MiB: about 100 000 pedestrians written one per line)."""
+MAX_SCENARIO_BYTES = 4 << 20
+"""Largest scenario file (4 MiB: about 60 000 pedestrians written one per line; bigger crowds go in a
+pedestrian table, ``pedestrians: crowd.csv``). Parsing 4 MiB of YAML takes seconds, 5 MB took 89 s
+with PyYAML's pure-Python loader."""
+MAX_NPZ_RATIO = 500
+"""An ``.npz`` above 64 MiB unpacked may not unpack to more than this many times its size: a zip
+bomb of zeros reaches 1000; real datasets (sparse maps) stay below 100."""
 MAX_METRICS_BYTES = 256 << 20
 """Largest metrics.csv read (a row is about 50 bytes: millions of iterations)."""
 MAX_YAML_DEPTH = 64
@@ -228,7 +234,7 @@ def check_npz(path: str | Path, what: str, max_bytes: int, error: ErrorType = Da
     path = Path(path)
     check_input_file(path, what, None, error)
     shapes: dict[str, tuple[int, ...]] = {}
-    total = 0
+    total = packed = 0
     try:
         with zipfile.ZipFile(path) as archive:
             for member in archive.infolist():
@@ -251,6 +257,7 @@ def check_npz(path: str | Path, what: str, max_bytes: int, error: ErrorType = Da
                         f"file holds {format_bytes(max(member.file_size - header, 0))}: damaged or crafted"
                     )
                 total += member.file_size
+                packed += member.compress_size
                 shapes[name] = tuple(shape)
     except (zipfile.BadZipFile, zipfile.LargeZipFile, EOFError, OSError, ValueError) as exc:
         first = (str(exc).splitlines() or [""])[0]
@@ -258,4 +265,9 @@ def check_npz(path: str | Path, what: str, max_bytes: int, error: ErrorType = Da
     if total > max_bytes:
         limit = format_bytes(max_bytes)
         raise error(f"{path}: the arrays unpack to {format_bytes(total)}, more than a {what} may hold ({limit})")
+    if total > 64 << 20 and total > MAX_NPZ_RATIO * max(packed, 1):
+        raise error(
+            f"{path}: {format_bytes(packed)} unpack to {format_bytes(total)} ({total / max(packed, 1):.0f} times): "
+            f"a zip bomb, not a {what}"
+        )
     return shapes
