@@ -55,10 +55,10 @@ def main() -> None:
     model = PPO(
         "MultiInputPolicy",
         venv,
-        n_steps=64,
-        batch_size=256,
-        n_epochs=8,
-        learning_rate=1e-3 if not args.paper_net else 3e-4,
+        n_steps=32,  # the settings of tests/envs/test_sb3.py, which raise the return in two updates
+        batch_size=128,
+        n_epochs=4,
+        learning_rate=3e-4,
         seed=args.seed,
         policy_kwargs={
             "features_extractor_class": PaperTrunkExtractor,
