@@ -188,6 +188,10 @@ class CommandOutputs:
         self._staged[final] = tmp
         return tmp
 
+    def where(self, path: str | Path) -> Path:
+        """Where ``path``'s content is now: its staged temporary until :meth:`commit`, else ``path``."""
+        return self._staged.get(Path(path).absolute(), Path(path))
+
     def commit(self) -> None:
         """Move every staged temporary onto its final name."""
         try:

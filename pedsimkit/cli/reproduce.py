@@ -6,6 +6,7 @@ from pathlib import Path
 
 import typer
 
+from pedsimkit._atomic import current_outputs
 from pedsimkit.errors import ConfigError
 
 __all__ = ["register"]
@@ -46,7 +47,9 @@ def demo(
     if not chosen.is_file():
         raise ConfigError(f"{chosen}: no policy file; train one with `pedsimkit train configs/ppo_psd_mixed.yaml`")
     run(out, episodes=episodes, seed=seed, policy=chosen, log=typer.echo)
-    typer.echo((out / "table2.md").read_text())
+    outputs = current_outputs()  # the table is staged until the command ends
+    table = outputs.where(out / "table2.md") if outputs is not None else out / "table2.md"
+    typer.echo(table.read_text())
     typer.echo(f"wrote {out}/report.md (every metric with 95 % intervals), table2.csv, episodes.jsonl")
 
 
