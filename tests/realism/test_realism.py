@@ -164,3 +164,24 @@ def test_eth_ucy_scene_when_present(shared_data):
     assert sfm.metrics["ade"].count == 8
     assert sfm.metrics["ade_4.8"].value < static.metrics["ade_4.8"].value
     assert sfm.metrics["arrival"].value > 0.5
+
+
+def test_an_imported_dataset_is_scored_like_a_text_file(tmp_path):
+    import importlib.util
+    from pathlib import Path
+
+    helper = Path(__file__).resolve().parents[1] / "validate" / "_synthetic.py"
+    spec = importlib.util.spec_from_file_location("realism_validate_synthetic", helper)
+    synthetic = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(synthetic)
+    frames = 81  # 8 s at 10 Hz
+    tracks = {
+        7: synthetic.line_track(frames, (0.0, 0.0), (1.1, 0.0)),
+        9: synthetic.line_track(frames, (40.0, 5.0), (0.0, -1.0)),
+    }
+    dataset = synthetic.make_dataset(synthetic.straight_robot(frames, 0.3, start=(0.0, -20.0)), tracks)
+    path = synthetic.save(dataset, tmp_path / "recording.npz")
+    scene = load_scene("recording", path, frame_dt=0.4)
+    assert scene.ids.tolist() == [7, 9] and scene.duration.tolist() == pytest.approx([8.0, 8.0])
+    score, _ = score_behavior(scene, "constant-velocity", FAST)
+    assert score.metrics["ade"].count == 2 and score.metrics["ade"].value < 0.02
