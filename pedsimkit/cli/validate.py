@@ -213,7 +213,7 @@ def validate(
     if jsonl is not None:
         lines = [json.dumps(row, sort_keys=True, allow_nan=False) for row in window_rows(result)]
         atomic_write_text(jsonl, "".join(line + "\n" for line in lines))
-        typer.echo(f"wrote {jsonl} ({len(lines)} windows)")
+        typer.echo(f"wrote {jsonl} ({len(lines)} rows: one per window and run)")
     if rrd is not None:
         typer.echo(f"wrote {rrd}")
 

@@ -2,11 +2,14 @@
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 import numpy as np
+import pytest
 from _io_helpers import spencer_texts, write_scenario
 
+from pedsimkit.errors import DataError
 from pedsimkit.io import load_dataset
 from pedsimkit.sensors.maps import rasterize_sensor_map
 
@@ -63,3 +66,54 @@ def test_usage_errors(cli, tmp_path: Path) -> None:
     none = cli("convert-trajectories", str(tmp_path / "t.txt"), "--out", str(tmp_path / "t.bag"))
     assert none.returncode == 2 and "give exactly one of --ego-id" in none.stderr
     assert sorted(p.name for p in tmp_path.iterdir()) == ["s.bag"]
+
+
+def test_frames_without_a_scan_are_counted_kept_with_the_footprint_or_dropped(cli, tmp_path: Path) -> None:
+    bag = tmp_path / "s.bag"
+    write_scenario(bag, "ros1", spencer_texts(None))  # scans at 15 Hz, frames at 10 Hz
+    kept, dropped = tmp_path / "kept.npz", tmp_path / "dropped.npz"
+    # With scans no older than 45 ms only about half of the frames have one.
+    result = cli("import-bag", str(bag), "--out", str(kept), "--max-age", "0.045")
+    assert result.returncode == 0, result.stderr
+    d = load_dataset(kept)
+    missing = int((~d.has_laser).sum())
+    assert 0 < missing < len(d)
+    assert f"{missing} of {len(d)} frames have no laser scan (none within 0.045 s)" in result.stderr
+    footprint = rasterize_sensor_map(np.zeros((1, 0, 2)), np.zeros((1, 0), bool))[0]
+    assert all(np.array_equal(m, footprint) for m in d.sensor_map[~d.has_laser])  # as the simulator draws it
+    assert np.isnan(d.laser_points[~d.has_laser]).all()
+    result = cli("import-bag", str(bag), "--out", str(dropped), "--max-age", "0.045", "--drop-scanless")
+    assert result.returncode == 0, result.stderr
+    assert f"dropped {missing} of {len(d)} frames without a laser scan" in result.stderr
+    e = load_dataset(dropped)
+    assert len(e) == len(d) - missing and e.has_laser.all() and e.meta["dropped_scanless_frames"] == missing
+    np.testing.assert_array_equal(e.stamp_ns, d.stamp_ns[d.has_laser])
+    np.testing.assert_array_equal(e.sensor_map, d.sensor_map[d.has_laser])
+    assert e.time[0] == 0.0 and e.meta["start_stamp_ns"] == int(e.stamp_ns[0])
+
+
+def test_outputs_checked_first_and_nothing_left_behind(cli, tmp_path: Path) -> None:
+    bag = tmp_path / "s.bag"
+    write_scenario(bag, "ros1", spencer_texts(None))
+    out = tmp_path / "s.npz"
+    failed = cli("import-bag", str(bag), "--out", str(out), "--rrd", str(tmp_path / "missing" / "s.rrd"))
+    assert (
+        failed.returncode == 2
+        and failed.stderr == f"error: --rrd: the directory {tmp_path / 'missing'} does not exist\n"
+    )
+    assert failed.stdout == "" and sorted(p.name for p in tmp_path.iterdir()) == ["s.bag"]  # no .npz left behind
+    done = cli("import-bag", str(bag), "--out", str(out), "--rrd", str(tmp_path / "s.rrd"))
+    assert done.returncode == 0, done.stderr
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["s.bag", "s.npz", "s.rrd"]  # no temporary files either
+    assert f"wrote {out} (" in done.stdout and " MB) in " in done.stdout
+    # A dataset given where a bag is expected (also renamed .bag), and a bag where a dataset is expected.
+    renamed = tmp_path / "renamed.bag"
+    renamed.write_bytes(out.read_bytes())
+    for wrong in (out, renamed):
+        result = cli("import-bag", str(wrong), "--out", str(tmp_path / "again.npz"))
+        assert result.returncode == 2 and result.stderr == (
+            f"error: {wrong}: this is a pedsimkit dataset (.npz), not a bag: it is already imported "
+            "(give it to `pedsimkit validate` or `pedsimkit view`)\n"
+        )
+    with pytest.raises(DataError, match=re.escape(f"{bag}: this is a ROS1 bag, not a dataset: import it first")):
+        load_dataset(bag)

@@ -81,6 +81,18 @@ def test_learned_policy_both_modes_and_json(capsys, recording: Path, psd_policy:
     assert [r["outcome"] for r in lines[:4]] == [e["outcome"] for e in first]
     assert {"window", "start_s", "outcome", "min_clearance_m", "flags", "ttc_start_s", "ade_4.8"} <= set(lines[0])
     assert out_rrd.stat().st_size > 0 and not list(tmp_path.glob(".v.rrd.*"))
+    # Every window of every mode is in the recording (read back with rerun's reader), then the recorded frames.
+    from rerun.chunk import RrdReader
+
+    texts = []
+    for chunk in RrdReader(str(out_rrd)).stream().to_chunks():
+        batch = chunk.to_record_batch()
+        for column in (n for n in batch.schema.names if "text" in n.lower()):
+            texts += [str(v) for v in batch.column(column).to_pylist() if v]
+    for mode in ("non-reactive", "reactive sfm:1.5"):
+        for k, t0 in enumerate((0.0, 5.0, 10.0, 15.0)):
+            assert any(f"{mode} replay, {name}, window {k} (t0 = {t0:.1f} s)" in t for t in texts), (mode, k)
+    assert any("open loop (recorded frames)" in t for t in texts)
 
 
 def test_world_state_policy_runs_the_replay_only(capsys, recording: Path) -> None:
