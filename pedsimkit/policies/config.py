@@ -112,6 +112,12 @@ class RunnerConfig(BaseModel):
     learn_threads: int | None = Field(
         None, ge=1, description="torch threads during the PPO update; None: torch's default"
     )
+    init_from: str | None = Field(
+        None,
+        description="a checkpoint or policy file whose networks start the run (fine-tuning, or several PPO "
+        "settings from one clone); the optimiser and the iteration count start afresh; not with pretrain.expert "
+        "(pretrain.critic_only_iterations still applies)",
+    )
     rank_environments: Literal["split", "copy"] = Field(
         "split",
         description="under torchrun: split deals the config's environments (and demonstrations) out to the "
@@ -160,6 +166,12 @@ class TrainConfig(BaseModel):
             return check_path_component(name, "name")
         except ConfigError:  # pydantic names the field and the value
             raise ValueError("must be one directory name: no '/', no leading '.' (--run-dir goes elsewhere)") from None
+
+    @model_validator(mode="after")
+    def _one_starting_point(self) -> TrainConfig:
+        if self.runner.init_from is not None and self.pretrain.expert is not None:
+            raise ValueError("runner.init_from and pretrain.expert both set the starting networks: keep one")
+        return self
 
     @model_validator(mode="after")
     def _variant_consistent(self) -> TrainConfig:

@@ -21,6 +21,7 @@ import io
 import pickle
 import statistics
 import time
+import zipfile
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -229,11 +230,15 @@ def load_checkpoint_dict(path: str | Path, map_location: str | torch.device = "c
         DataError: missing, truncated, corrupt or not a pedsimkit checkpoint (names the file).
     """
     path = Path(path)
+    if not path.exists():
+        raise DataError(f"{path}: checkpoint not found")
     check_input_file(path, "checkpoint", MAX_CHECKPOINT_BYTES)  # not a FIFO, a device or a 100 GB file
     try:
         data = torch.load(path, map_location=map_location, weights_only=True)
     except Exception as exc:
-        if isinstance(exc, pickle.UnpicklingError) and "weights only" in str(exc).lower():
+        # Random bytes also fail torch's weights-only unpickler: "refused" is only for real archives.
+        refused = isinstance(exc, pickle.UnpicklingError) and "weights only" in str(exc).lower()
+        if refused and zipfile.is_zipfile(path):
             # Not torch's advice to load with weights_only=False: that would run whatever the file holds.
             raise DataError(
                 f"{path}: refused: holds Python objects other than tensors, numbers and strings "
@@ -319,6 +324,25 @@ class NavRunner(OnPolicyRunner):
             self.next_iteration = self.current_learning_iteration + 1
         infos: dict[str, Any] = loaded.get("infos") or {}
         return infos
+
+    def load_networks(self, path: str) -> None:
+        """Start from the actor (and critic, when stored) of a checkpoint or policy file; the optimiser
+        and the iteration count stay fresh. Half-precision policy files are widened to float32.
+
+        Raises:
+            DataError: unreadable file, or networks that do not match this run's config.
+        """
+        loaded = load_checkpoint_dict(path, self.device)
+        parts = [("actor", self.alg.actor)]
+        if "critic_state_dict" in loaded:
+            parts.append(("critic", self.alg.critic))
+        for name, model in parts:
+            state = {k: v.float() if v.is_floating_point() else v for k, v in loaded[f"{name}_state_dict"].items()}
+            try:
+                model.load_state_dict(state)
+            except RuntimeError as exc:
+                first = str(exc).strip().splitlines()[0][:160]
+                raise DataError(f"{path}: its {name} does not match this run's network ({first})") from None
 
     def _set_actor_lr(self, rate: float) -> None:
         """Set the actor's learning rate (the first parameter group, where :class:`SplitLRPPO` puts it)."""

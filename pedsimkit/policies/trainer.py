@@ -370,6 +370,10 @@ def train(
         init_process_group(device, ranks)
     run_dir = Path(run_dir)
     expert = _expert_policy(config)  # a bad expert fails before anything is written
+    if config.runner.init_from is not None and not resume:
+        from pedsimkit.policies.rsl import load_checkpoint_dict
+
+        load_checkpoint_dict(config.runner.init_from)  # so does an unreadable runner.init_from
     checkpoint_dir = run_dir / "checkpoints"
     saved_config = run_dir / "config.yaml"
     existing = latest_checkpoint(checkpoint_dir)
@@ -412,6 +416,8 @@ def train(
     )
     if resume and existing is not None:
         runner.load(str(existing))
+    elif config.runner.init_from is not None:
+        runner.load_networks(config.runner.init_from)
     elif expert is not None:
         default_threads = torch.get_num_threads()
         torch.set_num_threads(config.runner.learn_threads or default_threads)
@@ -468,7 +474,9 @@ def train(
             show_progress=show_progress and config.logging.progress_bar,
             rollout_threads=config.runner.rollout_threads,
             learn_threads=config.runner.learn_threads,
-            critic_only_iterations=config.pretrain.critic_only_iterations if config.pretrain.expert else 0,
+            critic_only_iterations=(
+                config.pretrain.critic_only_iterations if config.pretrain.expert or config.runner.init_from else 0
+            ),
             on_update=on_update,
         )
     finally:

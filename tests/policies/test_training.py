@@ -165,3 +165,27 @@ def test_training_curves_and_evaluation_episode_in_rerun(tmp_path):
     assert any(e.startswith("/train/") for e in entities), entities
     assert "iteration" in timelines
     assert any("/world/" in e for e in entities)  # the evaluation episode after iteration 2 and 4
+
+
+def test_init_from_starts_ppo_from_another_runs_networks(tmp_path):
+    source = tmp_path / "source"
+    train(tiny(tmp_path, iterations=1), source)
+    checkpoint = source / "checkpoints" / "model_0.pt"
+    seen = {}
+
+    def keep_actor(runner, iteration):
+        seen[iteration] = {k: v.detach().clone() for k, v in runner.alg.actor.named_parameters()}
+
+    # The first update is critic-only, so the actor's weights after it are the ones it started from
+    # (its goal normaliser's statistics do move with the new observations).
+    config = tiny(tmp_path, iterations=2, **{"runner.init_from": str(checkpoint), "pretrain.critic_only_iterations": 1})
+    train(config, tmp_path / "fine-tuned", on_update=keep_actor)
+    started = torch.load(checkpoint, weights_only=True)["actor_state_dict"]
+    assert seen[0] and all(torch.equal(v, started[k]) for k, v in seen[0].items())
+    assert any(not torch.equal(v, started[k]) for k, v in seen[1].items())  # then PPO moves it
+    assert [int(r["iteration"]) for r in metrics(tmp_path / "fine-tuned")] == [0, 1]
+    with pytest.raises(ConfigError, match=re.escape("runner.init_from and pretrain.expert both set the starting")):
+        tiny(tmp_path, **{"runner.init_from": str(checkpoint), "pretrain.expert": "orca-unicycle"})
+    with pytest.raises(DataError, match="checkpoint not found"):
+        train(tiny(tmp_path, **{"runner.init_from": str(tmp_path / "none.pt")}), tmp_path / "never")
+    assert not (tmp_path / "never").exists()  # refused before the run directory was made
