@@ -9,8 +9,9 @@ from typing import Annotated, Any
 import numpy as np
 import typer
 
-from pedsimkit._atomic import atomic_write_text, staged_path
+from pedsimkit._atomic import staged_path
 from pedsimkit._limits import check_memory
+from pedsimkit.cli._trajectory_writer import write_trajectories
 from pedsimkit.cli.common import parse_behavior_choice
 from pedsimkit.core.plugins import get_registry
 from pedsimkit.core.scenario_file import load_scenario_file
@@ -20,8 +21,6 @@ from pedsimkit.core.world import StepEvents, World, WorldConfig
 from pedsimkit.errors import ConfigError
 
 __all__ = ["register", "run_simulation"]
-
-CSV_HEADER = "step,time,id,kind,x,y,vx,vy"
 
 
 def run_simulation(
@@ -107,19 +106,6 @@ def run_simulation(
     return rows, summary, world
 
 
-def trajectories_csv(rows: np.ndarray, dt: float, num_pedestrians: int) -> str:
-    """Format ``rows`` (T, A, 4) as the documented CSV (header ``step,time,id,kind,x,y,vx,vy``)."""
-    steps, agents, _ = rows.shape
-    kinds = ["pedestrian"] * num_pedestrians + ["robot"] * (agents - num_pedestrians)
-    lines = [CSV_HEADER]
-    for t in range(steps):
-        time = f"{t * dt:.6g}"
-        for a in range(agents):
-            x, y, vx, vy = rows[t, a]
-            lines.append(f"{t},{time},{a},{kinds[a]},{x:.6f},{y:.6f},{vx:.6f},{vy:.6f}")
-    return "\n".join(lines) + "\n"
-
-
 def simulate(
     scenario_file: Annotated[Path | None, typer.Argument(help="a scenario file (.yaml); or use --scenario")] = None,
     scenario: Annotated[
@@ -132,7 +118,10 @@ def simulate(
     steps: Annotated[int, typer.Option(min=1, help="number of steps")] = 200,
     seed: Annotated[int, typer.Option(help="random seed (same seed, same run)")] = 0,
     dt: Annotated[float, typer.Option(help="time step in s (default: the file's dt, else 0.1)")] = 0.0,
-    out: Annotated[Path | None, typer.Option(help="write trajectories as CSV (step,time,id,kind,x,y,vx,vy)")] = None,
+    out: Annotated[
+        Path | None,
+        typer.Option(help="write trajectories (step,time,id,kind,x,y,vx,vy): .csv, or columnar .npz / .parquet"),
+    ] = None,
     policy: Annotated[str, typer.Option(help="robot policy plug-in")] = "straight",
     rrd: Annotated[Path | None, typer.Option(help="record the run for `pedsimkit view` (rerun .rrd)")] = None,
     png: Annotated[Path | None, typer.Option(help="draw the trajectories as a PNG picture")] = None,
@@ -157,13 +146,13 @@ def simulate(
         raise ConfigError(f"--dt: must be positive, got {dt}")
     # Output paths were checked before any work (cli/_guard.py); the rows are checked before allocating.
     agents = len(scene.pedestrians) + len(scene.robots)
-    per_row = 32 + (150 if out is not None else 0) + (32 if png is not None else 0)  # array, CSV text, picture
+    per_row = 32 + (64 if out is not None else 0) + (32 if png is not None else 0)  # array, output columns, picture
     check_memory("--steps", (steps + 1) * max(agents, 1) * per_row, f"{steps + 1} rows of {agents} agents")
     with _Visuals(rrd, png, f"simulate-{scene.name}-seed{seed}") as visuals:
         hook = visuals.on_step if visuals.active else None
         rows, summary, _ = run_simulation(scene, steps, step_dt, seed, policy, hook)
     if out is not None:
-        atomic_write_text(out, trajectories_csv(rows, step_dt, len(scene.pedestrians)))
+        write_trajectories(out, rows, step_dt, len(scene.pedestrians))
     width = max(len(k) for k in summary)
     for key, value in summary.items():
         shown = f"{value:.3f}" if isinstance(value, float) else str(value)
