@@ -12,6 +12,7 @@ import math
 import os
 import stat
 import zipfile
+import zlib
 from pathlib import Path
 from typing import Any
 
@@ -259,7 +260,7 @@ def check_npz(path: str | Path, what: str, max_bytes: int, error: ErrorType = Da
                 total += member.file_size
                 packed += member.compress_size
                 shapes[name] = tuple(shape)
-    except (zipfile.BadZipFile, zipfile.LargeZipFile, EOFError, OSError, ValueError) as exc:
+    except (zipfile.BadZipFile, zipfile.LargeZipFile, zlib.error, EOFError, OSError, ValueError) as exc:
         first = (str(exc).splitlines() or [""])[0]
         raise error(f"{path}: not a readable .npz {what} ({type(exc).__name__}: {first})") from None
     if total > max_bytes:

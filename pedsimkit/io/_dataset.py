@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import json
 import zipfile
+import zlib
 from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
@@ -222,7 +223,7 @@ def load_dataset(path: str | Path) -> Dataset:
     try:
         with np.load(path, allow_pickle=False) as npz:
             arrays = {key: npz[key] for key in npz.files}
-    except (OSError, ValueError, zipfile.BadZipFile, EOFError) as exc:
+    except (OSError, ValueError, zipfile.BadZipFile, zlib.error, EOFError) as exc:
         raise DataError(f"{path}: not a readable .npz dataset ({type(exc).__name__}: {exc})") from None
     if "meta" not in arrays:
         raise DataError(f"{path}: missing key 'meta'")
