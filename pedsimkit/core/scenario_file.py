@@ -107,6 +107,8 @@ def parse_scenario(data: Any, source: str) -> tuple[Scene, float]:
         )
     table = data.get("pedestrians")
     if isinstance(table, str):  # a pedestrian table file, read after the rest is valid
+        if Path(table).suffix.lower() not in (".csv", ".npz"):  # named here: "" would be the scenario's directory
+            raise ScenarioError(f"{source}: pedestrians: a pedestrian table is a .csv or .npz file, got {table!r}")
         data = {**data, "pedestrians": []}
     try:
         parsed = ScenarioFile.model_validate(data)
