@@ -8,6 +8,7 @@ Cases: one scene of 1,000, 10,000 and 100,000, and 100 environments of 1,000 (10
 Columns, each case and strategy in a fresh process (so that ``peak MB``, the process's maximum
 resident memory, belongs to it alone):
 
+- ``peak MB``: the case's peak resident memory (``VmHWM``), the interpreter and libraries included;
 - ``load s``: reading the scenario file (a YAML file naming a CSV pedestrian table) and building
   the world, numba's compiled code already cached on disk;
 - ``step ms``: the whole ``World.step`` (strategy + integration + goals + collision events), mean
@@ -23,6 +24,7 @@ whatever else the machine is doing.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import math
 import resource
@@ -85,8 +87,17 @@ def run_one(label: str, behavior: str, steps: int) -> dict[str, float]:
     for _ in range(steps):
         world.step()
     step_ms = 1e3 * (time.perf_counter() - start) / steps
-    peak_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
-    return {"load_s": load, "step_ms": step_ms, "peak_mb": peak_mb}
+    return {"load_s": load, "step_ms": step_ms, "peak_mb": _peak_mb()}
+
+
+def _peak_mb() -> float:
+    """This process's peak resident memory, MB: VmHWM, which (unlike ru_maxrss) starts afresh at
+    exec instead of keeping the forking parent's peak."""
+    with contextlib.suppress(OSError):
+        for line in Path("/proc/self/status").read_text().splitlines():
+            if line.startswith("VmHWM:"):
+                return float(line.split()[1]) / 1024.0
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
 
 
 def _child(label: str, behavior: str, steps: int, timeout: float) -> dict[str, float] | None:
