@@ -235,9 +235,8 @@ def _check(argv: list[str], root: Path) -> None:
 SETTINGS = {"deadline": None, "derandomize": True, "suppress_health_check": list(HealthCheck)}
 
 
-@pytest.mark.parametrize("name", sorted(COMMANDS))
-def test_cli_fuzz(tmp_path_factory, name):
-    @settings(max_examples=12, **SETTINGS)
+def _fuzz(tmp_path_factory: pytest.TempPathFactory, name: str, examples: int) -> None:
+    @settings(max_examples=examples, **SETTINGS)
     @given(command_lines(name))
     def fuzz(argv: list[str]) -> None:
         root = tmp_path_factory.mktemp("fuzz")
@@ -245,19 +244,17 @@ def test_cli_fuzz(tmp_path_factory, name):
         _check(argv, root)
 
     fuzz()
+
+
+@pytest.mark.parametrize("name", sorted(COMMANDS))
+def test_cli_fuzz(tmp_path_factory, name):
+    _fuzz(tmp_path_factory, name, 12)
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("name", sorted(COMMANDS))
 def test_cli_fuzz_long(tmp_path_factory, name):
-    @settings(max_examples=100, **SETTINGS)
-    @given(command_lines(name))
-    def fuzz(argv: list[str]) -> None:
-        root = tmp_path_factory.mktemp("fuzz")
-        _sandbox(root)
-        _check(argv, root)
-
-    fuzz()
+    _fuzz(tmp_path_factory, name, 100)
 
 
 def test_every_command_is_fuzzed():
