@@ -33,9 +33,13 @@ OUTPUTS: dict[str, dict[str, OutputKind]] = {
     "curves": {"out": "file"},
     "reproduce": {"out": "directory"},
     "demo": {"out": "directory"},
+    "realism": {"markdown": "file", "json_out": "file", "png": "file", "rrd": "file"},
+    # Not --study: the optuna journal is shared with live workers and written as trials finish.
+    "calibrate": {"out": "file", "json_out": "file"},
 }
 """Per command, the parameters that name its outputs (import-bag, convert-trajectories and
-validate stage their own outputs; train's run directory is resumable by design)."""
+validate stage their own outputs; train's run directory is resumable by design; calibrate's study
+journal is the shared, append-only state of its workers)."""
 
 VALUE_BOUNDS: dict[str, dict[str, tuple[float | None, float | None, bool]]] = {
     # parameter: (low, high, low is open); floats must also be finite, None means no bound
