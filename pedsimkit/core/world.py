@@ -44,7 +44,7 @@ BoolArray = NDArray[np.bool_]
 
 
 class WorldConfig(BaseModel):
-    """Physical settings shared by all environments of a batch (documented in docs/world.md)."""
+    """Physical settings shared by all environments of a batch (documented in docs/environment.md, "The world")."""
 
     model_config = ConfigDict(extra="forbid")
 
