@@ -23,7 +23,7 @@ from pedsimkit._atomic import atomic_write
 from pedsimkit.envs.actions import DISCRETE_ACTIONS
 from pedsimkit.errors import ConfigError, DataError
 from pedsimkit.policies.config import TrainConfig
-from pedsimkit.policies.rsl import MapNavModel, load_checkpoint_dict, resolve_class
+from pedsimkit.policies.rsl import MapNavModel, load_checkpoint_dict, load_network_state, resolve_class
 from pedsimkit.policies.trainer import build_rsl_config
 
 __all__ = ["ExportedPolicy", "LoadedPolicy", "load_policy", "write_policy_file"]
@@ -94,28 +94,21 @@ class LoadedPolicy:
             self._load(self.critic, data["critic_state_dict"], path, "critic")
         self.iteration = int(data.get("iter", 0))
 
-    def _load(self, model: nn.Module, state: Mapping[str, torch.Tensor], path: str | Path, what: str) -> None:
-        try:
-            model.load_state_dict({k: v.float() if v.is_floating_point() else v for k, v in state.items()})
-        except (RuntimeError, KeyError) as exc:
-            raise DataError(
-                f"{path}: {what} weights do not match the config's network ({str(exc).splitlines()[0][:160]})"
-            ) from None
+    def _load(self, model: nn.Module, state: dict[str, torch.Tensor], path: str | Path, what: str) -> None:
+        load_network_state(model, state, path, what)
         model.to(self.device).eval()
 
-    def tensors(self, observation: Mapping[str, NDArray[np.float32]]) -> TensorDict:
-        """(B, *shape) numpy observations -> a TensorDict of the groups the networks read."""
-        missing = [k for k in self.groups if k not in observation]
+    def tensors(self, observation: Mapping[str, NDArray[np.float32]], keys: list[str] | None = None) -> TensorDict:
+        """(B, *shape) numpy observations -> a TensorDict of ``keys`` (default: the groups the actor reads)."""
+        keys = self.groups if keys is None else keys
+        missing = [k for k in keys if k not in observation]
         if missing:
             raise ConfigError(
                 f"{self.path}: the policy needs observations {missing} that the environment does not produce"
             )
-        batch = len(observation[self.groups[0]])
+        batch = len(observation[keys[0]])
         return TensorDict(
-            {
-                k: torch.as_tensor(np.asarray(observation[k]), dtype=torch.float32, device=self.device)
-                for k in self.groups
-            },
+            {k: torch.as_tensor(np.asarray(observation[k]), dtype=torch.float32, device=self.device) for k in keys},
             batch_size=[batch],
         )
 
@@ -139,12 +132,8 @@ class LoadedPolicy:
             out["std"] = dist.std.cpu().numpy().astype(np.float64)  # type: ignore[union-attr]
         # A privileged critic reads the crowd-state vector, which evaluation environments do not compute.
         if self.critic is not None and all(k in observation for k in self.critic_groups):
-            critic_obs = TensorDict(
-                {k: torch.as_tensor(np.asarray(observation[k]), dtype=torch.float32) for k in self.critic_groups},
-                batch_size=[len(observation[self.critic_groups[0]])],
-                device=self.device,
-            )
-            out["value"] = self.critic(critic_obs).cpu().numpy()[:, 0].astype(np.float64)
+            value = self.critic(self.tensors(observation, self.critic_groups))
+            out["value"] = value.cpu().numpy()[:, 0].astype(np.float64)
         return out
 
     def commands(self, actions: NDArray[np.float64]) -> NDArray[np.float64]:

@@ -47,6 +47,7 @@ __all__ = [
     "NavRunner",
     "SplitLRPPO",
     "load_checkpoint_dict",
+    "load_network_state",
     "resolve_class",
 ]
 
@@ -256,6 +257,20 @@ def load_checkpoint_dict(path: str | Path, map_location: str | torch.device = "c
     return data
 
 
+def load_network_state(model: nn.Module, state: dict[str, torch.Tensor], path: str | Path, what: str) -> None:
+    """Load ``state`` into ``model``, widening half-precision tensors (policy files) to float32.
+
+    Raises:
+        DataError: the weights do not fit the model (names the file and which network).
+    """
+    try:
+        model.load_state_dict({k: v.float() if v.is_floating_point() else v for k, v in state.items()})
+    except (RuntimeError, KeyError) as exc:
+        raise DataError(
+            f"{path}: {what} weights do not match the config's network ({str(exc).splitlines()[0][:160]})"
+        ) from None
+
+
 class NavRunner(OnPolicyRunner):
     """``OnPolicyRunner`` with atomic, safely loaded checkpoints and a progress bar.
 
@@ -333,16 +348,9 @@ class NavRunner(OnPolicyRunner):
             DataError: unreadable file, or networks that do not match this run's config.
         """
         loaded = load_checkpoint_dict(path, self.device)
-        parts = [("actor", self.alg.actor)]
+        load_network_state(self.alg.actor, loaded["actor_state_dict"], path, "actor")
         if "critic_state_dict" in loaded:
-            parts.append(("critic", self.alg.critic))
-        for name, model in parts:
-            state = {k: v.float() if v.is_floating_point() else v for k, v in loaded[f"{name}_state_dict"].items()}
-            try:
-                model.load_state_dict(state)
-            except RuntimeError as exc:
-                first = str(exc).strip().splitlines()[0][:160]
-                raise DataError(f"{path}: its {name} does not match this run's network ({first})") from None
+            load_network_state(self.alg.critic, loaded["critic_state_dict"], path, "critic")
 
     def _set_actor_lr(self, rate: float) -> None:
         """Set the actor's learning rate (the first parameter group, where :class:`SplitLRPPO` puts it)."""
