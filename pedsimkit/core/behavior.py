@@ -8,19 +8,20 @@ two-phase ``doStep``).
 
 Writing one::
 
-    from pydantic import BaseModel
+    from pydantic import Field
     from pedsimkit.core.behavior import Behavior, StepContext
+    from pedsimkit.core.params import PluginParams
 
-    class Params(BaseModel, extra="forbid"):
-        speed_factor: float = 1.0
+    class HurryParams(PluginParams):                    # unknown keys are errors
+        speed_factor: float = Field(1.0, gt=0, description="times the preferred speed")
 
-    class Hurry(Behavior):
+    class Hurry(Behavior[HurryParams]):                 # Hurry.Params is HurryParams
         name = "hurry"
         description = "walks straight at its goal, faster than it should"
-        Params = Params
 
         def compute_velocities(self, world, controlled, ctx):
             to_goal = world.pedestrians.goal - world.pedestrians.position      # (E, N, 2)
+            factor = self.params.speed_factor                                  # typed: float
             ...
             return velocities                                                  # (E, N, 2)
 
@@ -38,23 +39,17 @@ Then run ``pedsimkit.testing.check_behavior(Hurry)`` in your tests (the conforma
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
-from collections.abc import Mapping, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any, ClassVar
+from typing import ClassVar
 
 import numpy as np
 from numpy.typing import NDArray
-from pydantic import BaseModel, ConfigDict
 
+from pedsimkit.core.params import Configurable, NoParams, ParamsT
 from pedsimkit.core.state import WorldState
 
 __all__ = ["Behavior", "NoParams", "StepContext"]
-
-
-class NoParams(BaseModel):
-    """Parameters of a plug-in that takes none."""
-
-    model_config = ConfigDict(extra="forbid")
 
 
 @dataclass(frozen=True)
@@ -72,25 +67,26 @@ class StepContext:
     rngs: Sequence[np.random.Generator]
 
 
-class Behavior(ABC):
-    """A pedestrian collision-avoidance strategy.
+class Behavior(Configurable[ParamsT], ABC):
+    """A pedestrian collision-avoidance strategy, generic in its parameter model
+    (``class Orca(Behavior[OrcaParams])``).
 
     Class attributes (set in every subclass):
         name: the registered name (``"orca"``), used in scenario files and configs.
         description: one line for ``pedsimkit plugins``.
-        Params: a pydantic model of the parameters, every field with a default; unknown keys are
-            rejected (``extra="forbid"``).
+        Params: the pydantic model of the parameters, taken from the type argument; derive it from
+            :class:`~pedsimkit.core.params.PluginParams` (unknown keys rejected), every field with
+            a default. :class:`NoParams` when the class has no type argument.
 
     Instance attributes:
-        params: the validated parameters.
+        params: the validated parameters, typed as the model (``ParamsT``).
+
+    .. versionchanged:: 0.2
+       Generic in ``Params``; ``Params`` need not be set when the type argument names it.
     """
 
     name: ClassVar[str] = ""
     description: ClassVar[str] = ""
-    Params: ClassVar[type[BaseModel]] = NoParams
-
-    def __init__(self, params: Mapping[str, Any] | None = None) -> None:
-        self.params = self.Params.model_validate(dict(params or {}))
 
     def reset(self, world: WorldState, env_mask: NDArray[np.bool_], ctx: StepContext) -> None:
         """Forget any internal state of the environments in ``env_mask`` (E,) after they were reset.

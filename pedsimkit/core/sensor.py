@@ -8,15 +8,14 @@ has moved, and hands the results to the policy under the sensor's observation ke
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
-from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any, ClassVar
+from typing import ClassVar
 
 import numpy as np
 from numpy.typing import NDArray
-from pydantic import BaseModel
 
-from pedsimkit.core.behavior import NoParams, StepContext
+from pedsimkit.core.behavior import StepContext
+from pedsimkit.core.params import Configurable, ParamsT
 from pedsimkit.core.state import WorldState
 
 __all__ = ["Sensor", "SensorSpec"]
@@ -41,22 +40,25 @@ class SensorSpec:
     dtype: str = "float32"
 
 
-class Sensor(ABC):
-    """A robot sensor.
+class Sensor(Configurable[ParamsT], ABC):
+    """A robot sensor, generic in its parameter model (``class Laser(Sensor[LaserParams])``).
 
     Class attributes (set in every subclass):
         name: registered name (``"sensor-map"``).
         description: one line for ``pedsimkit plugins``.
-        Params: pydantic model of the parameters (``extra="forbid"``); invalid settings raise
-            :class:`pedsimkit.errors.ConfigError` naming the setting.
+        Params: pydantic model of the parameters, taken from the type argument (derive it from
+            :class:`~pedsimkit.core.params.PluginParams`: unknown keys rejected); invalid settings
+            raise :class:`pedsimkit.errors.ConfigError` naming the setting.
+
+    Instance attributes:
+        params: the validated parameters, typed as the model (``ParamsT``).
+
+    .. versionchanged:: 0.2
+       Generic in ``Params``.
     """
 
     name: ClassVar[str] = ""
     description: ClassVar[str] = ""
-    Params: ClassVar[type[BaseModel]] = NoParams
-
-    def __init__(self, params: Mapping[str, Any] | None = None) -> None:
-        self.params = self.Params.model_validate(dict(params or {}))
 
     @abstractmethod
     def spec(self) -> SensorSpec:
