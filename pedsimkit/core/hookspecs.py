@@ -6,9 +6,18 @@ with :data:`hookimpl`. pedsimkit's own ORCA, SFM, sensors and policies are regis
 same way, from pedsimkit's own ``pyproject.toml``.
 
 Hook results are collected from all plug-ins (none is ``firstresult``). All hooks take no
-arguments and are called once, when the registry is built.
+arguments and are called once per plug-in, through pluggy's ``pm.hook``, when the registry is built
+(:func:`pedsimkit.core.plugins.load_registry`).
+
+As in pytest, every function of a plug-in whose name starts with ``pedsimkit_`` is taken as a hook
+implementation, marked with :data:`hookimpl` or not, and one that matches no hook below (a misspelt
+``pedsimkit_behavior``) makes the plug-in fail to load with a message naming it, its distribution
+and the closest hook. Keep other helpers of a plug-in module free of that prefix.
 
 .. versionadded:: 0.1
+.. versionchanged:: 0.1
+   Hooks are called through ``pm.hook`` and unknown ``pedsimkit_`` functions are rejected
+   (``PluginManager.check_pending``); before, a misspelt hook was silently ignored.
 """
 
 from __future__ import annotations

@@ -4,10 +4,17 @@ Discovery works as in pytest: every entry point of the group names a module (or 
 implements hooks of :mod:`pedsimkit.core.hookspecs`. pedsimkit's built-ins are entry points of its
 own distribution, so built-ins and third-party plug-ins take the same path.
 
-Failures are contained: an entry point that fails to import, or a hook that raises or returns
-something that is not a valid plug-in class, is recorded in :attr:`PluginRegistry.failures` with
-its entry point and distribution, and every other plug-in still loads. Two plug-ins claiming the
-same name of the same kind is an error naming both distributions.
+Hooks are called through pluggy (``pm.hook``), on a plug-in manager holding one plug-in:
+pluggy checks each implementation's signature against its spec, and :meth:`pluggy.PluginManager.check_pending`
+rejects a function named like a hook that no spec declares (``pedsimkit_behavior`` for
+``pedsimkit_behaviors``). As in pytest, a ``pedsimkit_``-prefixed function of a plug-in is a hook
+implementation with or without the ``@hookimpl`` marker, so a misspelt name cannot go unnoticed.
+
+Failures are contained: an entry point that fails to import, a misspelt or mis-typed hook, or a
+hook that raises or returns something that is not a valid plug-in class, is recorded in
+:attr:`PluginRegistry.failures` with its entry point and distribution, and every other plug-in still
+loads. Looking up a name that a failed plug-in may have provided gives that plug-in's failure as the
+reason. Two plug-ins claiming the same name of the same kind is an error naming both distributions.
 """
 
 from __future__ import annotations
@@ -83,7 +90,13 @@ class PluginInfo:
 
 @dataclass(frozen=True)
 class LoadFailure:
-    """An entry point or hook that could not be loaded; the others loaded regardless."""
+    """An entry point or hook that could not be loaded; the others loaded regardless.
+
+    Attributes:
+        entry_point: ``"name = module"`` for an entry point, the given name for an in-process plug-in.
+        distribution: ``"name version"`` of the distribution, ``"<local>"`` in-process.
+        error: why (``"import failed: ModuleNotFoundError: No module named 'x'"``).
+    """
 
     entry_point: str
     distribution: str
@@ -91,6 +104,21 @@ class LoadFailure:
 
     def __str__(self) -> str:
         return f"plug-in {self.entry_point!r} from {self.distribution} failed to load: {self.error}"
+
+    def may_provide(self, name: str) -> bool:
+        """True when this plug-in probably held ``name``: its entry point or distribution is named after it.
+
+        ``herding`` matches the entry point ``herding = ...`` and the distributions ``herding`` and
+        ``pedsimkit-herding`` (case, ``_`` and ``-`` ignored).
+        """
+
+        def norm(text: str) -> str:
+            return text.strip().lower().replace("_", "-")
+
+        wanted = norm(name.partition("@")[0])
+        entry = norm(self.entry_point.partition(" = ")[0])
+        dist = norm(self.distribution.split(" ")[0]) if self.distribution else ""
+        return bool(wanted) and wanted in (entry, dist, dist.removeprefix("pedsimkit-"))
 
 
 @dataclass
@@ -119,13 +147,21 @@ class PluginRegistry:
         except KeyError:
             if kind == "behavior" and "@" in name:
                 return self._preset_info(name)
-            known = self.names(kind)
-            broken = [f.entry_point for f in self.failures]
-            hint = f"; plug-ins that failed to load: {', '.join(broken)}" if broken else ""
-            raise PluginError(
-                f"unknown {kind} {name!r}{did_you_mean(name, known)}; known: {', '.join(known) or 'none'}{hint}",
-                plugin=name,
-            ) from None
+            raise self._unknown(kind, name) from None
+
+    def _unknown(self, kind: PluginKind, name: str) -> PluginError:
+        """The error for an unknown name: the failed plug-in that held it, else suggestions and every failure."""
+        for failure in self.failures:
+            if failure.may_provide(name):
+                message = f"unknown {kind} {name!r}: {failure}"
+                return PluginError(message, plugin=name, distribution=failure.distribution)
+        known = self.names(kind)
+        broken = [f"{f.entry_point} ({f.error})" for f in self.failures]
+        hint = f"; plug-ins that failed to load: {'; '.join(broken)}" if broken else ""
+        return PluginError(
+            f"unknown {kind} {name!r}{did_you_mean(name, known)}; known: {', '.join(known) or 'none'}{hint}",
+            plugin=name,
+        )
 
     def _preset_info(self, name: str) -> PluginInfo:
         """A :class:`PluginInfo` for ``NAME@PRESET``, built from plug-in ``NAME`` and the preset file."""
@@ -216,39 +252,98 @@ def _check_class(kind: PluginKind, obj: Any) -> str | None:
     return None
 
 
+HOOK_PREFIX = "pedsimkit_"
+"""Functions of a plug-in whose name starts with this are hook implementations (as ``pytest_`` in pytest)."""
+
+
+class _PluginManager(pluggy.PluginManager):
+    """pluggy's manager, taking every ``pedsimkit_``-prefixed routine as a hook implementation.
+
+    Unmarked implementations keep working, and a misspelt one (marked or not) reaches
+    :meth:`check_pending` instead of being skipped without a word.
+    """
+
+    def parse_hookimpl_opts(self, plugin: object, name: str) -> pluggy.HookimplOpts | None:
+        opts = super().parse_hookimpl_opts(plugin, name)
+        if opts is None and name.startswith(HOOK_PREFIX):
+            try:
+                found = inspect.getattr_static(plugin, name)
+            except AttributeError:
+                return None
+            if inspect.isroutine(found) or isinstance(found, staticmethod | classmethod):
+                # An unmarked implementation: not a wrapper, not optional, no ordering.
+                return {
+                    "wrapper": False,
+                    "hookwrapper": False,
+                    "optionalhook": False,
+                    "tryfirst": False,
+                    "trylast": False,
+                    "specname": None,
+                }
+        return opts
+
+
+def _plugin_manager() -> pluggy.PluginManager:
+    pm = _PluginManager(hookspecs.PROJECT_NAME)
+    pm.add_hookspecs(hookspecs)
+    return pm
+
+
+def _unknown_hooks(pm: pluggy.PluginManager) -> str:
+    """``""`` when ``check_pending`` accepts the plug-in ``pm`` holds, else which hooks no spec declares."""
+    try:
+        pm.check_pending()
+    except pluggy.PluginValidationError:
+        names = [n for n in vars(pm.hook) if not n.startswith("_")]
+        specs = sorted(n for n in names if getattr(pm.hook, n).has_spec())
+        unknown = sorted(n for n in names if not getattr(pm.hook, n).has_spec())
+        named = ", ".join(f"{n!r}{did_you_mean(n, specs)}" for n in unknown)
+        return f"unknown hook {named}; pedsimkit's hooks are {', '.join(specs)}"
+    return ""
+
+
 def _register_plugin_object(
-    pm: pluggy.PluginManager,
     registry: PluginRegistry,
     plugin: object,
     entry_point: str,
     distribution: str,
     version: str,
 ) -> None:
-    """Validate ``plugin``'s hooks and classes, then add them; record a failure instead of raising."""
+    """Validate ``plugin``'s hooks and classes, then add them; record a failure instead of raising.
+
+    Each plug-in gets a plug-in manager of its own, so ``pm.hook`` returns exactly its classes
+    (attributed to its distribution) and a plug-in that fails leaves no trace in pluggy either.
+    """
     origin = f"{distribution} {version}".strip()
+    pm = _plugin_manager()
     try:
-        pm.register(plugin, name=entry_point)
+        pm.register(plugin, name=entry_point)  # checks every implementation's signature against its spec
     except Exception as exc:
         registry.failures.append(LoadFailure(entry_point, origin, f"{type(exc).__name__}: {exc}"))
         return
+    unknown = _unknown_hooks(pm)
+    if unknown:
+        registry.failures.append(LoadFailure(entry_point, origin, unknown))
+        return
     staged: list[PluginInfo] = []
     for kind, hook_name in _KIND_HOOK.items():
-        impl = getattr(plugin, hook_name, None)
-        if impl is None:
-            continue
         try:
-            classes = list(impl())
+            results = getattr(pm.hook, hook_name)()  # [] when the plug-in does not implement the hook
         except Exception as exc:
             registry.failures.append(
                 LoadFailure(entry_point, origin, f"{hook_name}() raised {type(exc).__name__}: {exc}")
             )
-            pm.unregister(plugin)
             return
+        returned = next((r for r in results if not isinstance(r, list | tuple)), None)
+        if returned is not None:
+            wrong = f"{hook_name}() returned {returned!r}, expected a list of classes"
+            registry.failures.append(LoadFailure(entry_point, origin, wrong))
+            return
+        classes = [cls for result in results for cls in result]
         for cls in classes:
             problem = _check_class(kind, cls)
             if problem:
                 registry.failures.append(LoadFailure(entry_point, origin, f"{hook_name}(): {problem}"))
-                pm.unregister(plugin)
                 return
             staged.append(PluginInfo(cls.name, kind, cls, distribution, version, entry_point))
     # Validate everything first, then register: a bad plug-in leaves nothing behind.
@@ -272,8 +367,6 @@ def load_registry(
     Raises:
         PluginError: two plug-ins claim one name.
     """
-    pm = pluggy.PluginManager(hookspecs.PROJECT_NAME)
-    pm.add_hookspecs(hookspecs)
     registry = PluginRegistry()
     blocked_names = set(blocked)
     if entry_points:
@@ -296,9 +389,9 @@ def load_registry(
                     LoadFailure(label, f"{dist_name} {version}", f"import failed: {type(exc).__name__}: {exc}")
                 )
                 continue
-            _register_plugin_object(pm, registry, plugin, label, dist_name, version)
+            _register_plugin_object(registry, plugin, label, dist_name, version)
     for name, plugin in extra_plugins:
-        _register_plugin_object(pm, registry, plugin, name, "<local>", "")
+        _register_plugin_object(registry, plugin, name, "<local>", "")
     return registry
 
 

@@ -25,8 +25,8 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from pedsimkit._inputs import MAX_SCENARIO_BYTES, load_yaml_text, read_input_text
+from pedsimkit.core.behavior_choice import check_behavior_name, check_behavior_params
 from pedsimkit.core.pedestrian_table import read_pedestrian_table
-from pedsimkit.core.plugins import get_registry
 from pedsimkit.core.scene import (
     DEFAULT_PEDESTRIAN_MAX_SPEED,
     DEFAULT_PEDESTRIAN_RADIUS,
@@ -36,7 +36,7 @@ from pedsimkit.core.scene import (
     Scene,
 )
 from pedsimkit.core.state import GoalMode
-from pedsimkit.errors import PluginError, ScenarioError
+from pedsimkit.errors import ConfigError, PedsimkitError, ScenarioError
 
 __all__ = ["ScenarioFile", "load_scenario_file", "parse_scenario"]
 
@@ -118,11 +118,11 @@ def parse_scenario(data: Any, source: str) -> tuple[Scene, float]:
         shown = "" if isinstance(got, dict | list) else f" (got {got!r})"
         more = f" (and {len(exc.errors()) - 1} more problems)" if len(exc.errors()) > 1 else ""
         raise ScenarioError(f"{source}: {_location(err['loc'])}: {err['msg']}{shown}{more}") from None
-    for name in parsed.behaviors:  # a misspelt section would otherwise be ignored silently
-        try:
-            get_registry().info("behavior", name)
-        except PluginError as exc:
-            raise ScenarioError(f"{source}: behaviors.{name}: {exc}") from None
+    # Every section is checked, used or not: a misspelt name or key would otherwise be ignored silently.
+    try:
+        check_behavior_params(parsed.behaviors)
+    except ConfigError as exc:
+        raise ScenarioError(f"{source}: behaviors.{exc}") from None
     if isinstance(table, str):
         table_path = Path(table) if Path(table).is_absolute() else Path(source).parent / table
         pedestrians = read_pedestrian_table(table_path, shown=str(table_path))
@@ -141,6 +141,7 @@ def parse_scenario(data: Any, source: str) -> tuple[Scene, float]:
             )
             for p in parsed.pedestrians
         ]
+    _check_pedestrian_behaviors(pedestrians, source)
     scene = Scene(
         name=Path(source).stem,
         pedestrians=pedestrians,
@@ -154,6 +155,18 @@ def parse_scenario(data: Any, source: str) -> tuple[Scene, float]:
     )
     scene.validate(source)
     return scene, parsed.dt
+
+
+def _check_pedestrian_behaviors(pedestrians: list[PedestrianSpec], source: str) -> None:
+    """Each strategy named by a pedestrian is registered; the error names the first pedestrian using it."""
+    first_use: dict[str, int] = {}
+    for index, ped in enumerate(pedestrians):
+        first_use.setdefault(ped.behavior, index)
+    for name, index in first_use.items():
+        try:
+            check_behavior_name(name)
+        except PedsimkitError as exc:
+            raise ScenarioError(f"{source}: pedestrians[{index}].behavior: {exc}") from None
 
 
 def load_scenario_file(path: str | Path) -> tuple[Scene, float]:

@@ -7,8 +7,11 @@ from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, field_validator
 
+from pedsimkit.core.behavior_choice import BehaviorOption, check_behavior_name, check_behavior_params
+from pedsimkit.core.plugins import PluginRegistry
 from pedsimkit.core.world import WorldConfig
 from pedsimkit.envs.reward import RewardConfig
+from pedsimkit.errors import ConfigError, PedsimkitError
 
 __all__ = ["DEFAULT_SENSORS", "EnvConfig", "EnvGroup"]
 
@@ -80,3 +83,40 @@ class EnvConfig(BaseModel):
     def num_envs(self) -> int:
         """E, environments over all groups."""
         return sum(g.count for g in self.groups)
+
+    def check_strategies(self, where: str = "env", registry: PluginRegistry | None = None) -> None:
+        """Check every strategy name and parameter set against the plug-in registry.
+
+        Group strategies and mixture keys must be registered (did-you-mean, or the failed plug-in's
+        reason), and every ``behavior_params`` entry must pass its strategy's ``Params``, whether a
+        group uses that strategy or not (a shared parameter block stays valid when a mixture weight
+        is set to 0, and a typo in it is still an error). Not a pydantic validator: a checkpoint's
+        config must still load where one of its plug-ins is no longer installed.
+
+        Args:
+            where: the path of this config in its file, prefixed to the field (``"cfg.yaml: env"``).
+
+        Raises:
+            ConfigError: ``"<where>.groups.1.behavior.sfn: unknown behavior 'sfn' (did you mean 'sfm'?)..."``
+                or ``"<where>.behavior_params.sfm.gama: Extra inputs are not permitted (got 1)"``.
+        """
+        for k, group in enumerate(self.groups):
+            names = [group.behavior] if isinstance(group.behavior, str) else list(group.behavior)
+            for name in names:
+                field = f"{where}.groups.{k}.behavior" + ("" if isinstance(group.behavior, str) else f".{name}")
+                try:
+                    check_behavior_name(name, registry)
+                except PedsimkitError as exc:
+                    raise ConfigError(f"{field}: {exc}") from None
+        try:
+            check_behavior_params(self.behavior_params, registry)
+        except ConfigError as exc:
+            raise ConfigError(f"{where}.behavior_params.{exc}") from None
+
+    def with_behavior(self, option: BehaviorOption) -> EnvConfig:
+        """A copy in which every group uses ``option``'s strategy or mixture, with its parameters merged in."""
+        data = self.model_dump()
+        for group in data["groups"]:
+            group["behavior"] = option.choice
+        data["behavior_params"] = option.merged_params(self.behavior_params)
+        return EnvConfig.model_validate(data)
