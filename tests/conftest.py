@@ -2,13 +2,11 @@
 
 from __future__ import annotations
 
-import os
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
 import torch
+from testsupport.cli import run_cli
 
 # The suite runs as two xdist workers on two cores: one torch thread each. Two each oversubscribe
 # the machine, and the small conv nets then train several times slower (docs/training.md).
@@ -16,18 +14,6 @@ torch.set_num_threads(1)
 
 REPO = Path(__file__).resolve().parents[1]
 SHARED_DATA = REPO.parent / "shared" / "data"
-
-
-def run_cli(*args: str, cwd: Path | None = None, timeout: float = 300) -> subprocess.CompletedProcess[str]:
-    """Run the real ``pedsimkit`` command in a subprocess."""
-    return subprocess.run(
-        [sys.executable, "-m", "pedsimkit.cli.main", *args],
-        capture_output=True,
-        text=True,
-        cwd=cwd,
-        timeout=timeout,
-        env={**os.environ, "PYTHONWARNINGS": "ignore"},
-    )
 
 
 @pytest.fixture

@@ -244,10 +244,8 @@ def test_damaged_checkpoints(tmp_path_factory, checkpoint, data):
 @pytest.fixture(scope="module")
 def recording(tmp_path_factory) -> tuple[bytes, bytes]:
     """A real SPENCER ROS1 bag written with rosbags, and the dataset imported from it."""
-    import sys
 
-    sys.path.insert(0, str(REPO / "tests" / "io"))
-    from _io_helpers import spencer_texts, write_scenario
+    from testsupport.bags import spencer_texts, write_scenario
 
     from pedsimkit.io import ImportOptions, import_bag
 

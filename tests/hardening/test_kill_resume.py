@@ -43,15 +43,18 @@ def test_sigkill_then_resume(tmp_path, seed):
     config = write_config(tmp_path, iterations=12)
     run = tmp_path / "run"
     proc = subprocess.Popen(train_cmd(config, run), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
-    # Wait until training has really started (a first checkpoint), then kill at a random moment.
+    # Kill at a random moment after a random number of completed iterations, always at least three
+    # iterations before the end, so the SIGKILL lands in a running training and never after it.
+    kill_after = rng.randint(2, 8)
     deadline = time.time() + 240
-    while latest_checkpoint(run / "checkpoints") is None and time.time() < deadline and proc.poll() is None:
-        time.sleep(0.2)
-    assert proc.poll() is None, proc.stderr.read() if proc.stderr else ""
-    time.sleep(rng.uniform(0.0, 4.0))
+    while completed_iterations(run) < kill_after and time.time() < deadline and proc.poll() is None:
+        time.sleep(0.05)
+    time.sleep(rng.uniform(0.0, 0.3))
+    assert proc.poll() is None, f"training ended before the kill: {proc.stderr.read() if proc.stderr else ''}"
     done_before_kill = completed_iterations(run)
+    assert kill_after <= done_before_kill < 12
     os.kill(proc.pid, signal.SIGKILL)
-    proc.wait()
+    assert proc.wait() == -signal.SIGKILL  # it was killed, not finished
     checkpoints = run / "checkpoints"
     last = latest_checkpoint(checkpoints)
     assert last is not None

@@ -8,11 +8,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from _io_helpers import TP, TRACKS_TOPIC, Scenario, expected_scan_points, spencer_texts, write_scenario
 from rosbags.highlevel import AnyReader, AnyReaderError
 from rosbags.rosbag1 import Reader as Reader1
 from rosbags.rosbag1 import Writer as Writer1
 from rosbags.typesys import Stores, get_typestore
+from testsupport.bags import TP, TRACKS_TOPIC, Scenario, expected_scan_points, spencer_texts, write_scenario
 
 from pedsimkit.errors import ConfigError, DataError
 from pedsimkit.io import ImportOptions, import_bag, list_topics

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from _io_helpers import spencer_texts, write_scenario
+from testsupport.bags import spencer_texts, write_scenario
 
 from pedsimkit.errors import DataError
 from pedsimkit.io import load_dataset

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from _io_helpers import spencer_texts, write_scenario
+from testsupport.bags import spencer_texts, write_scenario
 
 from pedsimkit.errors import DataError, PedsimkitError
 from pedsimkit.io import DATASET_KEYS, DATASET_VERSION, OPTIONAL_KEYS, ImportOptions, import_bag, load_dataset

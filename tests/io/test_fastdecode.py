@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from _io_helpers import spencer_texts, write_scenario
+from testsupport.bags import spencer_texts, write_scenario
 
 import pedsimkit.io._bagreader as bagreader
 from pedsimkit.io import ImportOptions, import_bag

@@ -6,7 +6,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from _io_helpers import (
+from rosbags.rosbag1 import Reader as Reader1
+from testsupport.bags import (
     FRONT,
     SPENCER_MD5,
     T0_NS,
@@ -19,7 +20,6 @@ from _io_helpers import (
     to_robot,
     write_scenario,
 )
-from rosbags.rosbag1 import Reader as Reader1
 
 from pedsimkit.io import ImportOptions, import_bag, load_dataset
 from pedsimkit.sensors.maps import MapGeometry, rasterize_pedestrian_map, rasterize_sensor_map

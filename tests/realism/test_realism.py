@@ -167,13 +167,8 @@ def test_eth_ucy_scene_when_present(shared_data):
 
 
 def test_an_imported_dataset_is_scored_like_a_text_file(tmp_path):
-    import importlib.util
-    from pathlib import Path
+    from testsupport import tracks as synthetic
 
-    helper = Path(__file__).resolve().parents[1] / "validate" / "_synthetic.py"
-    spec = importlib.util.spec_from_file_location("realism_validate_synthetic", helper)
-    synthetic = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(synthetic)
     frames = 81  # 8 s at 10 Hz
     tracks = {
         7: synthetic.line_track(frames, (0.0, 0.0), (1.1, 0.0)),

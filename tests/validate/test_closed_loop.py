@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from _synthetic import line_track, make_dataset, straight_robot
+from testsupport.tracks import line_track, make_dataset, straight_robot
 
 from pedsimkit.behaviors.replay import recorded_tracks, window_tracks
 from pedsimkit.core.scene import RobotSpec

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from _synthetic import line_track, make_dataset, straight_robot
+from testsupport.tracks import line_track, make_dataset, straight_robot
 
 from pedsimkit.eval._replay_open_loop import (
     OpenLoopConfig,

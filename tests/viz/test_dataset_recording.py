@@ -1,15 +1,13 @@
 """`import-bag --rrd`: an imported recording read back with rerun's own reader."""
 
-import sys
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[2]
 
 
 def test_import_bag_writes_a_rerun_recording(tmp_path, cli):
-    sys.path.insert(0, str(REPO / "tests" / "io"))
-    from _io_helpers import spencer_texts, write_scenario
     from rerun.chunk import RrdReader
+    from testsupport.bags import spencer_texts, write_scenario
 
     bag = tmp_path / "s.bag"
     write_scenario(bag, "ros1", spencer_texts(None))
@@ -31,9 +29,8 @@ def test_import_bag_writes_a_rerun_recording(tmp_path, cli):
 
 
 def test_validate_replay_writes_a_rerun_recording(tmp_path, cli):
-    sys.path.insert(0, str(REPO / "tests" / "io"))
-    from _io_helpers import spencer_texts, write_scenario
     from rerun.chunk import RrdReader
+    from testsupport.bags import spencer_texts, write_scenario
 
     bag = tmp_path / "s.bag"
     write_scenario(bag, "ros1", spencer_texts(None))

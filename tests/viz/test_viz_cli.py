@@ -15,9 +15,8 @@ from pathlib import Path
 
 import cv2
 import pytest
-from viz_helpers import read_rrd, registered_strategies, run_cli
-
-from pedsimkit.errors import ConfigError
+from testsupport.cli import run_cli
+from viz_helpers import read_rrd, registered_strategies
 
 
 def _free_port() -> int:
@@ -116,10 +115,7 @@ def test_view_web_serves_on_loopback(simulated):
     tmp, _ = simulated
     from pedsimkit.viz.viewer import rerun_binary
 
-    try:
-        rerun_binary()
-    except ConfigError as exc:  # no viewer installed: nothing to serve
-        pytest.skip(str(exc))
+    rerun_binary()  # rerun-sdk is a dependency: its viewer binary must be there
     port, web_port = _free_port(), _free_port()
     proc = subprocess.Popen(
         [
@@ -151,7 +147,8 @@ def test_view_web_serves_on_loopback(simulated):
         if status is None:
             proc.kill()
             output = proc.communicate(timeout=10)[0]
-            pytest.skip(f"the web viewer did not start here: {output.strip().splitlines()[-1:] or proc.returncode}")
+            last_lines = output.strip().splitlines()[-5:] or proc.returncode
+            pytest.fail(f"the web viewer did not answer within 60 s: {last_lines}")
         assert status == 200
         # Bound to the loopback interface only (no wildcard listener).
         if shutil.which("ss"):

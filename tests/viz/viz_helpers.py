@@ -2,9 +2,6 @@
 
 from __future__ import annotations
 
-import os
-import subprocess
-import sys
 from collections import defaultdict
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -69,14 +66,3 @@ def registered_strategies(*wanted: str) -> list[str]:
 def xy(points: list[list[float]]) -> np.ndarray:
     """(n, 3) points from a recording -> (n, 2) x, y."""
     return np.asarray(points, dtype=np.float64).reshape(-1, 3)[:, :2]
-
-
-def run_cli(*args: str, timeout: float = 300) -> subprocess.CompletedProcess[str]:
-    """The real ``pedsimkit`` command in a subprocess (as tests/conftest.py's ``cli`` fixture)."""
-    return subprocess.run(
-        [sys.executable, "-m", "pedsimkit.cli.main", *args],
-        capture_output=True,
-        text=True,
-        timeout=timeout,
-        env={**os.environ, "PYTHONWARNINGS": "ignore"},
-    )
