@@ -16,7 +16,7 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-from pedsimkit.core._grid import build_grids
+from pedsimkit.core.neighbors import build_grids
 
 __all__ = ["agent_neighbors", "build_grids", "build_obstacle_tree", "obstacle_neighbors"]
 

@@ -20,7 +20,7 @@ import numba
 import numpy as np
 from numpy.typing import NDArray
 
-from pedsimkit.core._grid import cell_span
+from pedsimkit.core.neighbors import cell_span
 
 __all__ = ["PARAM_INDEX", "sfm_step"]
 

@@ -5,8 +5,13 @@ All functions broadcast over leading axes; the last axis of a point is (x, y) in
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 from numpy.typing import NDArray
+
+if TYPE_CHECKING:
+    from pedsimkit.core.state import WorldState
 
 __all__ = [
     "EPSILON",
@@ -15,6 +20,7 @@ __all__ = [
     "is_convex_polygon",
     "point_segment_distance",
     "polygon_signed_area",
+    "preferred_velocity",
     "rotate",
     "wrap_angle",
 ]
@@ -97,3 +103,22 @@ def circle_polygon(center: FloatArray, radius: float, sides: int) -> FloatArray:
         [np.cos(angles), np.sin(angles)], axis=-1
     )
     return polygon
+
+
+def preferred_velocity(world: WorldState, slow_down: bool = True) -> FloatArray:
+    """Velocity toward the goal at max speed, slowed so as not to overshoot in one step (RVO2 examples).
+
+    Shared by the built-in strategies and the ``orca`` robot policy; plug-ins may use it too.
+
+    Returns:
+        (E, N, 2) float64, m/s, world frame; zero for padding slots and pedestrians at their goal.
+    """
+    p = world.pedestrians
+    to_goal = p.goal - p.position
+    dist = np.linalg.norm(to_goal, axis=-1)
+    speed = p.max_speed
+    if slow_down:
+        speed = np.minimum(speed, dist / world.dt)
+    velocity: FloatArray = to_goal * (speed / np.maximum(dist, 1e-12))[..., None]
+    velocity[~p.valid] = 0.0
+    return velocity

@@ -20,8 +20,10 @@ import numpy as np
 from numpy.typing import NDArray
 
 from pedsimkit.core import _grid
+from pedsimkit.core._grid import build_grids, cell_span
 
-__all__ = ["NeighborIndex"]
+__all__ = ["NeighborIndex", "build_grids", "cell_span"]
+"""``build_grids`` and ``cell_span`` are the numba grid kernels, for plug-ins' own numba code."""
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]

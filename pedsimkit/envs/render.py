@@ -23,9 +23,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from pedsimkit.core.state import WorldState
-from pedsimkit.viz._layers import scene_polygons
-from pedsimkit.viz._panels import map_channels, render_channel
-from pedsimkit.viz.colors import ROBOT_COLOR, strategy_color
+from pedsimkit.viz import ROBOT_COLOR, map_channels, render_channel, scene_polygons, strategy_color
 
 __all__ = ["FramePresenter", "HumanWindow", "TopDownRenderer", "display_available", "require_display", "tile_frames"]
 
@@ -210,6 +208,7 @@ def display_available() -> bool:
     if not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
         return False
     try:
+        # matplotlib loads only for a window (render_mode "human")
         import matplotlib.pyplot as plt
 
         backend = plt.get_backend()  # resolves matplotlib's default: an interactive one where it can start
@@ -221,6 +220,7 @@ def display_available() -> bool:
 def require_display() -> None:
     """Raise ``gymnasium.error.DependencyNotInstalled`` when no window can be shown."""
     if not display_available():
+        # gymnasium is needed only to raise its error type
         import gymnasium as gym
 
         raise gym.error.DependencyNotInstalled(
@@ -238,6 +238,7 @@ class HumanWindow:
 
     def __init__(self, fps: float, title: str = "pedsimkit") -> None:
         require_display()
+        # matplotlib loads only for a window (render_mode "human")
         import matplotlib.pyplot as plt
 
         self._plt = plt
