@@ -32,11 +32,12 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
-from pydantic import BaseModel, ConfigDict, Field, field_validator
+from pydantic import Field, field_validator
 
 from pedsimkit._tracks import positions_by_track_id
 from pedsimkit.core.behavior import Behavior, StepContext
 from pedsimkit.core.hookspecs import hookimpl
+from pedsimkit.core.params import PluginParams
 from pedsimkit.core.plugins import get_registry
 from pedsimkit.core.scene import DEFAULT_PEDESTRIAN_MAX_SPEED
 from pedsimkit.core.state import WorldState
@@ -230,10 +231,8 @@ def window_tracks(
     return TrackWindow(float(start), float(dt), ids, positions, first, last, final, preferred, peak)
 
 
-class ReplayParams(BaseModel):
+class ReplayParams(PluginParams):
     """Parameters of ``replay``."""
-
-    model_config = ConfigDict(extra="forbid")
 
     dataset: str | None = Field(
         None, description="replay dataset (.npz from pedsimkit import-bag); None: no tracks, all pedestrians the base's"
@@ -267,14 +266,11 @@ class _Packed:
     count: IntArray
 
 
-class Replay(Behavior):
+class Replay(Behavior[ReplayParams]):
     """Recorded pedestrians that hand over to a base strategy near a robot (module docstring)."""
 
     name = "replay"
     description = "walks recorded tracks (a replay dataset) and hands over to a base strategy near a robot"
-    Params = ReplayParams
-
-    params: ReplayParams
 
     def __init__(self, params: Mapping[str, Any] | None = None) -> None:
         super().__init__(params)

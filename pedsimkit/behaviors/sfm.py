@@ -28,11 +28,12 @@ from typing import Any, Literal
 
 import numpy as np
 from numpy.typing import NDArray
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import Field
 
 from pedsimkit.behaviors._sfm_kernel import PARAM_INDEX, sfm_step
 from pedsimkit.core.behavior import Behavior, StepContext
 from pedsimkit.core.hookspecs import hookimpl
+from pedsimkit.core.params import PluginParams
 from pedsimkit.core.state import WorldState
 from pedsimkit.errors import ConfigError
 
@@ -59,10 +60,8 @@ _FLOAT_PARAMS = (
 )
 
 
-class SocialForceParams(BaseModel):
+class SocialForceParams(PluginParams):
     """Parameters of ``sfm``; the defaults are libpedsim's (``Ped::Tagent``) unless said otherwise."""
-
-    model_config = ConfigDict(extra="forbid")
 
     integration: Literal["relaxation", "pedsim"] = Field(
         "relaxation",
@@ -94,14 +93,11 @@ class SocialForceParams(BaseModel):
     look_ahead_range: float = Field(20.0, ge=0, description="oncoming walkers within this range vote, m")
 
 
-class SocialForce(Behavior):
+class SocialForce(Behavior[SocialForceParams]):
     """libpedsim's social force model, batched over environments (numba kernel)."""
 
     name = "sfm"
     description = "libpedsim's social force model: Moussaïd social, nearest-obstacle and look-ahead forces"
-    Params = SocialForceParams
-
-    params: SocialForceParams
 
     def __init__(self, params: Mapping[str, Any] | None = None) -> None:
         super().__init__(params)

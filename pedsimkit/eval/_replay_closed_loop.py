@@ -26,14 +26,14 @@ import numpy as np
 from numpy.typing import NDArray
 
 from pedsimkit.behaviors.replay import Replay, TrackWindow, recorded_tracks, window_tracks
-from pedsimkit.core.policy import Policy
+from pedsimkit.core.policy import Policy, check_policy_spec
 from pedsimkit.core.scene import DEFAULT_PEDESTRIAN_RADIUS, DEFAULT_ROBOT_RADIUS, PedestrianSpec, RobotSpec, Scene
 from pedsimkit.core.world import WorldConfig
 from pedsimkit.envs.batched import CrowdNavVecEnv, StepInfo
 from pedsimkit.errors import ConfigError
 from pedsimkit.eval._tracking import EpisodeTracker
 from pedsimkit.eval.metrics import INTIMATE_DISTANCE, PERSONAL_DISTANCE, EpisodeRecord, episode_outcome
-from pedsimkit.eval.runner import EvalScenario, _env_config
+from pedsimkit.eval.runner import EvalScenario, _env_config, check_env_matches
 from pedsimkit.io import Dataset
 
 __all__ = [
@@ -343,8 +343,9 @@ def _run_batch(
     """Episodes of one batch of windows (one environment each); ``on_step`` as in ``evaluate``,
     ``on_batch`` once the batch's scenes are loaded (before the first step)."""
     count = len(windows)
-    env_config = _env_config(policy, EvalScenario("replay", "empty", "static", "replay"), count, 1, None)
-    world_settings = (world_config or env_config.world).model_copy(update={"kinematics": policy.kinematics})
+    spec = check_policy_spec(policy)
+    env_config = _env_config(spec, EvalScenario("replay", "empty", "static", "replay"), count, 1, None)
+    world_settings = (world_config or env_config.world).model_copy(update={"kinematics": spec.kinematics})
     env_config = env_config.model_copy(
         update={
             "world": world_settings,
@@ -353,6 +354,7 @@ def _run_batch(
         }
     )
     env = CrowdNavVecEnv(env_config, auto_reset=False)
+    check_env_matches(policy, spec, env)
     world = env.world
     dt = world.config.dt
     tracks = recorded_tracks(path)

@@ -8,16 +8,28 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import TypedDict
 
 import numpy as np
 from numpy.typing import NDArray
 
 from pedsimkit.eval.metrics import INTIMATE_DISTANCE, PERSONAL_DISTANCE
 
-__all__ = ["EpisodeTracker"]
+__all__ = ["EpisodeSums", "EpisodeTracker"]
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
+
+
+class EpisodeSums(TypedDict):
+    """The :class:`~pedsimkit.eval.metrics.EpisodeRecord` fields an :class:`EpisodeTracker` gives (units there)."""
+
+    straight_line_time: float
+    path_length: float
+    angular_velocity_change: float
+    min_pedestrian_distance: float
+    intimate_fraction: float
+    personal_fraction: float
 
 
 @dataclass
@@ -83,7 +95,7 @@ class EpisodeTracker:
         self.personal += active & (nearest < PERSONAL_DISTANCE)
         return closer
 
-    def record_fields(self, agent: int, length: int, holonomic: bool) -> dict[str, float]:
+    def record_fields(self, agent: int, length: int, holonomic: bool) -> EpisodeSums:
         """The :class:`EpisodeRecord` fields these sums give for ``agent``'s episode of ``length`` steps.
 
         A holonomic robot has no angular-velocity change (NaN), as the paper's ORCA baseline.

@@ -28,7 +28,8 @@ from typing import Any, Literal
 
 import numpy as np
 
-from pedsimkit.core.policy import Policy
+from pedsimkit.core.policy import Policy, check_policy_spec
+from pedsimkit.envs.config import DEFAULT_SENSORS
 from pedsimkit.errors import ConfigError
 from pedsimkit.eval._replay_closed_loop import (
     IMITATION_HORIZONS,
@@ -59,7 +60,7 @@ from pedsimkit.eval._replay_open_loop import (
     unicycle_rollout,
 )
 from pedsimkit.eval.metrics import EpisodeRecord, MetricSummary, mean_interval, summarize
-from pedsimkit.eval.runner import resolve_policy
+from pedsimkit.eval.runner import resolve_policy, trained_env
 from pedsimkit.io import Dataset, load_dataset
 
 __all__ = [
@@ -280,11 +281,12 @@ def _same(theirs: Any, ours: Any) -> bool:
         return False
 
 
-def check_observations(loaded: Any, dataset: Dataset, source: str) -> list[str]:
-    """Check that the dataset holds what the policy's network reads, as the policy was trained to see it.
+def check_observations(policy: Policy, dataset: Dataset, source: str) -> list[str]:
+    """Check that the dataset holds what the policy reads, as the policy was trained to see it.
 
     Args:
-        loaded: a :class:`~pedsimkit.policies.ppo_policy.LoadedPolicy`.
+        policy: a policy that reads observations (its :meth:`~pedsimkit.core.policy.Policy.spec`
+            lists them; the map settings come from its training environment, or the defaults).
         dataset: the dataset.
         source: the dataset's file, for messages.
 
@@ -295,21 +297,24 @@ def check_observations(loaded: Any, dataset: Dataset, source: str) -> list[str]:
         ConfigError: a group the dataset lacks, a shape, map geometry or velocity encoding that differs.
     """
     notes: list[str] = []
-    sensors = loaded.config.env.sensors
-    for group in loaded.groups:
+    spec = check_policy_spec(policy)
+    trained = trained_env(spec)
+    sensors = trained.sensors if trained is not None else dict(DEFAULT_SENSORS)
+    groups, who = spec.observation_keys, spec.source or f"policy {policy.name!r}"
+    for group in groups:
         key = _DATASET_KEYS.get(group)
         if key is None:
             raise ConfigError(
-                f"{loaded.path}: the policy reads observation {group!r}, which a replay dataset does not hold "
+                f"{who}: the policy reads observation {group!r}, which a replay dataset does not hold "
                 f"(it holds {', '.join(_DATASET_KEYS)})"
             )
         have = tuple(getattr(dataset, key).shape[1:])
-        want = tuple(loaded.shapes[group])
+        want = spec.shape(group)
         if have != want:
-            raise ConfigError(f"{source}: {key} has shape {have} per frame, the policy {loaded.path} reads {want}")
+            raise ConfigError(f"{source}: {key} has shape {have} per frame, the policy {who} reads {want}")
     geometry = dataset.meta.get("map", {})
     for group, sensor in (("sensor_map", "sensor-map"), ("ped_map", "ped-map")):
-        if group not in loaded.groups:
+        if group not in groups:
             continue
         grid = _map_settings(sensors, sensor).map
         for name, flag in (("resolution", "--map-resolution"), ("center", None), ("orientation", None)):
@@ -317,7 +322,7 @@ def check_observations(loaded: Any, dataset: Dataset, source: str) -> list[str]:
             if theirs is not None and not _same(theirs, ours):
                 hint = f" (re-import with {flag} {ours})" if flag else ""
                 raise ConfigError(f"{source}: the maps have {name} {theirs}, the policy was trained on {ours}{hint}")
-    if "ped_map" in loaded.groups:
+    if "ped_map" in groups:
         ped = _map_settings(sensors, "ped-map")
         relative = bool(dataset.meta.get("options", {}).get("relative_velocity", False))
         if relative != (ped.velocity == "relative"):
@@ -334,10 +339,10 @@ def check_observations(loaded: Any, dataset: Dataset, source: str) -> list[str]:
                 f"{source}: pedestrian velocities are scaled by {theirs} m/s, the policy by {scale} m/s "
                 f"(re-import with --velocity-scale {scale})"
             )
-    if "sensor_map" in loaded.groups and not dataset.has_laser.any():
-        if "ped_map" not in loaded.groups:
+    if "sensor_map" in groups and not dataset.has_laser.any():
+        if "ped_map" not in groups:
             raise ConfigError(
-                f"{source}: no frame has a laser scan and the policy {loaded.path} reads only the sensor map: it would "
+                f"{source}: no frame has a laser scan and the policy {who} reads only the sensor map: it would "
                 "see nobody; use a policy with the pedestrian map (PPO-PSD/PSC) or a recording with laser"
             )
         notes.append("the recording has no laser scans: its sensor maps hold only the robot footprint (no obstacles)")
@@ -364,29 +369,28 @@ def _safety_rows(
     return collision, nearest, laser, rows
 
 
-def open_loop(loaded: Any, dataset: Dataset, config: OpenLoopConfig | None = None) -> OpenLoopResult:
+def open_loop(policy: Policy, dataset: Dataset, config: OpenLoopConfig | None = None) -> OpenLoopResult:
     """The policy's deterministic action on every frame, with its predicted collisions, clearance and agreement.
 
     Beside the policy: the ``straight`` reference (toward the frame's local target) and the recorded
     motion, through the same rollouts; and the clearance the recorded robot had at every frame.
 
     Args:
-        loaded: a :class:`~pedsimkit.policies.ppo_policy.LoadedPolicy` (checked with
-            :func:`check_observations` first).
+        policy: a policy that reads observations (checked with :func:`check_observations` first);
+            its :meth:`~pedsimkit.core.policy.Policy.act_per_agent` gives the commands, and for a
+            discrete policy the action is the index of the command among ``spec().actions.choices``.
         dataset: T >= 1 frames.
         config: horizon, radii, tolerances, collision margin.
     """
     cfg = config or OpenLoopConfig()
+    spec = check_policy_spec(policy)
     count = len(dataset)
-    actions = np.zeros(count, np.int64) if loaded.discrete else None
     commands = np.zeros((count, 2))
     for lo in range(0, count, cfg.batch):
         chunk = slice(lo, min(lo + cfg.batch, count))
-        observation = {g: getattr(dataset, _DATASET_KEYS[g])[chunk].astype(np.float32) for g in loaded.groups}
-        chosen = loaded.actions(observation)
-        commands[chunk] = loaded.commands(chosen)
-        if actions is not None:
-            actions[chunk] = np.rint(chosen).astype(np.int64)
+        observation = {g: getattr(dataset, _DATASET_KEYS[g])[chunk].astype(np.float32) for g in spec.observation_keys}
+        commands[chunk] = policy.act_per_agent(observation)
+    actions = _choice_indices(commands, spec.actions.choices) if spec.actions.discrete else None
     recorded, from_cmd = recorded_motion(dataset)
     straight = straight_commands(dataset.goal)
     agreement = not is_synthetic_robot(dataset)
@@ -416,6 +420,15 @@ def open_loop(loaded: Any, dataset: Dataset, config: OpenLoopConfig | None = Non
         straight=straight,
         agreement=agreement,
     )
+
+
+
+
+def _choice_indices(commands: np.ndarray, choices: Sequence[tuple[float, float]]) -> np.ndarray:
+    """(T,) int64: the index of each (T, 2) command among a discrete policy's ``choices`` (K, 2),
+    exact for commands taken from them (the nearest one otherwise)."""
+    table = np.asarray(choices, dtype=np.float64)
+    return np.argmin(((commands[:, None, :] - table[None]) ** 2).sum(axis=-1), axis=1).astype(np.int64)
 
 
 # --- replay -------------------------------------------------------------------------------------
@@ -531,9 +544,9 @@ def validate(
     result = ValidationResult(
         str(name), str(path), len(data), float(data.time[-1] - data.time[0]), synthetic_robot=is_synthetic_robot(data)
     )
-    loaded = getattr(agent, "loaded", None)
+    spec = check_policy_spec(agent)
     if mode in ("open-loop", "both"):
-        if loaded is None:
+        if spec.reads_world:
             reason = (
                 f"policy {name!r} reads the world state, not observations: open-loop validation needs a "
                 "trained policy (a checkpoint)"
@@ -542,10 +555,10 @@ def validate(
                 raise ConfigError(f"{reason}; use --mode replay")
             result.notes.append(f"open loop skipped: {reason}")
         else:
-            result.notes += check_observations(loaded, data, str(path))
+            result.notes += check_observations(agent, data, str(path))
             started = time.perf_counter()
             result.open_loop_config = open_loop_config or OpenLoopConfig()
-            result.open_loop = open_loop(loaded, data, result.open_loop_config)
+            result.open_loop = open_loop(agent, data, result.open_loop_config)
             result.wall_time["open_loop"] = time.perf_counter() - started
             if result.synthetic_robot:
                 kind = data.meta["ego"].get("kind", "synthetic robot")
@@ -555,7 +568,8 @@ def validate(
                 )
     if mode in ("replay", "both"):
         cfg = replay_config or ReplayConfig()
-        world = loaded.config.env.world if loaded is not None else None
+        trained = trained_env(spec)
+        world = trained.world if trained is not None else None
         modes = [NON_REACTIVE, *(m for m in reactive if m.reactive)]
         started = time.perf_counter()
         try:

@@ -7,44 +7,75 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
-from pydantic import BaseModel, ConfigDict
+from pydantic import Field
 
-from pedsimkit.core.policy import Policy
+from pedsimkit.core.params import PluginParams
+from pedsimkit.core.policy import ActionSpec, ObservationSpec, Policy, PolicySpec, per_robot
 from pedsimkit.core.state import WorldState
 
-__all__ = ["PPOPolicy"]
+__all__ = ["PPOParams", "PPOPolicy"]
 
 
-class PPOParams(BaseModel):
-    model_config = ConfigDict(extra="forbid")
-    checkpoint: str
-    device: str = "cpu"
-    stochastic: bool = False
+class PPOParams(PluginParams):
+    checkpoint: str = Field(description="policy file or training checkpoint (.pt)")
+    device: str = Field("cpu", description="torch device the networks run on")
+    stochastic: bool = Field(False, description="sample actions instead of taking the most probable / the mean")
 
 
-class PPOPolicy(Policy):
-    """A trained PPO-PSD / PSC / SD policy loaded from a policy file or training checkpoint."""
+class PPOPolicy(Policy[PPOParams]):
+    """A trained PPO-PSD / PSC / SD policy loaded from a policy file or training checkpoint.
+
+    Its :meth:`spec` comes from the file: the observation groups and shapes the networks read,
+    the 28 discrete (v, w) actions (PSD, SD) or the continuous bounds of the training world (PSC),
+    the variant and the training environment.
+    """
 
     name = "ppo"
     description = "a trained map-based PPO policy (PPO-PSD / PSC / SD) loaded from a checkpoint"
     kinematics = "unicycle"
     uses_world_state = False
-    Params = PPOParams
 
     def __init__(self, params: Mapping[str, Any] | None = None) -> None:
         super().__init__(params)
         from pedsimkit.policies.ppo_policy import load_policy
 
-        self.loaded = load_policy(self.params.checkpoint, self.params.device)  # type: ignore[attr-defined]
+        self.loaded = load_policy(self.params.checkpoint, self.params.device)
+        self._spec = _spec_of(self.loaded)
 
-    @property
-    def observation_keys(self) -> list[str]:
-        """Observation keys the network reads."""
-        return list(self.loaded.groups)
+    def spec(self) -> PolicySpec:
+        return self._spec
 
     def act(self, observation: Mapping[str, NDArray[np.float32]], world: WorldState) -> NDArray[np.float64]:
-        first = observation[self.loaded.groups[0]]
-        e, r = first.shape[:2]
-        flat = {k: np.asarray(observation[k]).reshape(e * r, *self.loaded.shapes[k]) for k in self.loaded.groups}
-        actions = self.loaded.actions(flat, stochastic=self.params.stochastic)  # type: ignore[attr-defined]
-        return self.loaded.commands(actions).reshape(e, r, 2)
+        reads = {k: observation[k] for k in self.loaded.groups}
+        return per_robot(self._act_stochastic_or_not, reads)
+
+    def act_per_agent(self, observation: Mapping[str, NDArray[np.float32]]) -> NDArray[np.float64]:
+        """Deterministic (B, 2) (v m/s, w rad/s) commands: the most probable action, or the mean."""
+        return self.loaded.commands(self.loaded.actions(observation))
+
+    def details(self, observation: Mapping[str, NDArray[np.float32]]) -> dict[str, NDArray[np.float64]]:
+        return self.loaded.details(observation)
+
+    def _act_stochastic_or_not(self, observation: Mapping[str, NDArray[np.float32]]) -> NDArray[np.float64]:
+        return self.loaded.commands(self.loaded.actions(observation, stochastic=self.params.stochastic))
+
+
+def _spec_of(loaded: Any) -> PolicySpec:
+    """The contract of a :class:`~pedsimkit.policies.ppo_policy.LoadedPolicy`, read from its file."""
+    from pedsimkit.envs.actions import DISCRETE_ACTIONS
+
+    world = loaded.config.env.world
+    choices = tuple((float(v), float(w)) for v, w in DISCRETE_ACTIONS) if loaded.discrete else ()
+    return PolicySpec(
+        kinematics="unicycle",
+        observations=tuple(ObservationSpec(k, tuple(int(n) for n in loaded.shapes[k])) for k in loaded.groups),
+        reads_world=False,
+        actions=ActionSpec(
+            low=(0.0, -float(world.max_angular_speed)),
+            high=(float(world.max_linear_speed), float(world.max_angular_speed)),
+            choices=choices,
+        ),
+        variant=str(loaded.config.policy.variant),
+        trained_env=loaded.config.env.model_dump(),
+        source=str(loaded.path),
+    )

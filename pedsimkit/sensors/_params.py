@@ -19,6 +19,7 @@ from pydantic import (
     model_validator,
 )
 
+from pedsimkit.core.params import PluginParams
 from pedsimkit.core.plugins import format_validation_error
 from pedsimkit.errors import ConfigError
 from pedsimkit.sensors.maps import MapGeometry
@@ -61,7 +62,7 @@ class LegParams(BaseModel):
     )
 
 
-class LaserParams(BaseModel):
+class LaserParams(PluginParams):
     """A planar laser scanner (defaults: the authors' simulator, 180 degrees, 960 beams, 10 m)."""
 
     model_config = _STRICT

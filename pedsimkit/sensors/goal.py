@@ -18,7 +18,7 @@ from pedsimkit.sensors.maps import goal_in_robot_frame
 __all__ = ["TargetPose"]
 
 
-class TargetPose(Sensor):
+class TargetPose(Sensor[NoParams]):
     """(x, y, alpha) of each robot's goal: x m ahead, y m to the left, alpha = goal heading - heading.
 
     alpha is wrapped to [-pi, pi) rad. Padding and parked robots read zeros.
@@ -26,10 +26,9 @@ class TargetPose(Sensor):
 
     name = "goal"
     description = "target pose (x, y, alpha) in the robot frame (paper: target pose)"
-    Params = NoParams
 
     def __init__(self, params: Mapping[str, Any] | BaseModel | None = None) -> None:
-        self.params: NoParams = validate_params(NoParams, params, self.name)
+        self.params = validate_params(NoParams, params, self.name)
 
     def spec(self) -> SensorSpec:
         return SensorSpec("goal", (3,), float("-inf"), float("inf"))

@@ -231,15 +231,14 @@ class LaserScanner:
         return buf
 
 
-class Laser(Sensor):
+class Laser(Sensor[LaserParams]):
     """A 2-D laser scanner: one range per beam, in metres."""
 
     name = "laser"
     description = "planar laser scanner (180 deg, 960 beams, 10 m) seeing walls, obstacles, robots and walking legs"
-    Params = LaserParams
 
     def __init__(self, params: Mapping[str, Any] | BaseModel | None = None) -> None:
-        self.params: LaserParams = validate_params(LaserParams, params, self.name)
+        self.params = validate_params(LaserParams, params, self.name)
         self.scanner = LaserScanner(self.params)
 
     def spec(self) -> SensorSpec:

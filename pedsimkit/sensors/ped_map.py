@@ -20,6 +20,7 @@ from numpy.typing import NDArray
 from pydantic import BaseModel, ConfigDict, Field
 
 from pedsimkit.core.behavior import StepContext
+from pedsimkit.core.params import PluginParams
 from pedsimkit.core.sensor import Sensor, SensorSpec
 from pedsimkit.core.state import WorldState
 from pedsimkit.sensors._params import MapParams, TrackerParams, validate_params
@@ -36,7 +37,7 @@ DEFAULT_RELATIVE_VELOCITY_SCALE = DEFAULT_VELOCITY_SCALE + 0.6
 """m/s: relative velocities are divided by max pedestrian speed + max robot speed (0.5 + 0.6, paper)."""
 
 
-class PedestrianMapParams(BaseModel):
+class PedestrianMapParams(PluginParams):
     """Parameters of ``ped-map``."""
 
     model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
@@ -53,15 +54,14 @@ class PedestrianMapParams(BaseModel):
     tracker: TrackerParams = Field(default_factory=TrackerParams, description="imperfect tracking (off by default)")
 
 
-class PedestrianMap(Sensor):
+class PedestrianMap(Sensor[PedestrianMapParams]):
     """Pedestrian map (3, H, W): occupancy discs, then robot-frame velocity x and y scaled to [-1, 1]."""
 
     name = "ped-map"
     description = "egocentric 3x48x48 pedestrian map: occupancy and robot-frame velocity (paper: pedestrian map)"
-    Params = PedestrianMapParams
 
     def __init__(self, params: Mapping[str, Any] | BaseModel | None = None) -> None:
-        self.params: PedestrianMapParams = validate_params(PedestrianMapParams, params, self.name)
+        self.params = validate_params(PedestrianMapParams, params, self.name)
         self.geometry = self.params.map.geometry()
         scale = self.params.velocity_scale
         if scale is None:

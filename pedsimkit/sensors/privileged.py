@@ -27,6 +27,7 @@ from numpy.typing import NDArray
 from pydantic import BaseModel, ConfigDict, Field
 
 from pedsimkit.core.behavior import StepContext
+from pedsimkit.core.params import PluginParams
 from pedsimkit.core.sensor import Sensor, SensorSpec
 from pedsimkit.core.state import WorldState
 from pedsimkit.sensors._params import LaserParams, validate_params
@@ -40,7 +41,7 @@ FloatArray = NDArray[np.float64]
 _SLOT = 6  # dx, dy, vx, vy, gap, present
 
 
-class CrowdStateParams(BaseModel):
+class CrowdStateParams(PluginParams):
     """Parameters of ``crowd-state``."""
 
     model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
@@ -51,17 +52,16 @@ class CrowdStateParams(BaseModel):
     scan_range: float = Field(4.0, gt=0.0, description="scan ranges are clipped to this, m")
 
 
-class CrowdState(Sensor):
+class CrowdState(Sensor[CrowdStateParams]):
     """Privileged per-robot state vector for a training-time critic (see the module docstring)."""
 
     name = "crowd-state"
     description = (
         "privileged state vector (goal, K nearest pedestrians, nearest robot, 360-degree obstacle scan) for critics"
     )
-    Params = CrowdStateParams
 
     def __init__(self, params: Mapping[str, Any] | BaseModel | None = None) -> None:
-        self.params: CrowdStateParams = validate_params(CrowdStateParams, params, self.name)
+        self.params = validate_params(CrowdStateParams, params, self.name)
         p = self.params
         self.scanner: LaserScanner | None = None
         if p.scan_beams:

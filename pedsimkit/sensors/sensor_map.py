@@ -15,6 +15,7 @@ from numpy.typing import NDArray
 from pydantic import BaseModel, ConfigDict, Field
 
 from pedsimkit.core.behavior import StepContext
+from pedsimkit.core.params import PluginParams
 from pedsimkit.core.sensor import Sensor, SensorSpec
 from pedsimkit.core.state import WorldState
 from pedsimkit.sensors._params import LaserParams, MapParams, validate_params
@@ -24,7 +25,7 @@ from pedsimkit.sensors.maps import rasterize_sensor_map
 __all__ = ["SensorMap", "SensorMapParams"]
 
 
-class SensorMapParams(BaseModel):
+class SensorMapParams(PluginParams):
     """Parameters of ``sensor-map``."""
 
     model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
@@ -38,15 +39,14 @@ class SensorMapParams(BaseModel):
     )
 
 
-class SensorMap(Sensor):
+class SensorMap(Sensor[SensorMapParams]):
     """Occupancy grid (1, H, W) in {0, 1} around each robot from its laser returns and its footprint."""
 
     name = "sensor-map"
     description = "egocentric 48x48 occupancy map from laser returns plus the robot footprint (paper: sensor map)"
-    Params = SensorMapParams
 
     def __init__(self, params: Mapping[str, Any] | BaseModel | None = None) -> None:
-        self.params: SensorMapParams = validate_params(SensorMapParams, params, self.name)
+        self.params = validate_params(SensorMapParams, params, self.name)
         self.scanner = LaserScanner(self.params.laser)
         self.geometry = self.params.map.geometry()
         # Farthest any cell reaches from the sensor origin: a hit beyond cannot mark the map, so the

@@ -23,9 +23,10 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
-from pydantic import BaseModel, ConfigDict, Field, field_validator
+from pydantic import Field, field_validator
 
 from pedsimkit.core.behavior import Behavior, StepContext
+from pedsimkit.core.params import PluginParams
 from pedsimkit.core.plugins import get_registry
 from pedsimkit.core.state import PedestrianState, RobotState, WorldState
 
@@ -35,10 +36,8 @@ FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
 
 
-class DistractedParams(BaseModel):
+class DistractedParams(PluginParams):
     """Parameters of ``distracted``."""
-
-    model_config = ConfigDict(extra="forbid")
 
     base: str = Field("sfm", description="registered behaviour that does the avoiding")
     base_params: dict[str, Any] = Field(default_factory=dict, description="parameters of the base behaviour")
@@ -55,14 +54,11 @@ class DistractedParams(BaseModel):
         return value
 
 
-class Distracted(Behavior):
+class Distracted(Behavior[DistractedParams]):
     """A phone user: slower, and blind to the robot for random stretches of time."""
 
     name = "distracted"
     description = "looks at their phone: walks slower and ignores the robot for random stretches"
-    Params = DistractedParams
-
-    params: DistractedParams
 
     def __init__(self, params: Mapping[str, Any] | None = None) -> None:
         super().__init__(params)
