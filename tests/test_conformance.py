@@ -305,9 +305,9 @@ def test_registration_problems_are_reported() -> None:
 
 
 def test_report_lookup_names_the_checks() -> None:
-    report = run_checks(Static, **SMALL)
+    report = run_checks(Static, **SMALL, goal_arrival=False)
     assert report.passed and report.result("finite").passed
-    with pytest.raises(KeyError, match=re.escape("no check named 'nope'; checks: registers, runs")):
+    with pytest.raises(KeyError, match=re.escape("no check named 'nope'; checks: registers, strict_params, runs")):
         report.result("nope")
 
 

@@ -126,8 +126,8 @@ def test_tutorial_python_blocks_run(capsys: pytest.CaptureFixture[str]) -> None:
     for block in blocks:
         exec(compile(block, "docs/plugins.md", "exec"), namespace)
     printed = capsys.readouterr().out.splitlines()
-    assert printed[0] == "True"
-    assert printed[1].startswith("behavior 'jittery' failed 3 of 10 conformance checks")
+    assert printed[0] == "True None"  # goal_arrival passed; the opt-in time budget was not asked for
+    assert printed[1].startswith("behavior 'jittery' failed 3 of 12 conformance checks")
     assert printed[2] == "pedsimkit-distracted 0.1.0 distracted = pedsimkit_distracted.plugin"
     assert printed[3] == "(4, 6)"
 

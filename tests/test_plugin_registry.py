@@ -1,44 +1,40 @@
 """The plug-in registry with real entry points and in-process plug-ins.
 
-Throw-away distributions are written to ``tmp_path`` as ``*.dist-info`` folders (METADATA +
-entry_points.txt) next to their modules and put on ``sys.path``: importlib.metadata discovers them
-exactly as it discovers an installed wheel. No mocks.
+Throw-away distributions (``testsupport.distributions``) are ``*.dist-info`` folders beside their
+modules on ``sys.path``: importlib.metadata discovers them exactly as it discovers an installed
+wheel. No mocks.
 """
 
 from __future__ import annotations
 
 import importlib
 import re
-import sys
-import textwrap
+from collections.abc import Iterator
 from pathlib import Path
 from types import SimpleNamespace
 
 import numpy as np
 import pytest
 from pydantic import BaseModel
+from testsupport.distributions import make_distribution, site_folder
 
 from pedsimkit.behaviors.simple import ConstantVelocity
+from pedsimkit.core import plugins, scenario_file
 from pedsimkit.core.behavior import Behavior
+from pedsimkit.core.behavior_choice import parse_behavior_option
 from pedsimkit.core.hookspecs import hookimpl
 from pedsimkit.core.plugins import load_registry
-from pedsimkit.errors import ConfigError, PluginError
+from pedsimkit.core.scenarios import make_scene
+from pedsimkit.core.world import World
+from pedsimkit.envs.config import EnvConfig, EnvGroup
+from pedsimkit.errors import ConfigError, PluginError, ScenarioError
 
 BUILT_INS = {"constant-velocity", "orca", "sfm", "static"}
 
 
-def make_distribution(
-    site: Path, name: str, version: str, entry_points: dict[str, str], modules: dict[str, str]
-) -> None:
-    """Write a minimal installed distribution (dist-info + modules) into ``site``."""
-    site.mkdir(exist_ok=True)
-    info = site / f"{name.replace('-', '_')}-{version}.dist-info"
-    info.mkdir()
-    (info / "METADATA").write_text(f"Metadata-Version: 2.1\nName: {name}\nVersion: {version}\n")
-    lines = "\n".join(f"{k} = {v}" for k, v in entry_points.items())
-    (info / "entry_points.txt").write_text(f"[pedsimkit]\n{lines}\n")
-    for module, source in modules.items():
-        (site / f"{module}.py").write_text(textwrap.dedent(source))
+@pytest.fixture
+def site(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Iterator[Path]:
+    yield from site_folder(tmp_path, monkeypatch)
 
 
 GOOD_MODULE = """
@@ -56,20 +52,6 @@ GOOD_MODULE = """
     def pedsimkit_behaviors():
         return [TmpGood]
 """
-
-
-@pytest.fixture
-def site(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Path:
-    """A fresh folder on sys.path; the modules written there are forgotten afterwards."""
-    folder = tmp_path / "site"
-    folder.mkdir()
-    monkeypatch.syspath_prepend(str(folder))
-    before = set(sys.modules)
-    yield folder
-    for name in set(sys.modules) - before:
-        if name.startswith("tmp_"):
-            del sys.modules[name]
-    importlib.invalidate_caches()
 
 
 def test_failed_import_is_reported_and_the_others_still_load(site: Path) -> None:
@@ -245,3 +227,115 @@ def test_entry_point_module_is_a_plain_module() -> None:
     info = registry.info("behavior", "sfm")
     assert (info.distribution, info.entry_point) == ("pedsimkit", "sfm = pedsimkit.behaviors.sfm")
     assert issubclass(registry.info("behavior", "static").cls, BaseModel) is False
+
+
+# --- hooks through pm.hook, misspelt hooks, the failed plug-in's reason at look-up -------------
+
+TYPO_MODULE = """
+    from pedsimkit.core.hookspecs import hookimpl
+    from pedsimkit.behaviors.simple import ConstantVelocity
+
+    class TmpTypo(ConstantVelocity):
+        name = "tmp-typo"
+
+    @hookimpl
+    def pedsimkit_behavior():  # one letter short of pedsimkit_behaviors
+        return [TmpTypo]
+"""
+
+
+def test_a_misspelt_hook_rejects_the_plugin_naming_it_and_its_distribution(site: Path) -> None:
+    unmarked = TYPO_MODULE.replace("    @hookimpl\n", "").replace("tmp-typo", "tmp-typo-unmarked")
+    make_distribution(
+        site,
+        "pedsimkit-typo",
+        "1.0",
+        {"typo": "tmp_typo_mod", "typo-unmarked": "tmp_typo_unmarked_mod", "good": "tmp_good_mod"},
+        {"tmp_typo_mod": TYPO_MODULE, "tmp_typo_unmarked_mod": unmarked, "tmp_good_mod": GOOD_MODULE},
+    )
+    registry = load_registry()
+    failures = {f.entry_point: str(f) for f in registry.failures}
+    hooks = "pedsimkit's hooks are pedsimkit_behaviors, pedsimkit_policies, pedsimkit_sensors"
+    for label in ("typo = tmp_typo_mod", "typo-unmarked = tmp_typo_unmarked_mod"):
+        # With or without @hookimpl: a pedsimkit_ function that no hookspec declares.
+        assert failures[label] == (
+            f"plug-in {label!r} from pedsimkit-typo 1.0 failed to load: unknown hook 'pedsimkit_behavior' "
+            f"(did you mean 'pedsimkit_behaviors'?); {hooks}"
+        )
+    names = set(registry.names("behavior"))
+    assert "tmp-typo" not in names and "tmp-typo-unmarked" not in names
+    assert BUILT_INS | {"tmp-good"} <= names  # the others still load
+
+
+def test_hooks_are_called_through_pluggy_with_or_without_the_marker() -> None:
+    class Marked(ConstantVelocity):
+        name = "marked"
+
+    class Unmarked(ConstantVelocity):
+        name = "unmarked"
+
+    class Provider:  # a plug-in object with state, as pytest registers its TerminalReporter
+        @hookimpl
+        def pedsimkit_behaviors(self) -> list[type[Behavior]]:
+            return [Marked]
+
+    plain = SimpleNamespace(pedsimkit_behaviors=lambda: [Unmarked])
+    registry = load_registry(entry_points=False, extra_plugins=[("provider", Provider()), ("plain", plain)])
+    assert registry.names("behavior") == ["marked", "unmarked"]
+    assert registry.info("behavior", "unmarked").entry_point == "plain"
+    # A helper with the hook prefix is taken for a hook, as in pytest: the plug-in is refused.
+    helper = SimpleNamespace(pedsimkit_behaviors=lambda: [Unmarked], pedsimkit_helper=lambda: None)
+    refused = load_registry(entry_points=False, extra_plugins=[("helper", helper)])
+    assert refused.names("behavior") == []
+    assert refused.failures[0].error.startswith("unknown hook 'pedsimkit_helper' ")
+    assert refused.failures[0].error.endswith(
+        "; pedsimkit's hooks are pedsimkit_behaviors, pedsimkit_policies, pedsimkit_sensors"
+    )
+    # A hook returning one class instead of a list is named as such.
+    single = SimpleNamespace(pedsimkit_behaviors=lambda: Unmarked)
+    wrong = load_registry(entry_points=False, extra_plugins=[("single", single)])
+    assert "pedsimkit_behaviors() returned <class " in wrong.failures[0].error
+    assert wrong.failures[0].error.endswith("expected a list of classes")
+
+
+HERDING_MODULE = """
+    import tmp_no_such_dependency  # the plug-in's own dependency is missing
+"""
+
+
+def test_the_failed_import_reason_is_given_wherever_the_name_is_asked_for(
+    site: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    make_distribution(
+        site, "pedsimkit-herding", "0.3", {"herding": "tmp_herding_mod"}, {"tmp_herding_mod": HERDING_MODULE}
+    )
+    # The real process-wide registry, rebuilt from the installed entry points; restored afterwards.
+    monkeypatch.setattr(plugins, "_REGISTRY", load_registry())
+    reason = (
+        "unknown behavior 'herding': plug-in 'herding = tmp_herding_mod' from pedsimkit-herding 0.3 failed to "
+        "load: import failed: ModuleNotFoundError: No module named 'tmp_no_such_dependency'"
+    )
+    with pytest.raises(PluginError, match=re.escape(reason)) as info:
+        plugins.get_registry().behavior("herding")
+    assert info.value.distribution == "pedsimkit-herding 0.3"
+    with pytest.raises(ConfigError, match=re.escape(f"--behavior: {reason}")):
+        parse_behavior_option("herding(cohesion=0.9):0.5,orca:0.5")
+    path = tmp_path / "herd.yaml"
+    path.write_text(
+        "pedestrians:\n  - {position: [1, 1], goal: [5, 1]}\n  - {position: [1, 3], goal: [5, 3], behavior: herding}\n"
+    )
+    with pytest.raises(ScenarioError, match=re.escape(f"{path}: pedestrians[1].behavior: {reason}")):
+        scenario_file.load_scenario_file(path)
+    path.write_text("pedestrians:\n  - {position: [1, 1], goal: [5, 1]}\nbehaviors:\n  herding: {cohesion: 0.9}\n")
+    with pytest.raises(ScenarioError, match=re.escape(f"{path}: behaviors.herding: {reason}")):
+        scenario_file.load_scenario_file(path)
+    config = EnvConfig(groups=[EnvGroup(scenario="random", behavior={"orca": 0.5, "herding": 0.5})])
+    with pytest.raises(ConfigError, match=re.escape(f"cfg.yaml: env.groups.0.behavior.herding: {reason}")):
+        config.check_strategies("cfg.yaml: env")
+    scene = make_scene("random", np.random.default_rng(0), "herding")
+    with pytest.raises(PluginError, match=re.escape(reason)):
+        World([scene], seed=0)
+    # A name the failed plug-in does not match still lists every failure with its reason.
+    hint = "; plug-ins that failed to load: herding = tmp_herding_mod (import failed: ModuleNotFoundError: "
+    with pytest.raises(PluginError, match=re.escape(hint)):
+        plugins.get_registry().behavior("flocking")

@@ -31,6 +31,7 @@ from pydantic import BaseModel, ValidationError
 from pedsimkit.core import hookspecs
 from pedsimkit.core.behavior import Behavior
 from pedsimkit.core.policy import Policy
+from pedsimkit.core.presets import preset_class, split_preset
 from pedsimkit.core.sensor import Sensor
 from pedsimkit.errors import ConfigError, PedsimkitError, PluginError, did_you_mean
 
@@ -165,8 +166,6 @@ class PluginRegistry:
 
     def _preset_info(self, name: str) -> PluginInfo:
         """A :class:`PluginInfo` for ``NAME@PRESET``, built from plug-in ``NAME`` and the preset file."""
-        from pedsimkit.core.presets import preset_class, split_preset
-
         parts = split_preset(name)
         assert parts is not None
         base = self.info("behavior", parts[0])

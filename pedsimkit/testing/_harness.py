@@ -17,11 +17,12 @@ from numpy.typing import NDArray
 
 from pedsimkit.core.behavior import Behavior, StepContext
 from pedsimkit.core.hookspecs import hookimpl
-from pedsimkit.core.plugins import PluginRegistry, load_registry
+from pedsimkit.core.plugins import PluginRegistry, get_registry, load_registry
 from pedsimkit.core.scenarios import make_scene
-from pedsimkit.core.scene import Scene
-from pedsimkit.core.state import WorldState
+from pedsimkit.core.scene import PedestrianSpec, Scene
+from pedsimkit.core.state import GoalMode, WorldState
 from pedsimkit.core.world import World, WorldConfig
+from pedsimkit.errors import PluginError
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
@@ -70,13 +71,14 @@ class _Provider:
 def kit_registry(behavior_cls: type[Behavior]) -> tuple[PluginRegistry, list[str]]:
     """A registry holding the tested class and the mixing partners, and its load failures.
 
-    The tested class goes through the same validation as an installed plug-in; the installed
-    entry points are not scanned, so an installed copy of the plug-in cannot clash with it.
+    The tested class goes through the same validation as an installed plug-in; the partners are
+    taken from the installed registry (the kit imports no concrete plug-in), and the tested class
+    is not, so an installed copy of the plug-in cannot clash with it here (``registers`` checks
+    the installed environment separately).
     """
-    from pedsimkit.behaviors.simple import ConstantVelocity, Static
-
     name = getattr(behavior_cls, "name", "")
-    partners = [c for c in (ConstantVelocity, Static) if c.name != name]
+    installed = get_registry()
+    partners = [installed.info("behavior", p).cls for p in PARTNER_NAMES if p != name]
     registry = load_registry(
         entry_points=False,
         extra_plugins=[
@@ -85,6 +87,73 @@ def kit_registry(behavior_cls: type[Behavior]) -> tuple[PluginRegistry, list[str
         ],
     )
     return registry, [str(f.error) for f in registry.failures]
+
+
+def installed_problem(behavior_cls: type[Behavior], require_entry_point: bool) -> tuple[str, str]:
+    """``(problem, note)`` about ``behavior_cls`` in the installed environment (fresh scan of the entry points).
+
+    A problem: two installed plug-ins claim one name; another installed class holds this name; or,
+    with ``require_entry_point``, no installed entry point provides the class. The note says
+    which entry point and distribution do provide it.
+    """
+    name = str(getattr(behavior_cls, "name", ""))
+    try:
+        installed = load_registry()
+    except PluginError as exc:  # a duplicate among the installed plug-ins
+        return f"the installed plug-ins do not load: {exc}", ""
+    info = installed.plugins["behavior"].get(name)
+    if info is None:
+        if not require_entry_point:
+            return "", "no installed entry point checked (installed=False)"
+        failed = [str(f) for f in installed.failures if f.may_provide(name)]
+        return (
+            f"no installed entry point provides behavior {name!r}: declare it in your pyproject.toml under "
+            f"[project.entry-points.pedsimkit] and install the distribution (pip install -e .); for a class "
+            f"that is not meant to be installed, pass installed=False" + (f"; {failed[0]}" if failed else ""),
+            "",
+        )
+    if info.cls is not behavior_cls:
+        theirs = f"{info.cls.__module__}.{info.cls.__qualname__}"
+        ours = f"{behavior_cls.__module__}.{behavior_cls.__qualname__}"
+        return (
+            f"the name {name!r} is taken: the installed entry point {info.entry_point!r} from {info.origin} "
+            f"registers {theirs}, not the tested {ours}; rename one of them",
+            "",
+        )
+    return "", f"entry point {info.entry_point!r} from {info.origin}"
+
+
+GOAL_DISTANCE = 2.5
+"""m from start to goal in the goal-arrival scene."""
+
+GOAL_SLACK = 3.0
+"""The goal-arrival run lasts this many times the straight walk at ``max_speed``, plus :data:`SETTLE_TIME`."""
+
+SETTLE_TIME = 2.0
+"""s the goal-arrival run goes on after the straight walk would have ended: pedestrians stand at their goals."""
+
+
+def goal_scene(name: str, params: Mapping[str, Any] | None = None) -> Scene:
+    """An open walled room: four pedestrians of strategy ``name`` on lanes 1.5 m apart, walking
+    :data:`GOAL_DISTANCE` m (alternate lanes in opposite directions) and stopping at their goals."""
+    scene = Scene(name="conformance-goals", bounds=(0.0, 0.0, 2.0 + GOAL_DISTANCE + 2.0, 7.5))
+    for lane in range(4):
+        y = 1.5 + 1.5 * lane
+        start, goal = (2.0, y), (2.0 + GOAL_DISTANCE, y)
+        if lane % 2:
+            start, goal = goal, start
+        scene.pedestrians.append(PedestrianSpec(start, goal, name, on_goal=GoalMode.STOP))
+    if params:
+        scene.behavior_params[name] = dict(params)
+    return scene
+
+
+def goal_steps(scene: Scene, dt: float) -> int:
+    """Steps of the goal-arrival run: :data:`GOAL_SLACK` x the slowest straight walk, then :data:`SETTLE_TIME`."""
+    walk = max(
+        float(np.hypot(p.goal[0] - p.position[0], p.goal[1] - p.position[1])) / p.max_speed for p in scene.pedestrians
+    )
+    return int(np.ceil((GOAL_SLACK * walk + SETTLE_TIME) / dt))
 
 
 @dataclass
@@ -280,11 +349,13 @@ def run_world(
     check_outputs: bool = True,
     reset_at: int | None = None,
     reset: Callable[[World], None] | None = None,
+    after_step: Callable[[World], None] | None = None,
 ) -> RunResult:
     """Step ``world`` ``steps`` times with :func:`robot_commands`, recording behaviour ``name``.
 
-    ``reset(world)`` is called before step ``reset_at``. An error of the behaviour, or of the world
-    because of it, ends the run and is described in :attr:`RunResult.error`.
+    ``reset(world)`` is called before step ``reset_at``, ``after_step(world)`` after every step. An
+    error of the behaviour, or of the world because of it, ends the run and is described in
+    :attr:`RunResult.error`.
     """
     behavior = world.behaviors.get(name)
     if behavior is None:
@@ -307,6 +378,8 @@ def run_world(
                 kind = type(inner).__name__
                 return RunResult(recorder, f"step {step}: compute_velocities raised {kind}: {inner}")
             return RunResult(recorder, f"step {step}: the world raised {type(exc).__name__}: {exc}")
+        if after_step is not None:
+            after_step(world)
     if not recorder.outputs:
         return RunResult(recorder, "never called: no scene holds a pedestrian of this strategy")
     return RunResult(recorder)

@@ -21,7 +21,11 @@ The checks, each run on real :class:`~pedsimkit.core.world.World` batches genera
 driven by a fixed command pattern, some scenes shared with other strategies):
 
 ========================  =================================================================================
-``registers``             the class passes the registry's validation and can be created with ``params``
+``registers``             the class passes the registry's validation and can be created with ``params``;
+                          an installed entry point provides it (``installed=True``) and no other installed
+                          class claims its name
+``strict_params``         its ``Params`` model rejects an unknown key (``extra="forbid"``, the default of
+                          :class:`~pedsimkit.core.params.PluginParams`)
 ``runs``                  stepping never raises
 ``output``                every call returns an (E, N, 2) float64 numpy array
 ``finite``                the controlled entries are finite (the others are never read)
@@ -30,7 +34,11 @@ driven by a fixed command pattern, some scenes shared with other strategies):
 ``deterministic``         two fresh worlds from one seed give the same outputs, bit for bit
 ``batch_invariant``       a batch gives what its environments give run one at a time (``atol``)
 ``reset_idempotent``      two resets in a row give what one gives, bit for bit
-``time_budget``           the median call takes at most ``time_budget`` seconds
+``goal_arrival``          a run long enough to reach the goals (four pedestrians, 2.5 m each, stopping there):
+                          outputs stay finite and within ``max_speed`` while walking up to and standing at
+                          the goal, and (``goal_arrival=True``) every pedestrian comes within the world's
+                          ``pedestrian_goal_tolerance`` of its goal
+``time_budget``           opt-in (``time_budget`` seconds): the median call takes at most that long
 ========================  =================================================================================
 
 Random numbers must come from ``ctx.rngs[e]`` for environment ``e`` (never the global
@@ -48,11 +56,22 @@ from dataclasses import dataclass, field
 from typing import Any, ClassVar
 
 import numpy as np
+from pydantic import ValidationError
 
 from pedsimkit.core.behavior import Behavior
 from pedsimkit.core.world import World, WorldConfig
 from pedsimkit.errors import PluginError
-from pedsimkit.testing._harness import Batch, RunResult, SceneRecipe, kit_registry, run_world
+from pedsimkit.testing._harness import (
+    GOAL_DISTANCE,
+    Batch,
+    RunResult,
+    SceneRecipe,
+    goal_scene,
+    goal_steps,
+    installed_problem,
+    kit_registry,
+    run_world,
+)
 
 __all__ = [
     "CHECKS",
@@ -68,6 +87,7 @@ __all__ = [
 
 CHECKS = (
     "registers",
+    "strict_params",
     "runs",
     "output",
     "finite",
@@ -76,6 +96,7 @@ CHECKS = (
     "deterministic",
     "batch_invariant",
     "reset_idempotent",
+    "goal_arrival",
     "time_budget",
 )
 """Every check, in the order they are reported."""
@@ -168,20 +189,28 @@ def check_behavior(
     steps: int = 30,
     seed: int = 0,
     dt: float = 0.1,
-    time_budget: float | None = 0.05,
+    time_budget: float | None = None,
     atol: float = 1e-12,
+    installed: bool = True,
+    goal_arrival: bool = True,
 ) -> ConformanceReport:
     """Run every conformance check on ``behavior_cls``; raise if any fails.
 
     Args:
-        behavior_cls: the :class:`~pedsimkit.core.behavior.Behavior` subclass (need not be installed).
+        behavior_cls: the :class:`~pedsimkit.core.behavior.Behavior` subclass.
         params: its parameters.
         scenes: one recipe (or scenario name) per environment of the batch.
-        steps: world steps per run (the reset check resets environment 0 half-way).
+        steps: world steps per run of the contract checks (the reset check resets environment 0
+            half-way); the ``goal_arrival`` run sets its own length, long enough to reach the goals.
         seed: seeds scenes and per-environment generators.
         dt: time step, s.
-        time_budget: seconds allowed per ``compute_velocities`` call (median); None: not checked.
+        time_budget: seconds allowed per ``compute_velocities`` call (median); None (the default):
+            not checked, since a wall-clock limit on a shared CI machine is a flaky test.
         atol: tolerance of ``batch_invariant``, m/s (0 demands bit equality).
+        installed: ``registers`` also demands an installed entry point providing ``behavior_cls``
+            (False for a class that is not meant to be installed: a test double, a notebook).
+        goal_arrival: ``goal_arrival`` also demands that pedestrians reach their goals (False for a
+            strategy that does not walk to goals, such as ``static``; its outputs are still checked).
 
     Returns:
         the report, all checks passed or skipped.
@@ -190,7 +219,16 @@ def check_behavior(
         ConformanceError: one or more checks failed (the message lists each with its reason).
     """
     report = run_checks(
-        behavior_cls, params, scenes=scenes, steps=steps, seed=seed, dt=dt, time_budget=time_budget, atol=atol
+        behavior_cls,
+        params,
+        scenes=scenes,
+        steps=steps,
+        seed=seed,
+        dt=dt,
+        time_budget=time_budget,
+        atol=atol,
+        installed=installed,
+        goal_arrival=goal_arrival,
     )
     report.raise_for_failures()
     return report
@@ -204,8 +242,10 @@ def run_checks(
     steps: int = 30,
     seed: int = 0,
     dt: float = 0.1,
-    time_budget: float | None = 0.05,
+    time_budget: float | None = None,
     atol: float = 1e-12,
+    installed: bool = True,
+    goal_arrival: bool = True,
 ) -> ConformanceReport:
     """Like :func:`check_behavior`, but return the report without raising."""
     name = str(getattr(behavior_cls, "name", "") or getattr(behavior_cls, "__name__", behavior_cls))
@@ -221,7 +261,9 @@ def run_checks(
         results["registers"] = CheckResult("registers", False, "; ".join(failures))
         report.results = _in_order(results, "the class could not be registered")
         return report
-    results["registers"] = CheckResult("registers", True)
+    problem, note = installed_problem(behavior_cls, installed)
+    results["registers"] = CheckResult("registers", not problem, problem or note)
+    results["strict_params"] = _check_strict_params(behavior_cls, params)
     batch = Batch(name, [SceneRecipe.of(s) for s in scenes], seed, registry, params, WorldConfig(dt=dt))
     main = run_world(batch.world(range(len(batch.recipes))), name, steps)
     _main_checks(main, results)
@@ -230,6 +272,7 @@ def run_checks(
         results["deterministic"] = _check_deterministic(batch, main, steps)
         results["batch_invariant"] = _check_batch(batch, main, steps, atol)
         results["reset_idempotent"] = _check_reset(batch, steps)
+        results["goal_arrival"] = _check_goal_arrival(batch, goal_arrival)
         times = main.recorder.times[1:] or main.recorder.times
         report.median_call_time = statistics.median(times)
         results["time_budget"] = _check_time(report.median_call_time, time_budget, main)
@@ -362,9 +405,70 @@ def _check_reset(batch: Batch, steps: int) -> CheckResult:
     return CheckResult("reset_idempotent", True)
 
 
+UNKNOWN_KEY = "conformance_unknown_key"
+"""The key ``strict_params`` adds to the parameters; a strict model rejects it."""
+
+
+def _check_strict_params(behavior_cls: type[Behavior], params: Mapping[str, Any] | None) -> CheckResult:
+    model = behavior_cls.Params
+    try:
+        model.model_validate({**dict(params or {}), UNKNOWN_KEY: 1})
+    except ValidationError as exc:
+        if any(err["type"] == "extra_forbidden" for err in exc.errors()):
+            return CheckResult("strict_params", True)
+    return CheckResult(
+        "strict_params",
+        False,
+        f"{behavior_cls.__name__}.Params ({model.__name__}) accepts the unknown key {UNKNOWN_KEY!r}, so a misspelt "
+        "parameter would be ignored without a word; derive it from pedsimkit.core.params.PluginParams or set "
+        'model_config = ConfigDict(extra="forbid")',
+    )
+
+
+def _check_goal_arrival(batch: Batch, required: bool) -> CheckResult:
+    """Walk four pedestrians to goals :data:`GOAL_DISTANCE` m away and let them stand there."""
+    scene = goal_scene(batch.name, batch.params)
+    steps = goal_steps(scene, batch.config.dt)
+    world = World(
+        [scene],
+        config=batch.config,
+        rngs=[np.random.default_rng([batch.seed, 7])],
+        registry=batch.registry,
+    )
+    count = len(scene.pedestrians)
+    tolerance = batch.config.pedestrian_goal_tolerance
+    closest = np.full(count, np.inf)
+
+    def track(w: World) -> None:
+        p = w.state.pedestrians
+        dist = np.linalg.norm(p.goal[0, :count] - p.position[0, :count], axis=-1)
+        np.minimum(closest, dist, out=closest)
+
+    run = run_world(world, batch.name, steps, after_step=track)
+    where = f"walking {GOAL_DISTANCE} m to goals and standing there (on_goal=stop, {steps} steps)"
+    problems = run.recorder.problems if run.recorder else {}
+    for check in ("output", "finite", "max_speed", "read_only"):
+        if check in problems:
+            return CheckResult("goal_arrival", False, f"{where}: {check}: {problems[check].message}")
+    if run.error:
+        return CheckResult("goal_arrival", False, f"{where}: {run.error}")
+    missed = np.nonzero(closest >= tolerance)[0]
+    if required and missed.size:
+        worst = int(missed[np.argmax(closest[missed])])
+        return CheckResult(
+            "goal_arrival",
+            False,
+            f"{where}: {missed.size} of {count} pedestrians never came within {tolerance} m of their goals; "
+            f"pedestrian {worst} came no closer than {closest[worst]:.3g} m (goal_arrival=False for a strategy "
+            "that does not walk to goals)",
+        )
+    note = "" if required else "arrival not required (goal_arrival=False); "
+    return CheckResult("goal_arrival", True, f"{note}{steps} steps, outputs finite and within max_speed")
+
+
 def _check_time(median: float, budget: float | None, main: RunResult) -> CheckResult:
     if budget is None:
-        return CheckResult("time_budget", None, "not checked: no budget given")
+        return CheckResult("time_budget", None, "not checked: opt-in (time_budget=SECONDS)")
     assert main.recorder is not None
     shape = main.recorder.outputs[0][0].shape
     if median > budget:
@@ -390,13 +494,15 @@ class BehaviorConformance:
     steps: ClassVar[int] = 30
     seed: ClassVar[int] = 0
     dt: ClassVar[float] = 0.1
-    time_budget: ClassVar[float | None] = 0.05
+    time_budget: ClassVar[float | None] = None
     atol: ClassVar[float] = 1e-12
+    installed: ClassVar[bool] = True
+    goal_arrival: ClassVar[bool] = True
 
     @classmethod
     def conformance_report(cls) -> ConformanceReport:
         """The report of this class's behaviour, computed once."""
-        cached = cls.__dict__.get("_conformance_report")
+        cached: ConformanceReport | None = cls.__dict__.get("_conformance_report")
         if cached is None:
             if cls.behavior is None:
                 raise TypeError(f"{cls.__name__} must set `behavior = YourBehaviorClass`")
@@ -409,15 +515,18 @@ class BehaviorConformance:
                 dt=cls.dt,
                 time_budget=cls.time_budget,
                 atol=cls.atol,
+                installed=cls.installed,
+                goal_arrival=cls.goal_arrival,
             )
+            # A cache per subclass (its own __dict__), deliberately not a declared class attribute.
             cls._conformance_report = cached  # type: ignore[attr-defined]
-        return cached  # type: ignore[no-any-return]
+        return cached
 
     def _require(self, check: str) -> None:
         report = self.conformance_report()
         result = report.result(check)
         if result.passed is None:
-            import pytest
+            import pytest  # here, not at the top: check_behavior and run_checks work without pytest
 
             pytest.skip(result.message)
         if result.passed is False:
@@ -449,6 +558,12 @@ class BehaviorConformance:
 
     def test_reset_idempotent(self) -> None:
         self._require("reset_idempotent")
+
+    def test_strict_params(self) -> None:
+        self._require("strict_params")
+
+    def test_goal_arrival(self) -> None:
+        self._require("goal_arrival")
 
     def test_time_budget(self) -> None:
         self._require("time_budget")

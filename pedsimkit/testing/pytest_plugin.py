@@ -7,12 +7,15 @@ Enable it in your ``conftest.py``::
 then::
 
     def test_hurry(behavior_conformance):
-        report = behavior_conformance(Hurry, {"speed_factor": 1.2})
-        assert report.median_call_time < 0.01
+        report = behavior_conformance(Hurry, {"speed_factor": 0.8})
+        assert report.result("goal_arrival").passed
 
-A failure is reported as one readable ``pytest.fail`` (no traceback into the kit). Options:
-``--conformance-steps``, ``--conformance-seed``, ``--conformance-time-budget`` (seconds; 0 turns
-the time check off).
+The fixture is a function ``behavior_conformance(behavior_cls, params=None, **kwargs) ->
+ConformanceReport``; ``kwargs`` are those of :func:`~pedsimkit.testing.check_behavior` (``scenes``,
+``steps``, ``seed``, ``dt``, ``time_budget``, ``atol``, ``installed``, ``goal_arrival``) and win over
+the options. A failure is reported as one readable ``pytest.fail`` (no traceback into the kit).
+Options: ``--conformance-steps``, ``--conformance-seed``, ``--conformance-time-budget`` (seconds;
+0, the default, leaves the opt-in time check off).
 """
 
 from __future__ import annotations
@@ -35,8 +38,8 @@ def pytest_addoption(parser: pytest.Parser) -> None:
     group.addoption(
         "--conformance-time-budget",
         type=float,
-        default=0.05,
-        help="seconds allowed per compute_velocities call (median); 0 turns the check off",
+        default=0.0,
+        help="seconds allowed per compute_velocities call (median); 0 (default): not checked",
     )
 
 
@@ -44,7 +47,8 @@ def pytest_addoption(parser: pytest.Parser) -> None:
 def behavior_conformance(request: pytest.FixtureRequest) -> Callable[..., ConformanceReport]:
     """A function ``(behavior_cls, params=None, **check_behavior_kwargs) -> ConformanceReport``.
 
-    Defaults for ``steps``, ``seed`` and ``time_budget`` come from the command-line options.
+    Defaults for ``steps``, ``seed`` and ``time_budget`` come from the command-line options; every
+    other argument has :func:`~pedsimkit.testing.check_behavior`'s default.
     """
     config = request.config
     budget = float(config.getoption("--conformance-time-budget"))
