@@ -48,6 +48,8 @@ class EvalScenario:
     scenario: str
     behavior: BehaviorChoice
     description: str
+    behavior_params: dict[str, dict[str, Any]] = field(default_factory=dict, hash=False)
+    """Parameters per strategy (``--behavior 'sfm(social_factor=3)'``), over the strategies' defaults."""
 
 
 EVAL_SCENARIOS: dict[str, EvalScenario] = {
@@ -134,6 +136,7 @@ def _env_config(
         ],
         world=world,
         sensors=sensors,
+        behavior_params=scenario.behavior_params,
         reward=reward,
         max_episode_steps=max_steps,
         robot_reset="park",

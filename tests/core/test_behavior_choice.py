@@ -4,6 +4,7 @@ the example plug-in ``distracted`` among them)."""
 
 from __future__ import annotations
 
+import dataclasses
 import re
 from pathlib import Path
 from typing import Any
@@ -19,6 +20,7 @@ from pedsimkit.core.scenarios import make_scene
 from pedsimkit.core.world import World
 from pedsimkit.envs.config import EnvConfig, EnvGroup
 from pedsimkit.errors import ConfigError, ScenarioError
+from pedsimkit.eval.runner import evaluate, resolve_policy, resolve_scenario
 from pedsimkit.policies.config import load_train_config
 
 PARSED: list[tuple[str, Any, dict[str, dict[str, Any]]]] = [
@@ -181,3 +183,17 @@ def test_training_config_parameters_of_unused_strategies_are_validated(tmp_path:
 
 def test_env_config_check_strategies_accepts_presets() -> None:
     EnvConfig(groups=[EnvGroup(scenario="random", behavior={"sfm@eth-ucy": 1.0})]).check_strategies()
+
+
+def test_evaluation_scenarios_carry_strategy_parameters() -> None:
+    option = parse_behavior_option("orca(time_horizon=3.5):0.5,sfm(social_factor=2.5):0.5")
+    chosen = dataclasses.replace(resolve_scenario("random-orca", option.choice), behavior_params=option.params)
+    seen: dict[str, float] = {}
+
+    def look(env: Any, observation: Any, commands: Any, info: Any) -> None:
+        behaviors = env.world.behaviors
+        seen.update(orca=behaviors["orca"].params.time_horizon, sfm=behaviors["sfm"].params.social_factor)
+
+    records = evaluate(resolve_policy("straight"), chosen, episodes=2, batch=2, max_steps=5, on_step=look)
+    assert len(records) == 2
+    assert seen == {"orca": 3.5, "sfm": 2.5}
