@@ -25,6 +25,8 @@ def train(
     rrd: Path | None = typer.Option(None, help="rerun recording of the training curves and evaluation episodes"),
 ) -> None:
     """Train a map-based PPO policy (progress bar, TensorBoard, atomic checkpoints, --resume)."""
+    # torch, rsl-rl and the evaluator load only for the command that needs them (`pedsimkit --help` stays fast).
+    from pedsimkit.eval.training_monitor import open_training_monitor
     from pedsimkit.policies.config import load_train_config
     from pedsimkit.policies.distributed import process_ranks
     from pedsimkit.policies.trainer import train as run_training
@@ -47,7 +49,7 @@ def train(
         raise ConfigError(f"--run-dir: {target} exists and is not a directory")
     if rrd is not None:
         check_output_file(rrd, "--rrd")
-    result = run_training(cfg, target, resume=resume, show_progress=not quiet)
+    result = run_training(cfg, target, resume=resume, show_progress=not quiet, monitor=open_training_monitor)
     if not process_ranks().is_main:
         return  # under torchrun only rank 0 reports
     typer.echo(
@@ -86,6 +88,7 @@ def export(
     samples: int = typer.Option(256, min=1, help="observations used to check the exports against torch"),
 ) -> None:
     """Write ONNX and TorchScript versions of a policy, checked to give the torch policy's actions."""
+    # torch and onnx load only for this command
     from pedsimkit.policies.export import export_policy
 
     target = out_dir or checkpoint.parent
@@ -105,6 +108,7 @@ def curves(
     out: Path | None = typer.Option(None, help="PNG to write (default: RUN_DIR/training_curves.png)"),
 ) -> None:
     """Plot a run's training curves (mean episode return, success rate) to a PNG."""
+    # matplotlib loads only for this command
     from pedsimkit.policies.curves import plot_training_curves
 
     path = plot_training_curves(run_dir, out or run_dir / "training_curves.png")

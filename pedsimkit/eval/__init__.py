@@ -2,6 +2,7 @@
 
 from pedsimkit.eval.metrics import EpisodeRecord, MetricSummary, summarize
 from pedsimkit.eval.runner import EVAL_SCENARIOS, EvalScenario, evaluate, resolve_policy, resolve_scenario
+from pedsimkit.eval.training_monitor import open_training_monitor
 
 __all__ = [
     "EVAL_SCENARIOS",
@@ -9,6 +10,7 @@ __all__ = [
     "EvalScenario",
     "MetricSummary",
     "evaluate",
+    "open_training_monitor",
     "resolve_policy",
     "resolve_scenario",
     "summarize",

@@ -82,97 +82,92 @@ def _ci(summary: MetricSummary, name: str, digits: int = 3) -> str:
     return f"{mean:.{digits}f} [{low:.{digits}f}, {high:.{digits}f}]"
 
 
+TABLE2_HEADER = [
+    "Environment",
+    "Method",
+    "success (ours)",
+    "success (paper)",
+    "extra time s (ours)",
+    "extra time s (paper)",
+    "∇ω rad/s (ours)",
+    "∇ω rad/s (paper)",
+    "episodes",
+]
+"""Table 2's Markdown columns: each metric ours (mean [95 % interval]) beside the paper's."""
+
+TABLE2_CSV_HEADER = [
+    "environment",
+    "method",
+    "success",
+    "success_low",
+    "success_high",
+    "paper_success",
+    "extra_time",
+    "extra_time_low",
+    "extra_time_high",
+    "paper_extra_time",
+    "angular_velocity_change",
+    "paper_angular_velocity_change",
+    "episodes",
+]
+"""Table 2's CSV columns: our means with interval bounds, the paper's value, the episode count."""
+
+PaperCell = tuple[float | None, float | None, float | None]
+
+
+def _table2_markdown_row(label: str, method: str, ours: MetricSummary | None, paper: PaperCell) -> str:
+    """One Markdown row: ours with intervals ("-" where we have no result) beside the paper's."""
+    cells = [
+        label,
+        method,
+        _ci(ours, "success_rate") if ours else "-",
+        _fmt(paper[0]),
+        _ci(ours, "extra_time", 2) if ours else "-",
+        _fmt(paper[1], 2),
+        _ci(ours, "angular_velocity_change", 2) if ours else "-",
+        _fmt(paper[2], 2),
+        str(ours.episodes) if ours else "0",
+    ]
+    return "| " + " | ".join(cells) + " |"
+
+
+def _table2_csv_row(label: str, method: str, ours: MetricSummary | None, paper: PaperCell) -> list[object]:
+    """One CSV row (:data:`TABLE2_CSV_HEADER`); empty cells where a value is missing."""
+    paper_cells = ["" if value is None else value for value in paper]
+    if ours is None:
+        return [label, method, "", "", "", paper_cells[0], "", "", "", paper_cells[1], "", paper_cells[2], 0]
+    success, extra_time = ours.values["success_rate"], ours.values["extra_time"]
+    angular_mean = ours.values["angular_velocity_change"][0]
+    return [
+        label,
+        method,
+        *(f"{x:.4f}" for x in success),
+        paper_cells[0],
+        *(f"{x:.4f}" for x in extra_time),
+        paper_cells[1],
+        f"{angular_mean:.4f}",
+        paper_cells[2],
+        ours.episodes,
+    ]
+
+
 def table2(results: Mapping[tuple[str, str], MetricSummary]) -> tuple[str, str]:
     """Table 2 as (markdown, csv): ours (with 95 % intervals) beside the paper's for each cell.
 
-    ``results[(scenario, method)]`` holds our summary; missing methods show "-" in our columns.
+    ``results[(scenario, method)]`` holds our summary; the paper's methods always get a row ("-"
+    in our columns when missing), :data:`EXTRA_METHODS` only when there is a result.
     """
-    header = [
-        "Environment",
-        "Method",
-        "success (ours)",
-        "success (paper)",
-        "extra time s (ours)",
-        "extra time s (paper)",
-        "∇ω rad/s (ours)",
-        "∇ω rad/s (paper)",
-        "episodes",
-    ]
-    md = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    md = ["| " + " | ".join(TABLE2_HEADER) + " |", "|" + "---|" * len(TABLE2_HEADER)]
     buffer = io.StringIO()
     writer = csv.writer(buffer)
-    writer.writerow(
-        [
-            "environment",
-            "method",
-            "success",
-            "success_low",
-            "success_high",
-            "paper_success",
-            "extra_time",
-            "extra_time_low",
-            "extra_time_high",
-            "paper_extra_time",
-            "angular_velocity_change",
-            "paper_angular_velocity_change",
-            "episodes",
-        ]
-    )
+    writer.writerow(TABLE2_CSV_HEADER)
     extra = [m for m in EXTRA_METHODS if any((scenario, m) in results for _, scenario in TABLE2_ROWS)]
     for label, scenario in TABLE2_ROWS:
         for method in METHODS + extra:
             paper = PAPER_TABLE2.get((scenario, method), (None, None, None))
             ours = results.get((scenario, method))
-            md.append(
-                "| "
-                + " | ".join(
-                    [
-                        label,
-                        method,
-                        _ci(ours, "success_rate") if ours else "-",
-                        _fmt(paper[0]),
-                        _ci(ours, "extra_time", 2) if ours else "-",
-                        _fmt(paper[1], 2),
-                        _ci(ours, "angular_velocity_change", 2) if ours else "-",
-                        _fmt(paper[2], 2),
-                        str(ours.episodes) if ours else "0",
-                    ]
-                )
-                + " |"
-            )
-            if ours:
-                s, t, w = ours.values["success_rate"], ours.values["extra_time"], ours.values["angular_velocity_change"]
-                writer.writerow(
-                    [
-                        label,
-                        method,
-                        *(f"{x:.4f}" for x in s),
-                        "" if paper[0] is None else paper[0],
-                        *(f"{x:.4f}" for x in t),
-                        "" if paper[1] is None else paper[1],
-                        f"{w[0]:.4f}",
-                        "" if paper[2] is None else paper[2],
-                        ours.episodes,
-                    ]
-                )
-            else:
-                writer.writerow(
-                    [
-                        label,
-                        method,
-                        "",
-                        "",
-                        "",
-                        "" if paper[0] is None else paper[0],
-                        "",
-                        "",
-                        "",
-                        "" if paper[1] is None else paper[1],
-                        "",
-                        "" if paper[2] is None else paper[2],
-                        0,
-                    ]
-                )
+            md.append(_table2_markdown_row(label, method, ours, paper))
+            writer.writerow(_table2_csv_row(label, method, ours, paper))
     return "\n".join(md) + "\n", buffer.getvalue()
 
 
@@ -194,10 +189,11 @@ def fig5_chart(success: Mapping[str, Mapping[str, float]], path: str | Path, tit
     Args:
         success: ``{policy label: {scenario name: success rate}}``.
     """
+    # matplotlib loads only when Fig. 5 is drawn
     import matplotlib
 
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    import matplotlib.pyplot as plt  # after use("Agg"): no display is opened
 
     labels = [label for label, _ in FIG5_SCENARIOS]
     policies = list(success)

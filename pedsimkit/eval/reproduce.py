@@ -12,6 +12,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from pedsimkit._atomic import atomic_write_text
 from pedsimkit.eval.metrics import EpisodeRecord, MetricSummary, summarize
 from pedsimkit.eval.report import (
     FIG5_SCENARIOS,
@@ -23,6 +24,9 @@ from pedsimkit.eval.report import (
     write_jsonl,
 )
 from pedsimkit.eval.runner import EVAL_SCENARIOS, evaluate, resolve_policy
+from pedsimkit.eval.training_monitor import open_training_monitor
+from pedsimkit.policies.config import load_train_config
+from pedsimkit.policies.trainer import train
 
 __all__ = ["SHIPPED_POLICY", "VARIANT_CONFIGS", "ReproduceResult", "demo", "find_policy", "reproduce"]
 
@@ -101,11 +105,9 @@ def reproduce(
     for method, config_name in VARIANT_CONFIGS.items():
         path = find_policy(method, runs_dir)
         if path is None and train_missing:
-            from pedsimkit.policies.config import load_train_config
-            from pedsimkit.policies.trainer import train
-
             log(f"training {method} with {configs_dir / (config_name + '.yaml')}")
-            trained = train(load_train_config(configs_dir / f"{config_name}.yaml"), runs_dir / config_name)
+            config = load_train_config(configs_dir / f"{config_name}.yaml")
+            trained = train(config, runs_dir / config_name, monitor=open_training_monitor)
             path = trained.policy_path
         if path is None:
             result.missing.append(method)
@@ -121,8 +123,6 @@ def reproduce(
             _run(result, method, result.policies[method], scenario, episodes, seed, log)
     out_dir.mkdir(parents=True, exist_ok=True)
     md, csv_text = table2(result.results)
-    from pedsimkit._atomic import atomic_write_text
-
     atomic_write_text(out_dir / "table2.md", md)
     atomic_write_text(out_dir / "table2.csv", csv_text)
     success = scenario_success(result.results, fig5_methods)
@@ -178,8 +178,6 @@ def demo(
             _run(result, method, ref, scenario, episodes, seed, log)
     out_dir.mkdir(parents=True, exist_ok=True)
     md, csv_text = table2(result.results)
-    from pedsimkit._atomic import atomic_write_text
-
     atomic_write_text(out_dir / "table2.md", md)
     atomic_write_text(out_dir / "table2.csv", csv_text)
     write_jsonl(result.records, out_dir / "episodes.jsonl")

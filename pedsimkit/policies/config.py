@@ -20,7 +20,15 @@ from pedsimkit.errors import ConfigError
 from pedsimkit.policies.network import NetworkConfig
 from pedsimkit.policies.pretrain import PretrainConfig
 
-__all__ = ["VARIANTS", "AlgorithmConfig", "PolicyConfig", "RunnerConfig", "TrainConfig", "load_train_config"]
+__all__ = [
+    "VARIANTS",
+    "AlgorithmConfig",
+    "PolicyConfig",
+    "RunnerConfig",
+    "TrainConfig",
+    "build_rsl_config",
+    "load_train_config",
+]
 
 VARIANTS: dict[str, dict[str, Any]] = {
     "psd": {"action": "discrete", "groups": ["sensor_map", "ped_map", "goal"]},
@@ -226,6 +234,65 @@ def load_train_config(path: str | Path, overrides: dict[str, Any] | None = None)
             node = node[part]
         node[leaf] = value
     try:
-        return TrainConfig.model_validate(data)
+        config = TrainConfig.model_validate(data)
     except ValidationError as exc:
         raise ConfigError(f"{path}: {format_validation_error(exc)}") from None
+    config.env.check_strategies(f"{path}: env")  # strategy names and parameters, against the installed plug-ins
+    return config
+
+
+def build_rsl_config(config: TrainConfig, num_agents: int) -> dict[str, Any]:
+    """The rsl-rl runner dict, built here and nowhere else (STYLE: config at the boundary)."""
+    algo = config.algorithm
+    policy = config.policy
+    groups = config.observation_groups
+    if policy.variant in ("psd", "sd"):
+        distribution: dict[str, Any] = {
+            "class_name": "pedsimkit.policies.rsl:CategoricalDistribution",
+            "num_categories": 28,
+        }
+    else:
+        distribution = {"class_name": "GaussianDistribution", "init_std": policy.init_std, "std_type": "log"}
+    model = {
+        "class_name": "pedsimkit.policies.rsl:MapNavModel",
+        "network": policy.network.model_dump(mode="json"),
+        "activation": policy.network.activation,
+        "obs_normalization": policy.goal_normalization,
+    }
+    critic: dict[str, Any] = dict(model)
+    if policy.critic == "privileged":
+        # An MLP over the normalised crowd-state vector: no conv trunk, a fraction of the update cost.
+        critic = {
+            "class_name": "rsl_rl.models:MLPModel",
+            "hidden_dims": list(policy.critic_hidden_dims),
+            "activation": "elu",
+            "obs_normalization": True,
+        }
+    algorithm: dict[str, Any] = {
+        "class_name": "pedsimkit.policies.rsl:SplitLRPPO" if algo.critic_learning_rate is not None else "PPO",
+        "learning_rate": algo.learning_rate,
+        "gamma": algo.gamma,
+        "lam": algo.lam,
+        "clip_param": algo.clip_param,
+        "num_learning_epochs": algo.num_learning_epochs,
+        "num_mini_batches": algo.num_mini_batches,
+        "entropy_coef": algo.entropy_coef,
+        "value_loss_coef": algo.value_loss_coef,
+        "max_grad_norm": algo.max_grad_norm,
+        "use_clipped_value_loss": algo.use_clipped_value_loss,
+        "schedule": algo.schedule,
+        "desired_kl": algo.desired_kl,
+    }
+    if algo.critic_learning_rate is not None:
+        algorithm["critic_learning_rate"] = algo.critic_learning_rate
+    return {
+        "num_steps_per_env": config.num_steps_per_env(num_agents),
+        "save_interval": config.runner.save_interval,
+        "obs_groups": {"actor": groups, "critic": config.critic_groups},
+        "algorithm": algorithm,
+        "actor": {**model, "distribution_cfg": distribution},
+        "critic": critic,
+        "logger": "tensorboard",
+        "check_for_nan": True,
+        "store_code_state": config.logging.git_diff,  # rsl-rl's git/<repo>.diff: opt-in (NavRunner)
+    }

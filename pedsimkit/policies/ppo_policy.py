@@ -22,9 +22,8 @@ from torch import nn
 from pedsimkit._atomic import atomic_write
 from pedsimkit.envs.actions import DISCRETE_ACTIONS
 from pedsimkit.errors import ConfigError, DataError
-from pedsimkit.policies.config import TrainConfig
+from pedsimkit.policies.config import TrainConfig, build_rsl_config
 from pedsimkit.policies.rsl import MapNavModel, load_checkpoint_dict, load_network_state, resolve_class
-from pedsimkit.policies.trainer import build_rsl_config
 
 __all__ = ["ExportedPolicy", "LoadedPolicy", "load_policy", "write_policy_file"]
 

@@ -35,10 +35,12 @@ from rsl_rl.utils import check_nan, resolve_class
 from tensordict import TensorDict
 from torch import nn
 from torch.distributions import Categorical
+from tqdm import tqdm
 
 from pedsimkit._atomic import atomic_write
 from pedsimkit._inputs import check_input_file
 from pedsimkit.errors import DataError
+from pedsimkit.policies.distributed import init_process_group, process_ranks
 from pedsimkit.policies.network import MapEncoder, NetworkConfig
 
 __all__ = [
@@ -305,8 +307,6 @@ class NavRunner(OnPolicyRunner):
         backend-agnostic, so only the process group and the device check differ here. The ranks come
         from :func:`pedsimkit.policies.distributed.process_ranks` (validated environment variables).
         """
-        from pedsimkit.policies.distributed import init_process_group, process_ranks
-
         ranks = process_ranks()
         self.gpu_world_size = ranks.world_size
         self.is_distributed = ranks.world_size > 1
@@ -371,91 +371,136 @@ class NavRunner(OnPolicyRunner):
         """rsl-rl's learn loop up to ``total_iterations``, with checkpoints ``model_<it>.pt`` every
         ``save_interval`` iterations and after the last.
 
+        rsl-rl 5.5's ``OnPolicyRunner.learn`` is one loop without hooks, so this loop is written out
+        from the same calls (``alg.act``, ``env.step``, ``check_nan``, ``alg.process_env_step``,
+        ``alg.compute_returns``, ``alg.update``, ``logger.log``); what differs: iterations are
+        absolute (a resumed run ends where an uninterrupted one would), collection and learning
+        run on their own torch thread counts, checkpoints go to ``checkpoint_dir`` whether or not
+        TensorBoard is on, episodes' success and unscaled return are tracked, and a progress bar
+        and callbacks run.
+
         The first ``critic_only_iterations`` iterations update the critic only (the actor's
         learning rate is 0): after demonstration pretraining the critic must learn the student's
         own returns before its advantages may move the actor.
 
-        A resumed runner (:meth:`load`) continues at the iteration after its checkpoint, so a run
-        killed and resumed ends at the same total as one that never stopped.
-
         ``on_iteration(it, stats)`` runs on rank 0 only (logging); ``on_update(runner, it)`` runs on
         every rank right after each update (e.g. to compare the ranks' parameters).
         """
-        from tqdm import tqdm
+        obs = self._start_learning()
+        start_it = self.next_iteration
+        is_main = not self.is_distributed or self.gpu_global_rank == 0
+        bar = tqdm(range(start_it, total_iterations), desc="train", unit="it", disable=not (show_progress and is_main))
+        episodes = _EpisodeLog()
+        default_threads = torch.get_num_threads()
+        for it in bar:
+            started = time.time()
+            torch.set_num_threads(rollout_threads or default_threads)
+            with torch.inference_mode():
+                obs = self._collect_rollout(obs, episodes)
+                collect_time = time.time() - started
+                started = time.time()
+                self.alg.compute_returns(obs)  # GAE advantages and returns over the rollout
+            torch.set_num_threads(learn_threads or default_threads)
+            loss_dict = self._update(freeze_actor=it < critic_only_iterations)
+            learn_time = time.time() - started
+            self.current_learning_iteration, self.next_iteration = it, it + 1
+            stats = episodes.stats(collect_time, learn_time)
+            self._log_iteration(it, start_it, total_iterations, collect_time, learn_time, loss_dict)
+            bar.set_postfix(reward=f"{stats['reward']:.1f}", success=f"{stats['success']:.2f}")
+            if on_update is not None:
+                on_update(self, it)
+            if on_iteration is not None and is_main:
+                on_iteration(it, stats)
+            if is_main and (it % save_interval == 0 or it == total_iterations - 1):
+                self.save(str(checkpoint_dir / f"model_{it}.pt"))
+        torch.set_num_threads(default_threads)
+        if self.logger.writer is not None:
+            self.logger.stop_logging_writer()
 
-        obs = self.env.get_observations().to(self.device)
+    def _start_learning(self) -> TensorDict:
+        """Train mode, the ranks' parameters in step, the TensorBoard writer open; the first observation."""
+        obs: TensorDict = self.env.get_observations().to(self.device)
         self.alg.train_mode()
         if self.is_distributed:
             self.alg.broadcast_parameters()
         with contextlib.redirect_stdout(io.StringIO()):
             self.logger.init_logging_writer()
-        start_it, total_it = self.next_iteration, total_iterations
-        is_main = not self.is_distributed or self.gpu_global_rank == 0
-        bar = tqdm(range(start_it, total_it), desc="train", unit="it", disable=not (show_progress and is_main))
-        successes: list[float] = []
-        # Mean return of the last 100 episodes in the environment's units (rsl-rl's own buffer holds
-        # the scaled rewards the learner saw).
-        returns: collections.deque[float] = collections.deque(maxlen=100)
-        default_threads = torch.get_num_threads()
-        for it in bar:
-            start = time.time()
-            successes.clear()
-            torch.set_num_threads(rollout_threads or default_threads)
-            with torch.inference_mode():
-                for _ in range(self.cfg["num_steps_per_env"]):
-                    actions = self.alg.act(obs)
-                    obs, rewards, dones, extras = self.env.step(actions.to(self.env.device))
-                    if self.cfg.get("check_for_nan", True):
-                        check_nan(obs, rewards, dones)
-                    obs, rewards, dones = obs.to(self.device), rewards.to(self.device), dones.to(self.device)
-                    self.alg.process_env_step(obs, rewards, dones, extras)
-                    self.logger.process_env_step(rewards, dones, extras, None)
-                    log = extras.get("log", {})
-                    if "/nav/success_rate" in log:
-                        successes.extend(log["/nav/success_rate"].tolist())
-                        returns.extend(log["/nav/episode_return"].tolist())
-                collect_time = time.time() - start
-                start = time.time()
-                self.alg.compute_returns(obs)
-            torch.set_num_threads(learn_threads or default_threads)
-            # One parameter group (plain PPO, no critic_learning_rate) cannot freeze the actor alone.
-            actor_frozen = it < critic_only_iterations and len(self.alg.optimizer.param_groups) > 1
-            if actor_frozen:
-                self._set_actor_lr(0.0)
-            loss_dict = self.alg.update()
-            if actor_frozen:
-                self._set_actor_lr(self.alg.learning_rate)
-            learn_time = time.time() - start
-            self.current_learning_iteration = it
-            self.next_iteration = it + 1
-            mean_reward = statistics.mean(returns) if returns else float("nan")
-            success = sum(successes) / len(successes) if successes else float("nan")
-            with contextlib.redirect_stdout(io.StringIO()):
-                self.logger.log(
-                    it=it,
-                    start_it=start_it,
-                    total_it=total_it,
-                    collect_time=collect_time,
-                    learn_time=learn_time,
-                    loss_dict=loss_dict,
-                    learning_rate=self.alg.learning_rate,
-                    action_std=self.alg.get_policy().output_std,
-                    rnd_weight=None,
-                )
-            stats = {
-                "reward": mean_reward,
-                "success": success,
-                "collect_s": collect_time,
-                "learn_s": learn_time,
-                "episodes": float(len(successes)),
-            }
-            bar.set_postfix(reward=f"{mean_reward:.1f}", success=f"{success:.2f}")
-            if on_update is not None:
-                on_update(self, it)
-            if on_iteration is not None and is_main:
-                on_iteration(it, stats)
-            if is_main and (it % save_interval == 0 or it == total_it - 1):
-                self.save(str(checkpoint_dir / f"model_{it}.pt"))
-        torch.set_num_threads(default_threads)
-        if self.logger.writer is not None:
-            self.logger.stop_logging_writer()
+        return obs
+
+    def _collect_rollout(self, obs: TensorDict, episodes: _EpisodeLog) -> TensorDict:
+        """``num_steps_per_env`` steps of every environment into the algorithm's storage; the last observation."""
+        episodes.new_iteration()
+        for _ in range(self.cfg["num_steps_per_env"]):
+            actions = self.alg.act(obs)
+            obs, rewards, dones, extras = self.env.step(actions.to(self.env.device))
+            if self.cfg.get("check_for_nan", True):
+                check_nan(obs, rewards, dones)
+            obs, rewards, dones = obs.to(self.device), rewards.to(self.device), dones.to(self.device)
+            self.alg.process_env_step(obs, rewards, dones, extras)
+            self.logger.process_env_step(rewards, dones, extras, None)
+            episodes.add(extras.get("log", {}))
+        return obs
+
+    def _update(self, freeze_actor: bool) -> dict[str, float]:
+        """One PPO update; with ``freeze_actor`` the actor's learning rate is 0 for it (critic only)."""
+        # One parameter group (plain PPO, no critic_learning_rate) cannot freeze the actor alone.
+        frozen = freeze_actor and len(self.alg.optimizer.param_groups) > 1
+        if frozen:
+            self._set_actor_lr(0.0)
+        loss_dict: dict[str, float] = self.alg.update()
+        if frozen:
+            self._set_actor_lr(self.alg.learning_rate)
+        return loss_dict
+
+    def _log_iteration(
+        self,
+        it: int,
+        start_it: int,
+        total_it: int,
+        collect_time: float,
+        learn_time: float,
+        loss_dict: dict[str, float],
+    ) -> None:
+        """rsl-rl's TensorBoard scalars of one iteration (its console summary is kept out of the terminal)."""
+        with contextlib.redirect_stdout(io.StringIO()):
+            self.logger.log(
+                it=it,
+                start_it=start_it,
+                total_it=total_it,
+                collect_time=collect_time,
+                learn_time=learn_time,
+                loss_dict=loss_dict,
+                learning_rate=self.alg.learning_rate,
+                action_std=self.alg.get_policy().output_std,
+                rnd_weight=None,
+            )
+
+
+class _EpisodeLog:
+    """Finished episodes as the env reports them in ``extras["log"]`` (``/nav/success_rate``, ``/nav/episode_return``).
+
+    ``successes`` are this iteration's; ``returns`` the last 100 episodes' returns in the environment's
+    units (rsl-rl's own buffer holds the scaled rewards the learner saw).
+    """
+
+    def __init__(self) -> None:
+        self.successes: list[float] = []
+        self.returns: collections.deque[float] = collections.deque(maxlen=100)
+
+    def new_iteration(self) -> None:
+        self.successes.clear()
+
+    def add(self, log: dict[str, torch.Tensor]) -> None:
+        if "/nav/success_rate" in log:
+            self.successes.extend(log["/nav/success_rate"].tolist())
+            self.returns.extend(log["/nav/episode_return"].tolist())
+
+    def stats(self, collect_time: float, learn_time: float) -> dict[str, float]:
+        """``reward`` (mean return, last 100 episodes), ``success`` (this iteration), timings, ``episodes``."""
+        return {
+            "reward": statistics.mean(self.returns) if self.returns else float("nan"),
+            "success": sum(self.successes) / len(self.successes) if self.successes else float("nan"),
+            "collect_s": collect_time,
+            "learn_s": learn_time,
+            "episodes": float(len(self.successes)),
+        }

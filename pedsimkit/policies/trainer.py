@@ -7,6 +7,12 @@ A run directory holds::
     policy.pt            the final actor only (small; what `evaluate` and `export` need)
     metrics.csv          one row per iteration: reward, success rate, timings
     tensorboard/         rsl-rl's TensorBoard events
+
+:func:`train` reads top to bottom as the run: check the inputs, write the config, build the
+environments and the runner, choose the starting weights, open the metrics, learn, write the policy.
+What watches a run besides ``metrics.csv`` (a rerun recording, evaluation episodes) is a
+:class:`TrainingMonitor` handed in by the caller (``pedsimkit train`` passes
+:func:`pedsimkit.eval.open_training_monitor`), so this package never imports the evaluator.
 """
 
 from __future__ import annotations
@@ -15,20 +21,24 @@ import csv
 import math
 import re
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Protocol
 
 import torch
 import yaml
+from tqdm import tqdm
 
 from pedsimkit._atomic import atomic_write_text
 from pedsimkit._inputs import MAX_CONFIG_BYTES, MAX_METRICS_BYTES, load_yaml_file, read_input_text
 from pedsimkit._runlock import run_directory_locked
-from pedsimkit.envs.config import DEFAULT_SENSORS
-from pedsimkit.errors import ConfigError, DataError
-from pedsimkit.policies.config import TrainConfig
+from pedsimkit.core.plugins import get_registry
+from pedsimkit.envs.batched import CrowdNavVecEnv
+from pedsimkit.envs.config import DEFAULT_SENSORS, EnvConfig
+from pedsimkit.envs.rsl_vecenv import RslRlNavEnv
+from pedsimkit.errors import ConfigError, DataError, PluginError
+from pedsimkit.policies.config import TrainConfig, build_rsl_config
 from pedsimkit.policies.distributed import (
     Ranks,
     barrier,
@@ -39,12 +49,53 @@ from pedsimkit.policies.distributed import (
     rank_device,
     share_of,
 )
+from pedsimkit.policies.ppo_policy import write_policy_file
+from pedsimkit.policies.pretrain import (
+    Demonstrations,
+    collect_demonstrations,
+    greedy_student,
+    merge_demonstrations,
+    pretrain,
+    require_unicycle,
+    truncate_demonstrations,
+)
+from pedsimkit.policies.rsl import NavRunner, load_checkpoint_dict
 
-__all__ = ["TrainResult", "build_rsl_config", "latest_checkpoint", "train"]
+__all__ = [
+    "MonitorFactory",
+    "TrainResult",
+    "TrainingMonitor",
+    "build_rsl_config",
+    "latest_checkpoint",
+    "train",
+]
 
 CHECKPOINT_PATTERN = re.compile(r"^model_(\d+)\.pt$")
 PRIVILEGED_SENSOR = "crowd-state"
 """The sensor whose ``crowd_state`` vector a privileged critic reads."""
+
+METRICS_HEADER = "iteration,mean_reward,success_rate,episodes,collect_s,learn_s,wall_s\n"
+
+
+class TrainingMonitor(Protocol):
+    """Watches a run on rank 0, after every PPO iteration (e.g. a rerun recording with evaluation episodes).
+
+    ``stats`` holds ``reward`` (mean return of the last 100 episodes), ``success`` (success rate of
+    this iteration's episodes), ``episodes``, ``collect_s`` and ``learn_s``. ``checkpoint()`` writes
+    (once) and returns ``checkpoints/model_<iteration>.pt`` of the current networks, for a monitor
+    that evaluates the policy.
+    """
+
+    def on_iteration(self, iteration: int, stats: Mapping[str, float], checkpoint: Callable[[], Path]) -> None:
+        """Called on rank 0 after each iteration, before its ``metrics.csv`` row is written."""
+
+    def close(self) -> None:
+        """Called once when learning ends (also after an error)."""
+
+
+MonitorFactory = Callable[[TrainConfig, bool], TrainingMonitor | None]
+"""``factory(config, resume)``: the monitor of a run (None: nothing to watch); opened on rank 0
+once the config is checked and the run directory is written, so a refused run leaves no recording."""
 
 
 def env_config_for(config: TrainConfig) -> Any:
@@ -65,10 +116,6 @@ def _expert_policy(config: TrainConfig) -> Any:
     Raises:
         ConfigError: unknown expert, bad ``expert_params``, or not a unicycle policy (names the field).
     """
-    from pedsimkit.core.plugins import get_registry
-    from pedsimkit.errors import PluginError
-    from pedsimkit.policies.pretrain import require_unicycle
-
     name = config.pretrain.expert
     if name is None:
         return None
@@ -80,55 +127,61 @@ def _expert_policy(config: TrainConfig) -> Any:
     return expert
 
 
+def _labelled_demonstrations(
+    config: TrainConfig,
+    env_config: EnvConfig,
+    expert: Any,
+    transitions: int,
+    student: Callable[[dict[str, Any]], Any] | None = None,
+) -> Demonstrations:
+    """About ``transitions`` robot steps on ``env_config``'s scenes labelled by ``expert`` (driven by
+    ``student`` in DAgger rounds). With ``split`` the ranks share them out; every rank keeps the same
+    number, so their cloning steps (and gradient all-reduces) pair up."""
+    split = process_ranks().world_size if config.runner.rank_environments == "split" else 1
+    demos = collect_demonstrations(
+        CrowdNavVecEnv(env_config),
+        expert,
+        config.training_groups,
+        math.ceil(transitions / split),
+        config.policy.variant in ("psd", "sd"),
+        config.algorithm.gamma,
+        config.algorithm.reward_scale,
+        student=student,
+    )
+    return truncate_demonstrations(demos, global_min(len(demos.returns)))
+
+
+def _pretrain_rows(round_index: int, epochs: list[dict[str, float]], success: float) -> list[str]:
+    """``pretrain.csv`` rows of one cloning round (one per epoch)."""
+    return [
+        f"{round_index},{int(e['epoch'])},{e['actor_loss']:.5f},{e['accuracy']:.4f},{e['critic_loss']:.5f},"
+        f"{success:.4f}"
+        for e in epochs
+    ]
+
+
 def _pretrain_from_expert(
     config: TrainConfig, expert: Any, runner: Any, env_config: Any, run_dir: Path | None, show_progress: bool
 ) -> None:
-    """Behaviour cloning before PPO (:mod:`pedsimkit.policies.pretrain`); writes ``pretrain.csv``
-    and ``pretrained.pt`` (the cloned networks, a checkpoint ``evaluate`` reads) into the run directory."""
-    from pedsimkit.envs.batched import CrowdNavVecEnv
-    from pedsimkit.policies.pretrain import (
-        collect_demonstrations,
-        greedy_student,
-        merge_demonstrations,
-        pretrain,
-        truncate_demonstrations,
-    )
-
+    """Behaviour cloning before PPO (:mod:`pedsimkit.policies.pretrain`), then ``dagger_rounds`` DAgger
+    rounds on new scenes driven by the greedy student; writes ``pretrain.csv`` and ``pretrained.pt``
+    (the cloned networks, a checkpoint ``evaluate`` reads) into the run directory."""
     settings = config.pretrain
     demo_config = env_config.model_copy(deep=True)
     demo_config.seed = env_config.seed + settings.seed_offset
     discrete = config.policy.variant in ("psd", "sd")
-    ranks = process_ranks()
-    # split: the ranks share the demonstrations out; every rank keeps the same number, so their
-    # cloning steps (and gradient all-reduces) pair up.
-    split = ranks.world_size if config.runner.rank_environments == "split" else 1
     started = time.time()
-    demos = collect_demonstrations(
-        CrowdNavVecEnv(demo_config),
-        expert,
-        config.training_groups,
-        math.ceil(settings.transitions / split),
-        discrete,
-        config.algorithm.gamma,
-        config.algorithm.reward_scale,
-    )
-    demos = truncate_demonstrations(demos, global_min(len(demos.returns)))
+    demos = _labelled_demonstrations(config, demo_config, expert, settings.transitions)
     collect_s = time.time() - started
     generator = torch.Generator().manual_seed(demo_config.seed)
     device = torch.device(runner.device)
     actor, critic = runner.alg.actor, runner.alg.critic
     label = "clone" if show_progress and config.logging.progress_bar and run_dir is not None else None
     result = pretrain(actor, critic, demos, settings, discrete, device, generator, progress=label)
-    rows = ["round,epoch,actor_loss,accuracy,critic_loss,demo_success_rate"]
-
-    def add_rows(round_index: int, epochs: list[dict[str, float]], success: float) -> None:
-        rows.extend(
-            f"{round_index},{int(e['epoch'])},{e['actor_loss']:.5f},{e['accuracy']:.4f},{e['critic_loss']:.5f},"
-            f"{success:.4f}"
-            for e in epochs
-        )
-
-    add_rows(0, result.epochs, demos.success_rate)
+    rows = [
+        "round,epoch,actor_loss,accuracy,critic_loss,demo_success_rate",
+        *_pretrain_rows(0, result.epochs, demos.success_rate),
+    ]
     expert_success = demos.success_rate
     student_success = math.nan
     for round_index in range(1, settings.dagger_rounds + 1):
@@ -136,17 +189,7 @@ def _pretrain_from_expert(
         round_config = demo_config.model_copy(deep=True)
         round_config.seed = demo_config.seed + round_index  # new scenes every round
         student = greedy_student(actor, config.observation_groups, device, discrete)
-        fresh = collect_demonstrations(
-            CrowdNavVecEnv(round_config),
-            expert,
-            config.training_groups,
-            math.ceil(settings.dagger_transitions / split),
-            discrete,
-            config.algorithm.gamma,
-            config.algorithm.reward_scale,
-            student=student,
-        )
-        fresh = truncate_demonstrations(fresh, global_min(len(fresh.returns)))
+        fresh = _labelled_demonstrations(config, round_config, expert, settings.dagger_transitions, student)
         collect_s += time.time() - started
         student_success = fresh.success_rate
         seen = len(demos.returns)
@@ -165,7 +208,7 @@ def _pretrain_from_expert(
         )
         result.seconds += step.seconds
         result.epochs = step.epochs
-        add_rows(round_index, step.epochs, fresh.success_rate)
+        rows += _pretrain_rows(round_index, step.epochs, fresh.success_rate)
     if run_dir is None:
         return
     atomic_write_text(run_dir / "pretrain.csv", "\n".join(rows) + "\n")
@@ -178,66 +221,7 @@ def _pretrain_from_expert(
         f"critic loss {last['critic_loss']:.3f}"
     )
     if show_progress and config.logging.progress_bar:
-        from tqdm import tqdm
-
         tqdm.write(message)
-
-
-def build_rsl_config(config: TrainConfig, num_agents: int) -> dict[str, Any]:
-    """The rsl-rl runner dict, built here and nowhere else (STYLE: config at the boundary)."""
-    algo = config.algorithm
-    policy = config.policy
-    groups = config.observation_groups
-    if policy.variant in ("psd", "sd"):
-        distribution: dict[str, Any] = {
-            "class_name": "pedsimkit.policies.rsl:CategoricalDistribution",
-            "num_categories": 28,
-        }
-    else:
-        distribution = {"class_name": "GaussianDistribution", "init_std": policy.init_std, "std_type": "log"}
-    model = {
-        "class_name": "pedsimkit.policies.rsl:MapNavModel",
-        "network": policy.network.model_dump(mode="json"),
-        "activation": policy.network.activation,
-        "obs_normalization": policy.goal_normalization,
-    }
-    critic: dict[str, Any] = dict(model)
-    if policy.critic == "privileged":
-        # An MLP over the normalised crowd-state vector: no conv trunk, a fraction of the update cost.
-        critic = {
-            "class_name": "rsl_rl.models:MLPModel",
-            "hidden_dims": list(policy.critic_hidden_dims),
-            "activation": "elu",
-            "obs_normalization": True,
-        }
-    algorithm: dict[str, Any] = {
-        "class_name": "pedsimkit.policies.rsl:SplitLRPPO" if algo.critic_learning_rate is not None else "PPO",
-        "learning_rate": algo.learning_rate,
-        "gamma": algo.gamma,
-        "lam": algo.lam,
-        "clip_param": algo.clip_param,
-        "num_learning_epochs": algo.num_learning_epochs,
-        "num_mini_batches": algo.num_mini_batches,
-        "entropy_coef": algo.entropy_coef,
-        "value_loss_coef": algo.value_loss_coef,
-        "max_grad_norm": algo.max_grad_norm,
-        "use_clipped_value_loss": algo.use_clipped_value_loss,
-        "schedule": algo.schedule,
-        "desired_kl": algo.desired_kl,
-    }
-    if algo.critic_learning_rate is not None:
-        algorithm["critic_learning_rate"] = algo.critic_learning_rate
-    return {
-        "num_steps_per_env": config.num_steps_per_env(num_agents),
-        "save_interval": config.runner.save_interval,
-        "obs_groups": {"actor": groups, "critic": config.critic_groups},
-        "algorithm": algorithm,
-        "actor": {**model, "distribution_cfg": distribution},
-        "critic": critic,
-        "logger": "tensorboard",
-        "check_for_nan": True,
-        "store_code_state": config.logging.git_diff,  # rsl-rl's git/<repo>.diff: opt-in (NavRunner)
-    }
 
 
 def latest_checkpoint(checkpoint_dir: Path) -> Path | None:
@@ -264,43 +248,6 @@ class TrainResult:
     iterations: int
     final_success: float
     final_reward: float
-
-
-def _training_recorder(config: TrainConfig, resume: bool) -> Any:
-    """The rerun recorder of ``logging.rrd`` (a resumed run writes ``<name>.resumed-<n>.rrd`` beside it)."""
-    if not config.logging.rrd:
-        return None
-    from pedsimkit.viz import RecorderConfig, open_recorder
-
-    path = Path(config.logging.rrd)
-    if resume and path.exists():
-        n = 1
-        while (candidate := path.with_name(f"{path.stem}.resumed-{n}{path.suffix}")).exists():
-            n += 1
-        path = candidate
-    return open_recorder(path, RecorderConfig(envs=[0]), recording_id=f"train-{config.name}")
-
-
-def _record_episode(recorder: Any, runner: Any, iteration: int, checkpoint_dir: Path) -> None:
-    """One random-orca episode of the current policy, on the recording's ``iteration`` timeline."""
-    from pedsimkit.eval.runner import EVAL_SCENARIOS, evaluate
-    from pedsimkit.policies.ppo_plugin import PPOPolicy
-
-    checkpoint = checkpoint_dir / f"model_{iteration}.pt"
-    if not checkpoint.exists():
-        runner.save(str(checkpoint))
-    policy = PPOPolicy({"checkpoint": str(checkpoint)})
-    recorder.set_iteration(iteration)
-    recorder.begin_episode(f"evaluation episode after iteration {iteration}")
-    evaluate(
-        policy,
-        EVAL_SCENARIOS["random-orca"],
-        episodes=2,
-        seed=iteration,
-        batch=1,
-        on_step=lambda env, obs, commands, info: recorder.log_env_step(env, obs, None, info),
-    )
-    recorder.set_iteration(None)
 
 
 def _last_wall_clock(rows: str) -> float:
@@ -336,77 +283,58 @@ def rank_env_config(env_config: Any, mode: str, ranks: Ranks) -> Any:
     return env_config.model_copy(update={"groups": groups})
 
 
-@run_directory_locked(is_writer=lambda: process_ranks().rank == 0)  # a second writer is refused (_runlock.py)
-def train(
-    config: TrainConfig,
-    run_dir: str | Path,
-    resume: bool = False,
-    show_progress: bool = True,
-    on_update: Callable[[Any, int], None] | None = None,
-) -> TrainResult:
-    """Train (or resume) a run; see the module docstring for what the run directory holds.
-
-    Under ``torchrun`` (:mod:`pedsimkit.policies.distributed`) every rank builds its share of the
-    environments (``runner.rank_environments``, seeded ``seed + rank``) on the CPU or on
-    ``cuda:LOCAL_RANK``; gradients are averaged over the ranks (gloo on CPU, NCCL on CUDA) and only
-    rank 0 writes files. ``on_update(runner, iteration)`` is called on every rank after each PPO
-    update.
+def _checkpoint_to_resume(run_dir: Path, checkpoint_dir: Path, resume: bool) -> Path | None:
+    """The latest checkpoint when resuming, None for a fresh run.
 
     Raises:
-        ConfigError: the run directory already has checkpoints and ``resume`` is False, or a
-            resumed run's config differs from the saved one.
-        DataError: the latest checkpoint cannot be read.
+        ConfigError: checkpoints exist but ``resume`` is False, or ``resume`` without a checkpoint.
     """
-    from pedsimkit.envs.rsl_vecenv import RslRlNavEnv
-    from pedsimkit.policies.rsl import NavRunner
-
-    run_started = time.time()  # metrics.csv's wall_s counts pretraining too
-    ranks = process_ranks()
-    rank = ranks.rank
-    device = rank_device(config.device, ranks)
-    if ranks.world_size > 1:
-        # Not numba.set_num_threads: under its OpenMP layer that call makes torch's convolutions
-        # ~10x slower (measured). Training scenes are below the ORCA kernel's parallel threshold.
-        init_process_group(device, ranks)
-    run_dir = Path(run_dir)
-    expert = _expert_policy(config)  # a bad expert fails before anything is written
-    if config.runner.init_from is not None and not resume:
-        from pedsimkit.policies.rsl import load_checkpoint_dict
-
-        load_checkpoint_dict(config.runner.init_from)  # so does an unreadable runner.init_from
-    checkpoint_dir = run_dir / "checkpoints"
-    saved_config = run_dir / "config.yaml"
     existing = latest_checkpoint(checkpoint_dir)
     if existing is not None and not resume:
         raise ConfigError(f"{run_dir}: the run directory already holds checkpoints; pass --resume or another --run-dir")
     if resume and existing is None:
         raise ConfigError(f"{run_dir}: --resume given but there is no checkpoint in {checkpoint_dir}")
-    resolved = config.model_dump(mode="json")
-    if rank == 0:
-        checkpoint_dir.mkdir(parents=True, exist_ok=True)
-        if resume and saved_config.is_file():
-            # What may change on resume: the total iterations and where the logs go.
-            previous = load_yaml_file(saved_config, "saved run config", MAX_CONFIG_BYTES, DataError)
-            if not isinstance(previous, dict) or not isinstance(previous.get("runner", {}), dict):
-                raise DataError(f"{saved_config}: damaged (not a run config); restore it or use another --run-dir")
-            previous.get("runner", {}).pop("iterations", None)
-            previous.pop("logging", None)
-            current = {k: v for k, v in resolved.items() if k != "logging"}
-            current["runner"] = {k: v for k, v in resolved["runner"].items() if k != "iterations"}
-            if previous != current:
-                raise ConfigError(f"{saved_config}: the config differs from the one this run started with")
-        atomic_write_text(saved_config, yaml.safe_dump(resolved, sort_keys=False))
-    seed = config.seed + rank
+    return existing
+
+
+def _write_run_config(run_dir: Path, resolved: dict[str, Any], resume: bool) -> None:
+    """Write ``config.yaml``; a resumed run's config must equal the saved one (rank 0 only).
+
+    What may change on resume: the total iterations and where the logs go.
+
+    Raises:
+        ConfigError: a resumed run's config differs from the saved one.
+        DataError: the saved config is damaged.
+    """
+    (run_dir / "checkpoints").mkdir(parents=True, exist_ok=True)
+    saved_config = run_dir / "config.yaml"
+    if resume and saved_config.is_file():
+        previous = load_yaml_file(saved_config, "saved run config", MAX_CONFIG_BYTES, DataError)
+        if not isinstance(previous, dict) or not isinstance(previous.get("runner", {}), dict):
+            raise DataError(f"{saved_config}: damaged (not a run config); restore it or use another --run-dir")
+        previous.get("runner", {}).pop("iterations", None)
+        previous.pop("logging", None)
+        current = {k: v for k, v in resolved.items() if k != "logging"}
+        current["runner"] = {k: v for k, v in resolved["runner"].items() if k != "iterations"}
+        if previous != current:
+            raise ConfigError(f"{saved_config}: the config differs from the one this run started with")
+    atomic_write_text(saved_config, yaml.safe_dump(resolved, sort_keys=False))
+
+
+def _build_runner(
+    config: TrainConfig, ranks: Ranks, device: str, run_dir: Path, resolved: dict[str, Any]
+) -> tuple[NavRunner, EnvConfig]:
+    """This rank's environments (seeded ``seed + rank``) and the rsl-rl runner over them."""
+    seed = config.seed + ranks.rank
     torch.manual_seed(seed)
     env_config = rank_env_config(env_config_for(config), config.runner.rank_environments, ranks)
     env_config.seed = seed
     env = RslRlNavEnv(env_config, device=device, reward_scale=config.algorithm.reward_scale)
     # split: one update sees transitions_per_update over all ranks; copy: on every rank.
     robots = global_sum(env.num_envs) if config.runner.rank_environments == "split" else env.num_envs
-    rsl_cfg = build_rsl_config(config, robots)
     runner = NavRunner(
         env,
-        rsl_cfg,
+        build_rsl_config(config, robots),
         log_dir=str(run_dir / "tensorboard") if config.logging.tensorboard else None,
         device=device,
         checkpoint_extra={
@@ -414,55 +342,158 @@ def train(
             "observation_shapes": {k: list(v.shape[1:]) for k, v in env.get_observations().items()},
         },
     )
-    if resume and existing is not None:
-        runner.load(str(existing))
+    return runner, env_config
+
+
+def _load_starting_weights(
+    config: TrainConfig,
+    runner: NavRunner,
+    resume_from: Path | None,
+    expert: Any,
+    env_config: EnvConfig,
+    run_dir: Path | None,
+    show_progress: bool,
+) -> None:
+    """Resume from ``resume_from``, else start from ``runner.init_from``, else clone the expert (if any).
+
+    ``run_dir`` is None on ranks other than 0 (they write nothing).
+    """
+    if resume_from is not None:
+        runner.load(str(resume_from))
     elif config.runner.init_from is not None:
         runner.load_networks(config.runner.init_from)
     elif expert is not None:
         default_threads = torch.get_num_threads()
         torch.set_num_threads(config.runner.learn_threads or default_threads)
         try:
-            _pretrain_from_expert(config, expert, runner, env_config, run_dir if rank == 0 else None, show_progress)
+            _pretrain_from_expert(config, expert, runner, env_config, run_dir, show_progress)
         finally:
             torch.set_num_threads(default_threads)
-    metrics_path = run_dir / "metrics.csv"
-    header = "iteration,mean_reward,success_rate,episodes,collect_s,learn_s,wall_s\n"
-    wall_offset = 0.0  # a resumed run's clock continues from its last kept row
-    if rank == 0:
+
+
+class _MetricsFile:
+    """``metrics.csv``, one row per iteration (rank 0 only).
+
+    A resumed run does the iterations after its checkpoint again: their rows are dropped, the earlier
+    ones kept, and ``wall_s`` continues from the last kept row.
+    """
+
+    def __init__(self, path: Path, run_started: float, resume: bool, next_iteration: int) -> None:
+        self.path, self.run_started = path, run_started
         kept = ""
-        if resume and metrics_path.exists():
-            # Iterations after the checkpoint are done again: drop their rows, keep the earlier ones.
-            lines = read_input_text(metrics_path, "metrics file", MAX_METRICS_BYTES).splitlines(keepends=True)[1:]
+        if resume and path.exists():
+            lines = read_input_text(path, "metrics file", MAX_METRICS_BYTES).splitlines(keepends=True)[1:]
             kept = "".join(
                 line
                 for line in lines
-                if line.split(",", 1)[0].isdigit() and int(line.split(",", 1)[0]) < runner.next_iteration
+                if line.split(",", 1)[0].isdigit() and int(line.split(",", 1)[0]) < next_iteration
             )
-            wall_offset = _last_wall_clock(kept)
-        atomic_write_text(metrics_path, header + kept)
-    last = {"success": math.nan, "reward": math.nan}
-    recorder = _training_recorder(config, resume) if rank == 0 else None
+        self.wall_offset = _last_wall_clock(kept)
+        atomic_write_text(path, METRICS_HEADER + kept)
 
-    def on_iteration(it: int, stats: dict[str, float]) -> None:
-        last.update(stats)
-        if recorder is not None:
-            recorder.log_scalars({k: v for k, v in stats.items() if math.isfinite(v)}, iteration=it)
-            every = config.logging.rrd_episode_every
-            if every and it % (config.runner.save_interval * every) == 0 and it > 0:
-                _record_episode(recorder, runner, it, checkpoint_dir)
-        with open(metrics_path, "a", newline="") as handle:
+    def append(self, iteration: int, stats: Mapping[str, float]) -> None:
+        with open(self.path, "a", newline="") as handle:
             csv.writer(handle).writerow(
                 [
-                    it,
+                    iteration,
                     f"{stats['reward']:.4f}",
                     f"{stats['success']:.4f}",
                     int(stats["episodes"]),
                     f"{stats['collect_s']:.3f}",
                     f"{stats['learn_s']:.3f}",
-                    f"{wall_offset + time.time() - run_started:.1f}",
+                    f"{self.wall_offset + time.time() - self.run_started:.1f}",
                 ]
             )
-        if it % config.runner.save_interval == 0:
+
+
+def _checkpoint_at(runner: NavRunner, checkpoint_dir: Path, iteration: int) -> Path:
+    """``model_<iteration>.pt`` of the current networks, written now unless it exists."""
+    checkpoint = checkpoint_dir / f"model_{iteration}.pt"
+    if not checkpoint.exists():
+        runner.save(str(checkpoint))
+    return checkpoint
+
+
+def _write_final_policy(run_dir: Path, checkpoint_dir: Path, keep: int, rank: int) -> tuple[Path, Path]:
+    """(last checkpoint, ``policy.pt``): rank 0 prunes old checkpoints and writes the policy file."""
+    barrier()  # rank 0 writes the last checkpoint after the last update
+    final = latest_checkpoint(checkpoint_dir)
+    if final is None:
+        raise DataError(f"{checkpoint_dir}: training wrote no checkpoint")
+    policy_path = run_dir / "policy.pt"
+    if rank == 0:
+        _prune(checkpoint_dir, keep)
+        write_policy_file(final, policy_path)
+    barrier()
+    return final, policy_path
+
+
+@run_directory_locked(is_writer=lambda: process_ranks().rank == 0)  # a second writer is refused (_runlock.py)
+def train(
+    config: TrainConfig,
+    run_dir: str | Path,
+    resume: bool = False,
+    show_progress: bool = True,
+    on_update: Callable[[Any, int], None] | None = None,
+    monitor: MonitorFactory | None = None,
+) -> TrainResult:
+    """Train (or resume) a run; see the module docstring for what the run directory holds.
+
+    Under ``torchrun`` (:mod:`pedsimkit.policies.distributed`) every rank builds its share of the
+    environments (``runner.rank_environments``, seeded ``seed + rank``) on the CPU or on
+    ``cuda:LOCAL_RANK``; gradients are averaged over the ranks (gloo on CPU, NCCL on CUDA) and only
+    rank 0 writes files. ``on_update(runner, iteration)`` is called on every rank after each PPO
+    update. ``monitor(config, resume)`` opens the run's :class:`TrainingMonitor` on rank 0 (the
+    ``logging.rrd`` recording needs one: :func:`pedsimkit.eval.open_training_monitor`).
+
+    Raises:
+        ConfigError: the run directory already has checkpoints and ``resume`` is False, a resumed
+            run's config differs from the saved one, or ``logging.rrd`` is set without a monitor.
+        DataError: the latest checkpoint cannot be read.
+    """
+    run_started = time.time()  # metrics.csv's wall_s counts pretraining too
+    ranks = process_ranks()
+    device = rank_device(config.device, ranks)
+    if ranks.world_size > 1:
+        # Not numba.set_num_threads: under its OpenMP layer that call makes torch's convolutions
+        # ~10x slower (measured). Training scenes are below the ORCA kernel's parallel threshold.
+        init_process_group(device, ranks)
+    run_dir = Path(run_dir)
+    checkpoint_dir = run_dir / "checkpoints"
+    is_writer = ranks.rank == 0
+
+    # 1. Everything that can be refused is checked before a file is written.
+    if config.logging.rrd and monitor is None:
+        raise ConfigError(
+            "logging.rrd: recording a run needs a training monitor: pass monitor=pedsimkit.eval.open_training_monitor "
+            "(pedsimkit train does)"
+        )
+    expert = _expert_policy(config)
+    if config.runner.init_from is not None and not resume:
+        load_checkpoint_dict(config.runner.init_from)
+    resume_from = _checkpoint_to_resume(run_dir, checkpoint_dir, resume)
+    resolved = config.model_dump(mode="json")
+    if is_writer:
+        _write_run_config(run_dir, resolved, resume)
+
+    # 2. Environments, runner and the starting weights (resumed, init_from, cloned or fresh).
+    runner, env_config = _build_runner(config, ranks, device, run_dir, resolved)
+    _load_starting_weights(
+        config, runner, resume_from, expert, env_config, run_dir if is_writer else None, show_progress
+    )
+
+    # 3. PPO, with a metrics row (and the monitor) after every iteration.
+    metrics = _MetricsFile(run_dir / "metrics.csv", run_started, resume, runner.next_iteration) if is_writer else None
+    watcher = monitor(config, resume) if monitor is not None and is_writer else None
+    last = {"success": math.nan, "reward": math.nan}
+
+    def after_iteration(iteration: int, stats: dict[str, float]) -> None:
+        last.update(stats)
+        if watcher is not None:
+            watcher.on_iteration(iteration, stats, lambda: _checkpoint_at(runner, checkpoint_dir, iteration))
+        if metrics is not None:
+            metrics.append(iteration, stats)
+        if iteration % config.runner.save_interval == 0:
             _prune(checkpoint_dir, config.runner.keep_checkpoints)
 
     try:
@@ -470,7 +501,7 @@ def train(
             config.runner.iterations,
             checkpoint_dir,
             config.runner.save_interval,
-            on_iteration=on_iteration,
+            on_iteration=after_iteration,
             show_progress=show_progress and config.logging.progress_bar,
             rollout_threads=config.runner.rollout_threads,
             learn_threads=config.runner.learn_threads,
@@ -480,19 +511,11 @@ def train(
             on_update=on_update,
         )
     finally:
-        if recorder is not None:
-            recorder.close()
-    barrier()  # rank 0 writes the last checkpoint after the last update
-    final = latest_checkpoint(checkpoint_dir)
-    if final is None:
-        raise DataError(f"{checkpoint_dir}: training wrote no checkpoint")
-    policy_path = run_dir / "policy.pt"
-    if rank == 0:
-        _prune(checkpoint_dir, config.runner.keep_checkpoints)
-        from pedsimkit.policies.ppo_policy import write_policy_file
+        if watcher is not None:
+            watcher.close()
 
-        write_policy_file(final, policy_path)
-    barrier()
+    # 4. The final checkpoint and policy.pt.
+    final, policy_path = _write_final_policy(run_dir, checkpoint_dir, config.runner.keep_checkpoints, ranks.rank)
     return TrainResult(
         run_dir, policy_path, final, config.runner.iterations, float(last["success"]), float(last["reward"])
     )

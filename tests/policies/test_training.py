@@ -9,6 +9,7 @@ import pytest
 import torch
 
 from pedsimkit.errors import ConfigError, DataError
+from pedsimkit.eval import open_training_monitor
 from pedsimkit.policies.config import load_train_config
 from pedsimkit.policies.trainer import latest_checkpoint, train
 
@@ -157,7 +158,10 @@ def test_training_curves_and_evaluation_episode_in_rerun(tmp_path):
 
     rrd = tmp_path / "train.rrd"
     config = tiny(tmp_path, iterations=5, **{"logging.rrd": str(rrd), "logging.rrd_episode_every": 1})
-    train(config, tmp_path / "run")
+    with pytest.raises(ConfigError, match=re.escape("logging.rrd: recording a run needs a training monitor")):
+        train(config, tmp_path / "refused")  # the trainer imports no recorder itself
+    assert not (tmp_path / "refused" / "config.yaml").exists() and not rrd.exists()
+    train(config, tmp_path / "run", monitor=open_training_monitor)
     entities, timelines = set(), set()
     for chunk in RrdReader(str(rrd)).stream().to_chunks():
         entities.add(chunk.entity_path)
