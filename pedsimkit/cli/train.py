@@ -9,6 +9,7 @@ import typer
 
 from pedsimkit._atomic import check_output_file, current_outputs
 from pedsimkit._limits import check_device, check_memory
+from pedsimkit.core.behavior_choice import parse_behavior_option
 from pedsimkit.errors import ConfigError, DataError
 
 __all__ = ["register"]
@@ -23,6 +24,9 @@ def train(
     device: str | None = typer.Option(None, help="override device (cpu, cuda, cuda:1)"),
     quiet: bool = typer.Option(False, "--quiet", help="no progress bar"),
     rrd: Path | None = typer.Option(None, help="rerun recording of the training curves and evaluation episodes"),
+    behavior: str = typer.Option(
+        "", help="pedestrians of every group: 'orca', 'orca:0.5,sfm:0.5' or 'sfm(social_factor=3):0.5,orca:0.5'"
+    ),
 ) -> None:
     """Train a map-based PPO policy (progress bar, TensorBoard, atomic checkpoints, --resume)."""
     # torch, rsl-rl and the evaluator load only for the command that needs them (`pedsimkit --help` stays fast).
@@ -42,6 +46,8 @@ def train(
         overrides["logging.rrd"] = str(rrd)
         overrides.setdefault("logging.rrd_episode_every", 1)
     cfg = load_train_config(config, overrides)
+    if behavior:  # docs/plugins.md: every group's strategy replaced, its parameters merged in
+        cfg = cfg.model_copy(update={"env": cfg.env.with_behavior(parse_behavior_option(behavior))})
     check_device(cfg.device, f"{config}: device")
     _check_rollout_memory(cfg, config)
     target = run_dir or Path("runs") / cfg.name
