@@ -17,7 +17,8 @@ import tempfile
 from collections.abc import Callable, Iterator
 from pathlib import Path
 
-from pedsimkit.errors import ConfigError
+from pedsimkit._inputs import load_yaml_file
+from pedsimkit.errors import ConfigError, PedsimkitError
 
 __all__ = [
     "BAG_MARKER",
@@ -93,9 +94,6 @@ BAG_MARKER = "pedsimkit"
 def is_pedsimkit_bag_directory(path: str | Path) -> bool:
     """True for a rosbag2 directory pedsimkit wrote: ``metadata.yaml`` carries pedsimkit's marker in
     ``custom_data`` and the directory holds nothing but that file and the storage files it lists."""
-    from pedsimkit._inputs import load_yaml_file
-    from pedsimkit.errors import PedsimkitError
-
     path = Path(path)
     try:
         meta = load_yaml_file(path / "metadata.yaml", "bag metadata", 1 << 20)

@@ -16,6 +16,7 @@ import zlib
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import yaml
 
 from pedsimkit.errors import ConfigError, DataError, PedsimkitError
@@ -230,8 +231,6 @@ def check_npz(path: str | Path, what: str, max_bytes: int, error: ErrorType = Da
     Returns:
         {array name: shape}.
     """
-    import numpy as np
-
     path = Path(path)
     check_input_file(path, what, None, error)
     shapes: dict[str, tuple[int, ...]] = {}

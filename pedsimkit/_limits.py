@@ -124,6 +124,7 @@ def check_device(device: str, what: str = "--device") -> str:
     kind, index = match.group(1), match.group(2)
     if kind == "cpu":
         return device
+    # torch is large and only a device check needs it
     import torch
 
     if kind == "mps":

@@ -2,18 +2,30 @@
 
 from __future__ import annotations
 
+import inspect
 import os
+import tempfile
 import time
+from collections.abc import Callable
 from pathlib import Path
-from typing import TYPE_CHECKING, Annotated, Any
+from typing import Annotated, Any
 
 import typer
 
-from pedsimkit._atomic import check_replaceable
+from pedsimkit._atomic import _UMASK, check_replaceable
+from pedsimkit.cli.common import fields_as_flags
 from pedsimkit.errors import ConfigError
-
-if TYPE_CHECKING:
-    from pedsimkit.io import ImportResult
+from pedsimkit.io import (
+    EgoPedestrian,
+    ImportOptions,
+    ImportResult,
+    PathFollower,
+    VirtualRobot,
+    import_bag,
+    list_topics,
+    read_trajectories,
+    write_trajectory_bag,
+)
 
 __all__ = ["check_output", "register"]
 
@@ -43,8 +55,6 @@ def check_output(path: Path | None, flag: str) -> None:
 
 
 def _print_topics(bags: list[Path]) -> None:
-    from pedsimkit.io import list_topics
-
     topics, warnings = list_topics(bags)
     rows = [(t.name, t.msgtype, str(t.count), t.source if not t.decodable else f"ok ({t.source})") for t in topics]
     heads = ("topic", "type", "messages", "decoding")
@@ -67,53 +77,78 @@ def _print_summary(result: ImportResult) -> None:
     typer.echo(f"messages    {result.messages}")
 
 
-def import_bag_cmd(
-    bags: Annotated[list[Path], typer.Argument(help="ROS1 .bag files, or one ROS2 bag (directory, .db3 or .mcap)")],
-    out: Annotated[Path | None, typer.Option("--out", help="dataset to write (.npz)")] = None,
-    list_only: Annotated[bool, typer.Option("--list", help="only list the topics (name, type, count)")] = False,
-    tracks_topic: Annotated[
-        str | None,
-        typer.Option(help="track topic (SPENCER TrackedPersons, pedsim AgentStates, people_msgs/People)"),
-    ] = None,
-    laser_topic: Annotated[
+_FLAG_OF_FIELD = {"rate_hz": "--rate", "world_frame": "--odom-frame", "laser_topics": "--laser-topic"}
+"""ImportOptions fields whose option is not the field's name (``--tf-tolerance`` for ``tf_tolerance_s``:
+a ``_s``/``_hz`` unit suffix is dropped)."""
+
+_CLI_SPECIFIC = {
+    "laser_topics": (
         list[str] | None,
-        typer.Option(help="LaserScan topic; repeat for several (default: all but echo1/echo2)"),
-    ] = None,
-    no_laser: Annotated[bool, typer.Option("--no-laser", help="ignore laser scans (sensor maps stay zero)")] = False,
-    odom_topic: Annotated[
-        str | None, typer.Option(help="nav_msgs/Odometry topic (pose if tf lacks it; velocity)")
-    ] = None,
-    cmd_vel_topic: Annotated[
-        str | None,
-        typer.Option(help="geometry_msgs/Twist(Stamped) topic of recorded commands (default: /cmd_vel)"),
-    ] = None,
-    odom_frame: Annotated[str, typer.Option(help="world (odometry) frame id")] = "odom",
-    base_frame: Annotated[str, typer.Option(help="robot frame id")] = "base_footprint",
-    rate: Annotated[float, typer.Option(help="frames per second (0: one frame per track message)")] = 10.0,
-    goal_horizon: Annotated[float, typer.Option(help="local target: the robot pose this many s ahead")] = 2.0,
-    max_age: Annotated[float, typer.Option(help="ignore tracks, scans, commands older than this at a frame, s")] = 0.5,
-    tf_tolerance: Annotated[float, typer.Option(help="clamp transforms this far outside their range, s")] = 0.1,
-    keep_occluded: Annotated[bool, typer.Option(help="draw tracks flagged occluded in the pedestrian map")] = False,
-    relative_velocity: Annotated[bool, typer.Option(help="pedestrian-map velocities relative to the robot")] = False,
-    pedestrian_radius: Annotated[float, typer.Option(help="pedestrian disc radius in the map, m")] = 0.3,
-    velocity_scale: Annotated[
-        float | None, typer.Option(help="m/s mapped to 1 in the pedestrian map (default 0.5; relative 1.1)")
-    ] = None,
-    footprint_radius: Annotated[float, typer.Option(help="robot footprint in the sensor map, m (0: none)")] = 0.17,
-    inflation_radius: Annotated[float, typer.Option(help="also mark sensor-map cells this close to a hit, m")] = 0.0,
-    map_size: Annotated[int, typer.Option(help="map cells per side")] = 48,
-    map_resolution: Annotated[float, typer.Option(help="map cell side, m")] = 0.125,
-    laser_mount: Annotated[str | None, typer.Option(help="X,Y,YAW_DEG of laser frames without a transform")] = None,
-    drop_scanless: Annotated[
-        bool, typer.Option("--drop-scanless", help="leave out frames without a laser scan (default: keep, warn)")
-    ] = False,
-    rrd: Annotated[
-        Path | None, typer.Option(help="also write the dataset as a rerun recording (pedsimkit view)")
-    ] = None,
+        None,
+        "LaserScan topic; repeat for several (default: all but echo1/echo2)",
+    ),
+    "use_laser": (bool, False, "ignore laser scans (sensor maps stay zero)"),
+    "laser_mount": (str | None, None, "X,Y,YAW_DEG of laser frames without a transform"),
+    "footprint_radius": (float, "field", "robot footprint in the sensor map, m (0: none)"),
+}
+"""Options that differ from their field in type: (annotation, default, help); ``--no-laser`` sets
+``use_laser`` False, ``--laser-mount`` is parsed from ``X,Y,YAW_DEG``, ``--footprint-radius 0`` is None;
+``"field"``: the field's default."""
+
+_SINGLE_FLAG_BOOLS = {"use_laser": "--no-laser", "drop_scanless": "--drop-scanless"}
+"""Boolean options with one flag (the others get typer's ``--x/--no-x`` pair)."""
+
+
+def import_option_flag(field: str) -> str:
+    """The ``import-bag`` option of an :class:`~pedsimkit.io.ImportOptions` field."""
+    if field in _SINGLE_FLAG_BOOLS:
+        return _SINGLE_FLAG_BOOLS[field]
+    if field in _FLAG_OF_FIELD:
+        return _FLAG_OF_FIELD[field]
+    return "--" + field.removesuffix("_hz").removesuffix("_s").replace("_", "-")
+
+
+def _import_option_parameters() -> list[inspect.Parameter]:
+    """One typer option per :class:`~pedsimkit.io.ImportOptions` field: its type, default and help."""
+    parameters = []
+    for name, field in ImportOptions.model_fields.items():
+        annotation, default, help_text = _CLI_SPECIFIC.get(name, (field.annotation, "field", field.description))
+        if default == "field":
+            default = field.default
+        # Booleans other than the single-flag ones get typer's --x/--no-x pair from the field's name.
+        pair = annotation is bool and name not in _SINGLE_FLAG_BOOLS
+        names = [] if pair else [import_option_flag(name)]
+        option = typer.Option(*names, help=help_text)
+        parameters.append(
+            inspect.Parameter(
+                name, inspect.Parameter.KEYWORD_ONLY, default=default, annotation=Annotated[annotation, option]
+            )
+        )
+    return parameters
+
+
+def _import_options_from_flags(values: dict[str, Any]) -> ImportOptions:
+    """The validated :class:`~pedsimkit.io.ImportOptions` of the command's options; errors name the flag."""
+    values = dict(values)
+    values["laser_topics"] = tuple(values["laser_topics"] or ())
+    values["use_laser"] = not values["use_laser"]  # the option is --no-laser
+    if values["laser_mount"]:
+        values["laser_mount"] = _floats(values["laser_mount"], 3, "--laser-mount")
+    if values["footprint_radius"] == 0:
+        values["footprint_radius"] = None  # 0 draws no footprint
+    flags = {name: import_option_flag(name) for name in ImportOptions.model_fields}
+    with fields_as_flags(flags):
+        return ImportOptions(**values)
+
+
+def _import_bag(
+    bags: list[Path],
+    out: Path | None,
+    list_only: bool,
+    rrd: Path | None,
+    **option_values: Any,
 ) -> None:
     """Import a people-tracking recording into a replay dataset (per-frame ego maps, robot motion, tracks)."""
-    from pedsimkit.io import ImportOptions, import_bag
-
     if list_only:
         _print_topics(bags)
         return
@@ -123,30 +158,7 @@ def import_bag_cmd(
     check_output(rrd, "--rrd")
     if rrd is not None and rrd.resolve() == out.resolve():
         raise ConfigError(f"--rrd: {rrd} is also the --out dataset")
-    mount = _floats(laser_mount, 3, "--laser-mount") if laser_mount else None
-    options = ImportOptions(
-        tracks_topic=tracks_topic,
-        laser_topics=tuple(laser_topic or ()),
-        use_laser=not no_laser,
-        odom_topic=odom_topic,
-        cmd_vel_topic=cmd_vel_topic,
-        world_frame=odom_frame,
-        base_frame=base_frame,
-        rate_hz=rate,
-        goal_horizon_s=goal_horizon,
-        max_age_s=max_age,
-        tf_tolerance_s=tf_tolerance,
-        keep_occluded=keep_occluded,
-        relative_velocity=relative_velocity,
-        pedestrian_radius=pedestrian_radius,
-        velocity_scale=velocity_scale,
-        inflation_radius=inflation_radius,
-        footprint_radius=footprint_radius if footprint_radius > 0 else None,
-        map_size=map_size,
-        map_resolution=map_resolution,
-        laser_mount=mount,  # type: ignore[arg-type]  # three floats, checked
-        drop_scanless=drop_scanless,
-    )
+    options = _import_options_from_flags(option_values)
     started = time.perf_counter()
     result = import_bag(bags, options)
     for warning in result.warnings:
@@ -167,12 +179,49 @@ def import_bag_cmd(
         typer.echo(f"wrote {rrd}")
 
 
+def _import_bag_command() -> Callable[..., None]:
+    """``import-bag``'s typer command: the fixed arguments, then one option per ImportOptions field."""
+
+    def import_bag_cmd(**values: Any) -> None:
+        _import_bag(**values)
+
+    fixed = [
+        inspect.Parameter(
+            "bags",
+            inspect.Parameter.POSITIONAL_OR_KEYWORD,
+            annotation=Annotated[
+                list[Path], typer.Argument(help="ROS1 .bag files, or one ROS2 bag (directory, .db3 or .mcap)")
+            ],
+        ),
+        inspect.Parameter(
+            "out",
+            inspect.Parameter.KEYWORD_ONLY,
+            default=None,
+            annotation=Annotated[Path | None, typer.Option("--out", help="dataset to write (.npz)")],
+        ),
+        inspect.Parameter(
+            "list_only",
+            inspect.Parameter.KEYWORD_ONLY,
+            default=False,
+            annotation=Annotated[bool, typer.Option("--list", help="only list the topics (name, type, count)")],
+        ),
+    ]
+    rrd = inspect.Parameter(
+        "rrd",
+        inspect.Parameter.KEYWORD_ONLY,
+        default=None,
+        annotation=Annotated[
+            Path | None, typer.Option(help="also write the dataset as a rerun recording (pedsimkit view)")
+        ],
+    )
+    import_bag_cmd.__signature__ = inspect.Signature([*fixed, *_import_option_parameters(), rrd])  # type: ignore[attr-defined]  # typer reads the generated signature
+    import_bag_cmd.__doc__ = _import_bag.__doc__
+    return import_bag_cmd
+
+
 def _record_pending(dataset: Any, rrd: Path) -> Path:
     """The dataset's rerun recording, written to a temporary sibling of ``rrd`` (renamed by the caller)."""
-    import tempfile
-
-    from pedsimkit._atomic import _UMASK
-    from pedsimkit.viz.dataset import record_dataset
+    from pedsimkit.viz.dataset import record_dataset  # rerun loads only when --rrd asks for a recording
 
     fd, name = tempfile.mkstemp(prefix=f".{rrd.name}.", suffix=".tmp", dir=rrd.parent if str(rrd.parent) else ".")
     os.close(fd)
@@ -203,14 +252,6 @@ def convert_trajectories_cmd(
     overwrite: Annotated[bool, typer.Option(help="replace an existing output")] = False,
 ) -> None:
     """Convert ETH/UCY trajectories into a SPENCER-format bag (tracks in odom, the ego robot on /tf)."""
-    from pedsimkit.io import (
-        EgoPedestrian,
-        PathFollower,
-        VirtualRobot,
-        read_trajectories,
-        write_trajectory_bag,
-    )
-
     chosen = [x is not None for x in (ego_id, virtual_robot, follow_id)]
     if sum(chosen) != 1:
         raise ConfigError("give exactly one of --ego-id ID, --virtual-robot X0,Y0,X1,Y1 or --follow-id ID")
@@ -236,5 +277,5 @@ def convert_trajectories_cmd(
 
 
 def register(app: typer.Typer) -> None:
-    app.command("import-bag")(import_bag_cmd)
+    app.command("import-bag")(_import_bag_command())
     app.command("convert-trajectories")(convert_trajectories_cmd)

@@ -2,11 +2,19 @@
 
 from __future__ import annotations
 
+import contextlib
+from collections.abc import Iterator, Mapping
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
 from pedsimkit._atomic import atomic_write, atomic_write_text  # re-exported for the commands
 from pedsimkit.core.scenarios import BehaviorChoice
 from pedsimkit.errors import ConfigError
 
-__all__ = ["atomic_write", "atomic_write_text", "parse_behavior_choice"]
+if TYPE_CHECKING:
+    from pedsimkit.viz.run_outputs import RunRecording
+
+__all__ = ["atomic_write", "atomic_write_text", "fields_as_flags", "parse_behavior_choice", "run_recording"]
 
 
 def parse_behavior_choice(text: str) -> BehaviorChoice:
@@ -22,3 +30,32 @@ def parse_behavior_choice(text: str) -> BehaviorChoice:
         except ValueError:
             raise ConfigError(f"--behavior: {part!r} is not NAME:WEIGHT") from None
     return mixture
+
+
+@contextlib.contextmanager
+def fields_as_flags(flags: Mapping[str, str]) -> Iterator[None]:
+    """Show a library error about a field as one about its flag: ``rate_hz: ...`` -> ``--rate: ...``.
+
+    The library's messages start with the field they are about (``field: what is wrong``); the
+    command maps the fields it exposes, ``flags[field]``, to its option names.
+    """
+    try:
+        yield
+    except ConfigError as exc:
+        parts = str(exc).split("; ")  # one part per problem (format_validation_error)
+        mapped = []
+        for part in parts:
+            field, sep, rest = part.partition(": ")
+            mapped.append(f"{flags[field]}: {rest}" if sep and field in flags else part)
+        if mapped == parts:
+            raise
+        raise ConfigError("; ".join(mapped)) from None
+
+
+def run_recording(rrd: Path | None, png: Path | None, **options: Any) -> RunRecording | None:
+    """The ``--rrd``/``--png`` outputs of a command (:class:`pedsimkit.viz.RunRecording`), None without either."""
+    if rrd is None and png is None:
+        return None
+    from pedsimkit.viz.run_outputs import RunRecording  # rerun loads only when a recording or picture is asked for
+
+    return RunRecording(rrd, png, **options)

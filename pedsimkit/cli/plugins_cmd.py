@@ -5,6 +5,7 @@ from __future__ import annotations
 import typer
 
 from pedsimkit.core.plugins import PluginKind, get_registry
+from pedsimkit.errors import ConfigError
 
 __all__ = ["register"]
 
@@ -17,8 +18,6 @@ def plugins(
     kinds: list[PluginKind] = ["behavior", "sensor", "policy"]
     if kind:
         if kind not in kinds:
-            from pedsimkit.errors import ConfigError
-
             raise ConfigError(f"--kind: unknown kind {kind!r}; known: {', '.join(kinds)}")
         kinds = [kind]  # type: ignore[list-item]
     rows = [

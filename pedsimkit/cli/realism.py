@@ -2,12 +2,18 @@
 
 from __future__ import annotations
 
+import json
 import os
 from pathlib import Path
 from typing import Any
 
 import typer
+import yaml
+from pydantic import ValidationError
 
+from pedsimkit._atomic import atomic_write_text
+from pedsimkit.core.plugins import format_validation_error
+from pedsimkit.core.presets import read_parameter_file
 from pedsimkit.errors import ConfigError
 
 __all__ = ["register"]
@@ -26,8 +32,6 @@ def _load_params(path: Path | None) -> dict[str, dict[str, Any]]:
     """``--params FILE``: ``{strategy: {field: value}}``, or a file written by ``pedsimkit calibrate``."""
     if path is None:
         return {}
-    from pedsimkit.core.presets import read_parameter_file
-
     behavior, params = read_parameter_file(path)
     if behavior is not None:
         return {behavior: params}
@@ -40,10 +44,7 @@ def _load_params(path: Path | None) -> dict[str, dict[str, Any]]:
 
 
 def _config(**values: Any) -> Any:
-    from pydantic import ValidationError
-
-    from pedsimkit.core.plugins import format_validation_error
-    from pedsimkit.eval.realism import RealismConfig
+    from pedsimkit.eval.realism import RealismConfig  # the realism evaluator loads only for these commands
 
     try:
         return RealismConfig(**{k: v for k, v in values.items() if v is not None})
@@ -75,7 +76,7 @@ def realism(
     """Score behaviour plug-ins against recorded pedestrian tracks: every track is simulated from its recorded
     start to its recorded end with the strategy, and compared with the recording (ADE/FDE, time to goal,
     speed and minimum-distance distributions, overlaps, path length), each with a bootstrap interval."""
-    from pedsimkit._atomic import atomic_write_text
+    # the realism evaluator loads only for this command (`pedsimkit --help` stays fast).
     from pedsimkit.eval.realism import (
         load_scenes,
         markdown_table,
@@ -129,8 +130,6 @@ def _bounds(values: list[str]) -> dict[str, tuple[float, float]]:
 
 
 def _fixed(values: list[str]) -> dict[str, Any]:
-    import yaml
-
     out: dict[str, Any] = {}
     for text in values:
         name, sep, value = text.partition("=")
@@ -163,9 +162,7 @@ def calibrate(
 ) -> None:
     """Fit a strategy's parameters to recorded crowds with optuna (TPE), seeded and resumable; several
     workers may share one study (--study journal file or --storage URL). Reports the fit on held-out scenes."""
-    import json
-
-    from pedsimkit._atomic import atomic_write_text
+    # optuna and the simulator load only for this command (`pedsimkit --help` stays fast).
     from pedsimkit.eval.calibrate import calibrate as run_calibrate
     from pedsimkit.eval.calibrate import write_parameter_file
     from pedsimkit.eval.realism import load_scenes

@@ -22,6 +22,7 @@ def reproduce(
     ),
 ) -> None:
     """Evaluate ORCA and every PPO variant and write Table 2 (beside the paper's) and Fig. 5."""
+    # torch, rsl-rl and the evaluator load only for this command (`pedsimkit --help` stays fast)
     from pedsimkit.eval.reproduce import reproduce as run
 
     result = run(out, episodes=episodes, seed=seed, runs_dir=runs_dir, train_missing=train_missing, log=typer.echo)
@@ -40,6 +41,7 @@ def demo(
     policy: Path | None = typer.Option(None, help="policy file (default: the shipped pretrained PPO-PSD)"),
 ) -> None:
     """The main job on its defaults: the pretrained PPO-PSD policy against ORCA on the four training scenarios."""
+    # torch, rsl-rl and the evaluator load only for this command (`pedsimkit --help` stays fast)
     from pedsimkit.eval.reproduce import SHIPPED_POLICY
     from pedsimkit.eval.reproduce import demo as run
 

@@ -13,8 +13,9 @@ from typing import Any
 import numpy as np
 import typer
 
-from pedsimkit._atomic import atomic_write_text
+from pedsimkit._atomic import _UMASK, atomic_write_text
 from pedsimkit.cli.bags import check_output
+from pedsimkit.core.plugins import get_registry
 from pedsimkit.errors import ConfigError
 
 __all__ = ["register"]
@@ -61,6 +62,7 @@ class _Recording:
     """The ``--rrd`` of a validation, written to a temporary sibling and moved into place on success."""
 
     def __init__(self, path: Path, dataset: Path) -> None:
+        # rerun loads only when --rrd asks for a recording
         from pedsimkit.viz import RecorderConfig, open_recorder
 
         fd, name = tempfile.mkstemp(
@@ -74,6 +76,7 @@ class _Recording:
         self.base = ""
 
     def open_loop(self, dataset: Path) -> None:
+        # rerun loads only when --rrd asks for a recording
         from pedsimkit.io import load_dataset
         from pedsimkit.viz.dataset import log_dataset
 
@@ -92,8 +95,6 @@ class _Recording:
         self.recorder.log_env_step(shown_env, obs, None, shown_info)
 
     def finish(self, ok: bool) -> None:
-        from pedsimkit._atomic import _UMASK
-
         try:
             self.recorder.close()
         finally:
@@ -139,6 +140,7 @@ def validate(
     """Validate a policy on a real recording: open-loop actions, predicted collisions and laser clearance,
     and replay episodes among the recorded pedestrians, non-reactive and reactive, beside the straight and
     recorded robots."""
+    # torch and the evaluator load only for this command (`pedsimkit --help` stays fast)
     from pedsimkit.eval.validate import (
         MODES,
         OpenLoopConfig,
@@ -172,8 +174,6 @@ def validate(
         seed=seed,
     )
     if mode != "open-loop":
-        from pedsimkit.core.plugins import get_registry
-
         for m in modes:
             get_registry().info("behavior", m.base)  # an unknown strategy fails here, with the known names
     started = time.perf_counter()

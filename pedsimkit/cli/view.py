@@ -26,6 +26,7 @@ def view(
     web_port: Annotated[int, typer.Option(help="--web: port of the web viewer page (1-65535)")] = 9090,
 ) -> None:
     """Open FILE in the rerun viewer; with --web, serve it on 127.0.0.1 (forward the ports over SSH)."""
+    # rerun loads only for this command
     from pedsimkit.viz.viewer import check_recording, viewer_command, web_url
 
     check_recording(file)

@@ -22,6 +22,7 @@ from pathlib import Path
 from typing import Any
 
 import yaml
+from pydantic import ValidationError
 
 from pedsimkit.core.behavior import Behavior
 from pedsimkit.errors import ConfigError
@@ -114,11 +115,10 @@ def preset_class(base_cls: type[Behavior], name: str, preset: str) -> type[Behav
     behavior, params = read_parameter_file(path)
     if behavior is not None and behavior != base:
         raise ConfigError(f"behavior {name!r}: {path} holds parameters of {behavior!r}, not {base!r}")
-    from pydantic import ValidationError
-
     try:
         base_cls.Params.model_validate(params)
     except ValidationError as exc:
+        # core.plugins imports this module: imported here to avoid the cycle
         from pedsimkit.core.plugins import format_validation_error
 
         raise ConfigError(f"behavior {name!r} ({path}): {format_validation_error(exc)}") from None

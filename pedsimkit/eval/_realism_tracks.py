@@ -117,6 +117,7 @@ def resolve_scene_path(text: str, data_root: str | Path | None) -> tuple[str, Pa
 
 def _tracks_from_text(path: Path) -> RecordedTracks:
     """An ETH/UCY text file as :class:`RecordedTracks` (one frame per annotation time)."""
+    # rosbags and the bag reader load only for recorded text files
     from pedsimkit.io import read_trajectories
 
     traj = read_trajectories(path)

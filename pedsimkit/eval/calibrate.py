@@ -29,6 +29,7 @@ import yaml
 from annotated_types import Ge, Gt, Le, Lt
 from pydantic import BaseModel
 
+from pedsimkit._atomic import atomic_write_text
 from pedsimkit.core.plugins import get_registry
 from pedsimkit.errors import ConfigError
 from pedsimkit.eval._realism_tracks import SceneTracks
@@ -150,6 +151,7 @@ def open_study(study: str | Path | None, storage: str | None, name: str, seed: i
     The sampler is TPE seeded with ``seed`` plus the number of trials the study already holds, so
     that a resumed or second worker does not repeat the first one's proposals.
     """
+    # optuna is large: it loads only when a study runs
     import optuna
     from optuna.storages import JournalStorage
     from optuna.storages.journal import JournalFileBackend
@@ -244,6 +246,7 @@ def calibrate(
         evaluate: score the best parameters, the defaults and constant-velocity on both splits.
         progress: called as ``progress(trial_number, value, params)`` after each trial.
     """
+    # optuna is large: it loads only when a study runs
     from optuna.study import MaxTrialsCallback
     from optuna.trial import TrialState
 
@@ -320,8 +323,6 @@ def write_parameter_file(
     result: CalibrationResult, path: str | Path, *, train: Sequence[str], test: Sequence[str], config: RealismConfig
 ) -> Path:
     """Write ``result`` as a parameter file (:mod:`pedsimkit.core.presets`) with its provenance."""
-    from pedsimkit._atomic import atomic_write_text
-
     body = {
         "behavior": result.behavior,
         "params": _plain(result.params),

@@ -40,6 +40,7 @@ from numpy.typing import NDArray
 from pydantic import BaseModel, ConfigDict, Field
 from scipy.stats import wasserstein_distance
 
+from pedsimkit._atomic import atomic_write
 from pedsimkit.errors import ConfigError
 from pedsimkit.eval._realism_sim import SimulatedTracks, simulate_all, simulate_focal
 from pedsimkit.eval._realism_tracks import OPENTRAJ_SCENES, SceneTracks, load_scene, resolve_scene_path
@@ -578,12 +579,11 @@ def example_tracks(result: RealismResult, count: int) -> list[tuple[str, int]]:
 
 def plot_tracks(result: RealismResult, path: str | Path, count: int = 6) -> Path:
     """PNG of recorded (black) against simulated paths (one colour per strategy) for ``count`` tracks."""
+    # matplotlib loads only when a picture is asked for
     import matplotlib
 
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    from pedsimkit._atomic import atomic_write
+    import matplotlib.pyplot as plt  # after use("Agg"): no display is opened
 
     picks = example_tracks(result, count)
     cols = min(3, len(picks))
@@ -624,9 +624,8 @@ def plot_tracks(result: RealismResult, path: str | Path, count: int = 6) -> Path
 
 def record_rrd(result: RealismResult, path: str | Path, count: int = 20) -> Path:
     """A rerun recording of recorded and simulated paths (``count`` tracks per scene), one entity per strategy."""
+    # rerun loads only when a recording is asked for
     import rerun as rr
-
-    from pedsimkit._atomic import atomic_write
 
     def write(tmp: Path) -> None:
         stream = rr.RecordingStream("pedsimkit-realism")

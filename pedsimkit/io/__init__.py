@@ -28,6 +28,7 @@ from pedsimkit.io._trajectories import (
     read_trajectories,
     write_trajectory_bag,
 )
+from pedsimkit.io.trajectory_files import write_trajectories
 
 __all__ = [
     "DATASET_KEYS",
@@ -50,5 +51,6 @@ __all__ = [
     "load_dataset",
     "read_trajectories",
     "sniff_recording",
+    "write_trajectories",
     "write_trajectory_bag",
 ]

@@ -13,10 +13,13 @@ import importlib.metadata
 import json
 import math
 from collections.abc import Sequence
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+
+from pedsimkit.core.plugins import format_validation_error
 from pedsimkit.errors import ConfigError, DataError
 from pedsimkit.io._bagreader import Bag, TopicInfo
 from pedsimkit.io._bagwriter import EGO_TOPIC
@@ -31,80 +34,94 @@ from pedsimkit.sensors.ped_map import DEFAULT_RELATIVE_VELOCITY_SCALE
 __all__ = ["ImportOptions", "ImportResult", "import_bag", "list_topics"]
 
 
-@dataclass(frozen=True)
-class ImportOptions:
-    """How a recording becomes a dataset (the ``pedsimkit import-bag`` flags).
+class ImportOptions(BaseModel):
+    """How a recording becomes a dataset; every field has its ``pedsimkit import-bag`` option
+    (generated from this model by :mod:`pedsimkit.cli.bags`).
 
-    Attributes:
-        tracks_topic: track topic; found by type when None.
-        laser_topics: LaserScan topics; every one (but SPENCER's echo1/echo2) when empty.
-        use_laser: read laser scans at all.
-        odom_topic: nav_msgs/Odometry topic; found by type when None.
-        cmd_vel_topic: geometry_msgs/Twist(Stamped) topic of recorded commands; ``/cmd_vel`` or
-            the one topic named like it when None.
-        world_frame: odometry frame the robot moves in (tf parent), ``odom`` in SPENCER bags.
-        base_frame: robot frame (tf child), ``base_footprint`` in SPENCER bags.
-        rate_hz: frames per second; 0 puts one frame at every message of the clock topic (the
-            tracks, else the first laser).
-        goal_horizon_s: the local target is the recorded robot pose this far ahead, s (clamped
-            to the last frame).
-        max_age_s: a track message, scan or command older than this at a frame is not used, s.
-        tf_tolerance_s: how far outside the recorded range a transform may be clamped, s.
-        keep_occluded: draw tracks the tracker flags occluded in the pedestrian map.
-        relative_velocity: pedestrian-map velocities relative to the robot's (absolute otherwise).
-        pedestrian_radius: disc radius of a pedestrian in the map, m.
-        velocity_scale: pedestrian-map velocities are divided by this, m/s; None: the ``ped-map``
-            sensor's defaults, 0.5 (absolute) or 1.1 (relative).
-        footprint_radius: robot footprint drawn in the sensor map, m (None: none).
-        inflation_radius: also mark sensor-map cells this close to a hit cell, m (as ``sensor-map``).
-        map_size: cells per side.
-        map_resolution: cell side, m.
-        laser_mount: (x m, y m, yaw deg) of every laser frame in the robot frame, used where the
-            recording has no transform for it (e.g. the mount lives only in the URDF).
-        drop_scanless: leave out the frames without a laser scan (a recording with lasers only;
-            otherwise they are kept, with a warning that counts them).
+    Raises:
+        ConfigError: a value out of range, naming the field and the range
+            (``rate_hz: Input should be greater than or equal to 0 (got -1.0)``).
     """
 
-    tracks_topic: str | None = None
-    laser_topics: tuple[str, ...] = ()
-    use_laser: bool = True
-    odom_topic: str | None = None
-    cmd_vel_topic: str | None = None
-    world_frame: str = "odom"
-    base_frame: str = "base_footprint"
-    rate_hz: float = 10.0
-    goal_horizon_s: float = 2.0
-    max_age_s: float = 0.5
-    tf_tolerance_s: float = 0.1
-    keep_occluded: bool = False
-    relative_velocity: bool = False
-    pedestrian_radius: float = 0.3
-    velocity_scale: float | None = None
-    footprint_radius: float | None = DEFAULT_FOOTPRINT_RADIUS
-    inflation_radius: float = 0.0
-    map_size: int = 48
-    map_resolution: float = 0.125
-    laser_mount: tuple[float, float, float] | None = None
-    drop_scanless: bool = False
+    model_config = ConfigDict(frozen=True, extra="forbid")
 
-    def __post_init__(self) -> None:
-        checks = {
-            "rate": (self.rate_hz, self.rate_hz >= 0.0),
-            "goal-horizon": (self.goal_horizon_s, self.goal_horizon_s >= 0.0),
-            "max-age": (self.max_age_s, self.max_age_s > 0.0),
-            "tf-tolerance": (self.tf_tolerance_s, self.tf_tolerance_s >= 0.0),
-            "pedestrian-radius": (self.pedestrian_radius, self.pedestrian_radius >= 0.0),
-            "velocity-scale": (self.scale, self.scale > 0.0),
-            "inflation-radius": (self.inflation_radius, self.inflation_radius >= 0.0),
-        }
-        for name, (value, ok) in checks.items():
-            if not (math.isfinite(value) and ok):
-                raise ConfigError(f"--{name}: {value!r} is out of range")
-        if self.footprint_radius is not None and not (self.footprint_radius >= 0.0):
-            raise ConfigError(f"--footprint-radius: {self.footprint_radius!r} must be >= 0")
-        if not self.world_frame or not self.base_frame:
-            raise ConfigError("--odom-frame and --base-frame must not be empty")
-        self.geometry()  # validates size and resolution
+    tracks_topic: str | None = Field(
+        None,
+        description="track topic (SPENCER TrackedPersons, pedsim AgentStates, people_msgs/People); found by type "
+        "when unset",
+    )
+    laser_topics: tuple[str, ...] = Field(
+        (), description="LaserScan topics; every one (but SPENCER's echo1/echo2) when empty"
+    )
+    use_laser: bool = Field(True, description="read laser scans at all (without them the sensor maps stay zero)")
+    odom_topic: str | None = Field(
+        None, description="nav_msgs/Odometry topic (pose if tf lacks it; velocity); by type when unset"
+    )
+    cmd_vel_topic: str | None = Field(
+        None,
+        description="geometry_msgs/Twist(Stamped) topic of recorded commands (default: /cmd_vel, or the one topic "
+        "named like it)",
+    )
+    world_frame: str = Field(
+        "odom", min_length=1, description="world (odometry) frame id the robot moves in, tf parent"
+    )
+    base_frame: str = Field("base_footprint", min_length=1, description="robot frame id, tf child")
+    rate_hz: float = Field(
+        10.0, ge=0.0, allow_inf_nan=False, description="frames per second (0: one frame per track message), Hz"
+    )
+    goal_horizon_s: float = Field(
+        2.0, ge=0.0, allow_inf_nan=False, description="local target: the recorded robot pose this many s ahead"
+    )
+    max_age_s: float = Field(
+        0.5, gt=0.0, allow_inf_nan=False, description="ignore tracks, scans, commands older than this at a frame, s"
+    )
+    tf_tolerance_s: float = Field(
+        0.1, ge=0.0, allow_inf_nan=False, description="clamp transforms this far outside their range, s"
+    )
+    keep_occluded: bool = Field(False, description="draw tracks flagged occluded in the pedestrian map")
+    relative_velocity: bool = Field(False, description="pedestrian-map velocities relative to the robot")
+    pedestrian_radius: float = Field(
+        0.3, ge=0.0, allow_inf_nan=False, description="pedestrian disc radius in the map, m"
+    )
+    velocity_scale: float | None = Field(
+        None,
+        gt=0.0,
+        allow_inf_nan=False,
+        description=f"m/s mapped to 1 in the pedestrian map (default {DEFAULT_VELOCITY_SCALE}; relative "
+        f"{DEFAULT_RELATIVE_VELOCITY_SCALE})",
+    )
+    footprint_radius: float | None = Field(
+        DEFAULT_FOOTPRINT_RADIUS,
+        ge=0.0,
+        allow_inf_nan=False,
+        description="robot footprint in the sensor map, m (None: none)",
+    )
+    inflation_radius: float = Field(
+        0.0, ge=0.0, allow_inf_nan=False, description="also mark sensor-map cells this close to a hit, m"
+    )
+    map_size: int = Field(48, gt=0, description="map cells per side")
+    map_resolution: float = Field(0.125, gt=0.0, allow_inf_nan=False, description="map cell side, m")
+    laser_mount: tuple[float, float, float] | None = Field(
+        None,
+        description="(x m, y m, yaw deg) of laser frames without a transform in the recording (e.g. the mount "
+        "lives only in the URDF)",
+    )
+    drop_scanless: bool = Field(
+        False, description="leave out frames without a laser scan (default: keep them, with a warning that counts them)"
+    )
+
+    def __init__(self, **values: Any) -> None:
+        try:
+            super().__init__(**values)
+        except ValidationError as exc:
+            raise ConfigError(format_validation_error(exc)) from None
+
+    @model_validator(mode="after")
+    def _check_geometry(self) -> ImportOptions:
+        self.geometry()  # size and resolution (ConfigError naming the map geometry)
+        if self.laser_mount is not None and not all(math.isfinite(v) for v in self.laser_mount):
+            raise ConfigError(f"laser_mount: three finite numbers expected (got {self.laser_mount!r})")
+        return self
 
     @property
     def scale(self) -> float:
@@ -232,7 +249,7 @@ def _meta(paths: Sequence[Path], sel: TopicSelection, options: ImportOptions, fr
             "center": list(geometry.center),
             "orientation": geometry.orientation,
         },
-        "options": {k: (list(v) if isinstance(v, tuple) else v) for k, v in asdict(options).items()},
+        "options": {k: (list(v) if isinstance(v, tuple) else v) for k, v in options.model_dump().items()},
         "robot_pose_source": frames.pose_source,
         "robot_velocity_source": frames.velocity_source,
         "velocity_scale": options.scale,

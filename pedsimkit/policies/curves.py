@@ -57,10 +57,11 @@ def plot_training_curves(run_dir: str | Path, out: str | Path, window: int = 10,
     except (TypeError, ValueError):
         bad = next(i for i, r in enumerate(rows, 2) if not _numeric_row(r))
         raise DataError(f"{metrics}: line {bad} is not a row of numbers") from None
+    # matplotlib loads only when curves are drawn
     import matplotlib
 
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    import matplotlib.pyplot as plt  # after use("Agg"): no display is opened
 
     fig, axes = plt.subplots(1, 3, figsize=(14, 3.6), dpi=110)
     hours = [w / 3600 for w in wall]

@@ -105,6 +105,7 @@ def export_policy(checkpoint: str | Path, out_dir: str | Path, samples: int = 25
         ts_out = reloaded(*inputs).numpy()
     report.torchscript_max_error = float(np.max(np.abs(ts_out - reference)))
     report.torchscript_action_agreement = float(np.mean(np.all(np.abs(ts_out - reference) < 1e-6, axis=1)))
+    # onnxruntime (the export extra) loads only to check an export
     import onnxruntime
 
     session = onnxruntime.InferenceSession(str(onnx_written), providers=["CPUExecutionProvider"])

@@ -10,7 +10,7 @@ import numpy as np
 import rerun as rr
 from numpy.typing import NDArray
 
-from pedsimkit.core.state import WorldState
+from pedsimkit.core.state import PedestrianState, WorldState
 from pedsimkit.viz._columns import ColumnStore
 from pedsimkit.viz._frame import EnvFrame, Event, RobotRows
 from pedsimkit.viz._layers import Trails, Z, debug_arrows, xyz
@@ -209,7 +209,7 @@ def _legs_at_flush(
     parts: dict[str, NDArray[Any]], lengths: NDArray[np.int64]
 ) -> tuple[dict[str, NDArray[Any]], NDArray[np.int64]]:
     """Buffered pedestrian states (P rows) -> leg centres (2 P, 2) with the laser's leg model."""
-    from pedsimkit.core.state import PedestrianState
+    # lazily: the sensors pull in numba kernels
     from pedsimkit.sensors import leg_centers  # lazily: the sensors pull in numba kernels
 
     count = len(parts["position"])
@@ -235,6 +235,7 @@ def _legs_at_flush(
 @functools.cache
 def _leg_params() -> Any:
     """The laser's default leg model (legs are drawn as the stock laser sees them)."""
+    # lazily: the sensors pull in numba kernels
     from pedsimkit.sensors import LegParams
 
     return LegParams()

@@ -30,6 +30,7 @@ def check_recording(path: str | Path) -> list[str]:
     Raises:
         DataError: the file is missing, not an ``.rrd`` file, truncated or holds no recording.
     """
+    # rerun.chunk (the file reader) loads only to check a recording
     from rerun.chunk import RrdReader
 
     path = Path(path)

@@ -8,7 +8,7 @@ import io
 import numpy as np
 import pytest
 
-from pedsimkit.cli._trajectory_writer import _python_csv_body, _write_csv, trajectory_columns
+from pedsimkit.io.trajectory_files import _python_csv_body, _write_csv, trajectory_columns
 
 SCENE = """\
 dt: 0.1

@@ -228,8 +228,24 @@ def test_cli_errors_are_one_line_and_leave_nothing(cli, ros1_bag: Path, tmp_path
     _assert_cli_fails_cleanly(cli, tmp_path, str(tmp_path / "missing.bag"), expect="no such file or directory")
 
 
-def test_option_errors_name_the_flag() -> None:
-    with pytest.raises(ConfigError, match=re.escape("--rate: -1.0 is out of range")):
+def test_option_errors_name_the_field_and_its_range() -> None:
+    with pytest.raises(ConfigError, match=re.escape("rate_hz: Input should be greater than or equal to 0 (got -1.0)")):
         ImportOptions(rate_hz=-1.0)
-    with pytest.raises(ConfigError, match=re.escape("--max-age: 0.0 is out of range")):
+    with pytest.raises(ConfigError, match=re.escape("max_age_s: Input should be greater than 0 (got 0.0)")):
         ImportOptions(max_age_s=0.0)
+    with pytest.raises(ConfigError, match=re.escape("rate_hz: Input should be a finite number (got nan)")):
+        ImportOptions(rate_hz=float("nan"))
+    with pytest.raises(ConfigError, match=re.escape("map_size: Input should be greater than 0 (got 0)")):
+        ImportOptions(map_size=0)
+
+
+def test_the_cli_names_the_flag_of_a_bad_option(cli, ros1_bag: Path, tmp_path: Path) -> None:
+    for flag, value, expected in (
+        ("--rate", "-1", "error: --rate: Input should be greater than or equal to 0 (got -1.0)"),
+        ("--max-age", "0", "error: --max-age: Input should be greater than 0 (got 0.0)"),
+        ("--odom-frame", "", "error: --odom-frame: String should have at least 1 character (got '')"),
+        ("--footprint-radius", "-0.1", "error: --footprint-radius: Input should be greater than or equal to 0"),
+    ):
+        result = cli("import-bag", str(ros1_bag), "--out", str(tmp_path / "d.npz"), flag, value)
+        assert result.returncode == 2 and result.stderr.startswith(expected), result.stderr
+        assert not (tmp_path / "d.npz").exists()

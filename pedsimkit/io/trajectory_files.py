@@ -1,4 +1,4 @@
-"""Trajectory files of ``pedsimkit simulate --out``: CSV at scale, NPZ and Parquet (columnar).
+"""Trajectory files of a simulation (``pedsimkit simulate --out``): CSV at scale, NPZ and Parquet (columnar).
 
 All three hold the same table, one row per agent per step: ``step,time,id,kind,x,y,vx,vy``
 (m and m/s, world frame; ids are pedestrians 0..N-1, then robots). The CSV text is exactly
@@ -179,11 +179,11 @@ def write_trajectories(path: Path, rows: NDArray[np.float64], dt: float, num_ped
     if suffix == ".npz":
         writer = lambda tmp: _save_npz(tmp, trajectory_columns(rows, dt, num_pedestrians))  # noqa: E731
     elif suffix == ".parquet":
-        try:
+        try:  # pyarrow is imported only for .parquet (a large import)
             import pyarrow as pa
             import pyarrow.parquet as pq
         except ImportError:  # pragma: no cover - pyarrow comes with rerun-sdk
-            raise ConfigError("--out: writing .parquet needs pyarrow (pip install pyarrow)") from None
+            raise ConfigError(f"{path}: writing .parquet needs pyarrow (pip install pyarrow)") from None
         table = pa.table(trajectory_columns(rows, dt, num_pedestrians))
         writer = lambda tmp: pq.write_table(table, tmp)  # noqa: E731
     else:
