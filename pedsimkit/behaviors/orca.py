@@ -24,14 +24,14 @@ from typing import Any, Literal
 import numba
 import numpy as np
 from numpy.typing import NDArray
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import Field
 
 from pedsimkit.behaviors import _orca_kernel as kernel
 from pedsimkit.behaviors import _orca_spatial as spatial
-from pedsimkit.behaviors._common import preferred_velocity
 from pedsimkit.core.behavior import Behavior, StepContext
-from pedsimkit.core.geometry import circle_polygon
+from pedsimkit.core.geometry import circle_polygon, preferred_velocity
 from pedsimkit.core.hookspecs import hookimpl
+from pedsimkit.core.params import PluginParams
 from pedsimkit.core.state import ObstacleState, WorldState
 from pedsimkit.errors import ConfigError
 
@@ -50,10 +50,8 @@ costs tens of µs, and a parallel step waits for its slowest thread when other p
 busy (a training run on the same machine). ``numba.set_num_threads(1)`` makes it serial always."""
 
 
-class OrcaParams(BaseModel):
+class OrcaParams(PluginParams):
     """Parameters of ``orca`` (RVO2's agent parameters; defaults from RVO2's examples)."""
-
-    model_config = ConfigDict(extra="forbid")
 
     neighbor_dist: float = Field(
         10.0,
@@ -188,14 +186,11 @@ def _build_tree(polygons: Sequence[FloatArray]) -> _Tree:
         capacity *= 2  # more edges were split than there was room for
 
 
-class Orca(Behavior):
+class Orca(Behavior[OrcaParams]):
     """RVO2's ORCA for every pedestrian of the strategy in every environment, in one call."""
 
     name = "orca"
     description = "Optimal Reciprocal Collision Avoidance as in RVO2 2.0.3 (agents, obstacles, robots)"
-    Params = OrcaParams
-
-    params: OrcaParams
 
     def __init__(self, params: Mapping[str, Any] | None = None) -> None:
         super().__init__(params)

@@ -14,8 +14,8 @@ from collections.abc import Sequence
 import numpy as np
 from numpy.typing import NDArray
 
-from pedsimkit.behaviors._common import preferred_velocity
 from pedsimkit.core.behavior import Behavior, StepContext
+from pedsimkit.core.geometry import preferred_velocity
 from pedsimkit.core.hookspecs import hookimpl
 from pedsimkit.core.state import WorldState
 

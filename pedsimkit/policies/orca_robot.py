@@ -16,10 +16,9 @@ import numpy as np
 from numpy.typing import NDArray
 from pydantic import Field
 
-from pedsimkit.behaviors._common import preferred_velocity
 from pedsimkit.behaviors.orca import Orca, OrcaParams
-from pedsimkit.core.geometry import wrap_angle
-from pedsimkit.core.policy import Policy
+from pedsimkit.core.geometry import preferred_velocity, wrap_angle
+from pedsimkit.core.policy import ActionSpec, Policy, PolicySpec
 from pedsimkit.core.state import PedestrianState, RobotState, WorldState
 
 __all__ = ["OrcaRobot", "OrcaUnicycle"]
@@ -49,22 +48,26 @@ def _agents_view(world: WorldState, robot_speed: float) -> tuple[WorldState, int
     return replace(world, pedestrians=peds, robots=RobotState.empty(present.shape[0])), n
 
 
-class OrcaRobot(Policy):
+class OrcaRobot(Policy[OrcaRobotParams]):
     """ORCA-driven robot with perfect sensing (the paper's ORCA baseline)."""
 
     name = "orca"
     description = "the paper's ORCA baseline: the robot is an RVO2 ORCA agent with perfect sensing (holonomic)"
     kinematics = "holonomic"
     uses_world_state = True
-    Params = OrcaRobotParams
 
     def __init__(self, params: Mapping[str, Any] | None = None) -> None:
         super().__init__(params)
         orca_params = {k: v for k, v in self.params.model_dump().items() if k != "max_speed"}
         self._orca = Orca(orca_params)
 
+    def spec(self) -> PolicySpec:
+        """World-frame velocities no faster than ``max_speed`` per component, from the world state."""
+        s = self.params.max_speed
+        return PolicySpec("holonomic", reads_world=True, actions=ActionSpec((-s, -s), (s, s)), variant=self.name)
+
     def act(self, observation: Mapping[str, NDArray[np.float32]], world: WorldState) -> NDArray[np.float64]:
-        speed = float(self.params.max_speed)  # type: ignore[attr-defined]
+        speed = float(self.params.max_speed)
         view, n = _agents_view(world, speed)
         controlled = np.zeros(view.pedestrians.valid.shape, bool)
         controlled[:, n:] = world.robots.present
@@ -80,7 +83,7 @@ class OrcaUnicycleParams(OrcaRobotParams):
     )
 
 
-class OrcaUnicycle(Policy):
+class OrcaUnicycle(Policy[OrcaUnicycleParams]):
     """ORCA with perfect sensing, tracked by a differential-drive robot.
 
     The robot solves the same ORCA problem as ``orca``, then steers toward the ORCA velocity u:
@@ -93,18 +96,22 @@ class OrcaUnicycle(Policy):
     description = "ORCA with perfect sensing, steered by a differential-drive robot (unicycle baseline, expert)"
     kinematics = "unicycle"
     uses_world_state = True
-    Params = OrcaUnicycleParams
 
     def __init__(self, params: Mapping[str, Any] | None = None) -> None:
         super().__init__(params)
-        p: OrcaUnicycleParams = self.params  # type: ignore[assignment]
         own = ("max_angular_speed", "heading_gain", "safety_margin")
-        holonomic = {k: v for k, v in p.model_dump().items() if k not in own}
+        holonomic = {k: v for k, v in self.params.model_dump().items() if k not in own}
         self._holonomic = OrcaRobot(holonomic)
+
+    def spec(self) -> PolicySpec:
+        """Unicycle commands, v in [0, max_speed] and |w| <= max_angular_speed, from the world state."""
+        p = self.params
+        bounds = ActionSpec(low=(0.0, -p.max_angular_speed), high=(p.max_speed, p.max_angular_speed))
+        return PolicySpec("unicycle", reads_world=True, actions=bounds, variant=self.name)
 
     def act(self, observation: Mapping[str, NDArray[np.float32]], world: WorldState) -> NDArray[np.float64]:
         """(E, R, 2) (v m/s, w rad/s) for the robots of ``world``."""
-        p: OrcaUnicycleParams = self.params  # type: ignore[assignment]
+        p = self.params
         if p.safety_margin > 0:
             world = replace(world, robots=replace(world.robots, radius=world.robots.radius + p.safety_margin))
         velocity = self._holonomic.act(observation, world)  # (E, R, 2) world frame, m/s

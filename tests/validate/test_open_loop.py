@@ -16,6 +16,7 @@ from pedsimkit.envs.actions import nearest_discrete_action
 from pedsimkit.errors import ConfigError
 from pedsimkit.eval._replay_open_loop import motion_summary, predicted_collisions
 from pedsimkit.eval.validate import OpenLoopConfig, check_observations, open_loop, unicycle_rollout, validate
+from pedsimkit.policies.ppo_plugin import PPOPolicy
 from pedsimkit.policies.ppo_policy import load_policy
 
 T = 40
@@ -133,7 +134,7 @@ def load_dataset_of(path: Path):
 def test_observation_checks(tmp_path: Path, psd_policy: Path, sd_policy: Path) -> None:
     robot = straight_robot(T, 0.4)
     plain = make_dataset(robot, {})
-    psd, sd = load_policy(psd_policy), load_policy(sd_policy)
+    psd, sd = PPOPolicy({"checkpoint": str(psd_policy)}), PPOPolicy({"checkpoint": str(sd_policy)})
     assert check_observations(psd, plain, "d.npz") == [
         "the recording has no laser scans: its sensor maps hold only the robot footprint (no obstacles)"
     ]
@@ -171,9 +172,9 @@ def test_world_state_policies_have_no_open_loop(tmp_path: Path) -> None:
 def test_open_loop_is_batched_the_same_at_any_chunk_size(known, psd_policy: Path) -> None:
     path, _ = known
     d = load_dataset_of(path)
-    loaded = load_policy(psd_policy)
-    a = open_loop(loaded, d, OpenLoopConfig(batch=7))
-    b = open_loop(loaded, d, OpenLoopConfig(batch=512))
+    policy = PPOPolicy({"checkpoint": str(psd_policy)})
+    a = open_loop(policy, d, OpenLoopConfig(batch=7))
+    b = open_loop(policy, d, OpenLoopConfig(batch=512))
     np.testing.assert_array_equal(a.commands, b.commands)
     for row in ("policy", "recorded"):
         np.testing.assert_array_equal(a.collision[row], b.collision[row])
