@@ -269,7 +269,8 @@ def convert_trajectories_cmd(
     else:
         assert follow_id is not None
         ego = PathFollower(follow_id, robot_speed)
-    summary = write_trajectory_bag(traj, ego, out, fmt, start_stamp_s=start_stamp, overwrite=overwrite)
+    with fields_as_flags({"speed": "--robot-speed", "format": "--format"}):
+        summary = write_trajectory_bag(traj, ego, out, fmt, start_stamp_s=start_stamp, overwrite=overwrite)
     typer.echo(f"read        {trajectories} ({len(traj.ids)} samples, velocities {traj.velocity_source})")
     typer.echo(f"frames      {summary['frames']} ({summary['duration_s']:.1f} s)")
     typer.echo(f"tracks      {summary['tracks_written']} ({summary['pedestrians']} pedestrians)")

@@ -37,7 +37,8 @@ def fields_as_flags(flags: Mapping[str, str]) -> Iterator[None]:
     """Show a library error about a field as one about its flag: ``rate_hz: ...`` -> ``--rate: ...``.
 
     The library's messages start with the field they are about (``field: what is wrong``); the
-    command maps the fields it exposes, ``flags[field]``, to its option names.
+    command maps the fields it exposes, ``flags[field]``, to its option names. A keyed field
+    (``bounds.tau: ...``, one entry of a mapping option) becomes ``--bound tau: ...``.
     """
     try:
         yield
@@ -46,7 +47,13 @@ def fields_as_flags(flags: Mapping[str, str]) -> Iterator[None]:
         mapped = []
         for part in parts:
             field, sep, rest = part.partition(": ")
-            mapped.append(f"{flags[field]}: {rest}" if sep and field in flags else part)
+            head, dot, key = field.partition(".")
+            if sep and field in flags:
+                mapped.append(f"{flags[field]}: {rest}")
+            elif sep and dot and head in flags:
+                mapped.append(f"{flags[head]} {key}: {rest}")
+            else:
+                mapped.append(part)
         if mapped == parts:
             raise
         raise ConfigError("; ".join(mapped)) from None

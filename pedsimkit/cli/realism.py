@@ -12,6 +12,7 @@ import yaml
 from pydantic import ValidationError
 
 from pedsimkit._atomic import atomic_write_text
+from pedsimkit.cli.common import fields_as_flags
 from pedsimkit.core.plugins import format_validation_error
 from pedsimkit.core.presets import read_parameter_file
 from pedsimkit.errors import ConfigError
@@ -102,7 +103,8 @@ def realism(
     def progress(scene: str, name: str, seconds: float) -> None:
         typer.echo(f"{scene:>12}  {name:<24} {seconds:6.1f} s", err=True)
 
-    result = run_realism(scenes, names, config, per_strategy, references=references, progress=progress)
+    with fields_as_flags({"dt": "--dt"}):
+        result = run_realism(scenes, names, config, per_strategy, references=references, progress=progress)
     typer.echo(terminal_table(result), nl=False)
     typer.echo(f"{result.seconds:.1f} s for {len(scenes)} scene(s)")
     if markdown is not None:
@@ -181,12 +183,13 @@ def calibrate(
         shown = ", ".join(f"{k}={v:.3g}" if isinstance(v, float) else f"{k}={v}" for k, v in params.items())
         typer.echo(f"trial {number:3d}  {metric}={value:.4f}  {shown}", err=True)
 
-    result = run_calibrate(
-        behavior, train_scenes, test_scenes, study=study, storage=storage, study_name=study_name, trials=trials,
-        metric=metric, names=_names(param, "--param") if param else None, bounds=_bounds(bound),
-        fixed=_fixed(set_), config=config, train_tracks=train_tracks, seed=seed, evaluate=evaluate,
-        progress=progress,
-    )  # fmt: skip
+    with fields_as_flags({"bounds": "--bound", "metric": "--metric", "study": "--study", "dt": "--dt"}):
+        result = run_calibrate(
+            behavior, train_scenes, test_scenes, study=study, storage=storage, study_name=study_name, trials=trials,
+            metric=metric, names=_names(param, "--param") if param else None, bounds=_bounds(bound),
+            fixed=_fixed(set_), config=config, train_tracks=train_tracks, seed=seed, evaluate=evaluate,
+            progress=progress,
+        )  # fmt: skip
     typer.echo(f"best of {result.trials} trials: {metric} = {result.best_value:.4f} (training subsample)")
     typer.echo(
         "  " + ", ".join(f"{k}: {v:.4g}" if isinstance(v, float) else f"{k}: {v}" for k, v in result.params.items())

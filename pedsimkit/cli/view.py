@@ -12,6 +12,7 @@ from typing import Annotated
 
 import typer
 
+from pedsimkit.cli.common import fields_as_flags
 from pedsimkit.errors import ConfigError
 
 __all__ = ["register"]
@@ -35,7 +36,8 @@ def view(
             raise ConfigError(f"--port and --web-port: both are {port}; the viewer needs two ports")
         for option, number in (("--port", port), ("--web-port", web_port)):
             _check_port_free(number, option)
-    command = viewer_command(file, web=web, port=port, web_port=web_port)
+    with fields_as_flags({"port": "--port", "web_port": "--web-port"}):
+        command = viewer_command(file, web=web, port=port, web_port=web_port)
     if web:
         typer.echo(f"serving {file} at {web_url(port, web_port)}")
         typer.echo(f"from another machine: ssh -L {web_port}:127.0.0.1:{web_port} -L {port}:127.0.0.1:{port} HOST")

@@ -140,7 +140,7 @@ class SimulatedTracks:
 def _steps_per_frame(scene: SceneTracks, dt: float) -> int:
     ratio = scene.frame_dt / dt
     if abs(ratio - round(ratio)) > 1e-6 or round(ratio) < 1:
-        raise ConfigError(f"--dt {dt:g}: must divide the annotation interval of {scene.name} ({scene.frame_dt:g} s)")
+        raise ConfigError(f"dt: {dt:g} s must divide the annotation interval of {scene.name} ({scene.frame_dt:g} s)")
     return round(ratio)
 
 

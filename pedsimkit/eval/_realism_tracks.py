@@ -155,7 +155,7 @@ def load_scene(name: str, path: str | Path, frame_dt: float | None = None) -> Sc
         values, counts = np.unique(gaps[gaps > 0], return_counts=True)
         frame_dt = float(values[np.argmax(counts)])
     if not (np.isfinite(frame_dt) and frame_dt > 0):
-        raise ConfigError(f"--frame-dt: must be a positive number of seconds, got {frame_dt!r}")
+        raise ConfigError(f"frame_dt: must be a positive number of seconds, got {frame_dt!r}")
     start = float(tracks.time[0])
     window = window_tracks(tracks, start, float(tracks.time[-1]) - start, frame_dt)
     if window.count == 0:

@@ -115,9 +115,9 @@ def search_space(
             if (low is not None and (lo < low or (low_strict and lo <= low))) or (
                 high is not None and (hi > high or (high_strict and hi >= high))
             ):
-                raise ConfigError(f"--bound {name}: {lo:g}:{hi:g} leaves the field's range ({low}, {high})")
+                raise ConfigError(f"bounds.{name}: {lo:g}:{hi:g} leaves the field's range ({low}, {high})")
         if not lo < hi:
-            raise ConfigError(f"--bound {name}: need LOW < HIGH, got {lo:g}:{hi:g}")
+            raise ConfigError(f"bounds.{name}: need LOW < HIGH, got {lo:g}:{hi:g}")
         log = lo > 0 and hi / lo >= 10.0 and not integer
         out.append(ParamRange(name, lo, hi, integer, log, default))
     if not out:
@@ -132,7 +132,7 @@ def objective_value(metric: str, score: BehaviorScore, recorded_overlap: float) 
     distance to the recording's own rate; the rest (ADE, FDE, W1 distances): the value.
     """
     if metric not in METRICS:
-        raise ConfigError(f"--metric: unknown metric {metric!r}; known: {', '.join(METRICS)}")
+        raise ConfigError(f"metric: unknown metric {metric!r}; known: {', '.join(METRICS)}")
     value = score.metrics[metric].value
     if not math.isfinite(value):
         return math.inf
@@ -157,11 +157,11 @@ def open_study(study: str | Path | None, storage: str | None, name: str, seed: i
     from optuna.storages.journal import JournalFileBackend
 
     if (study is None) == (storage is None):
-        raise ConfigError("calibrate: give exactly one of --study FILE (a journal) or --storage URL")
+        raise ConfigError("study: give exactly one of study (a journal file) or storage (a database URL)")
     if study is not None:
         path = Path(study)
         if not path.parent.resolve().is_dir():
-            raise ConfigError(f"--study {path}: the directory {path.parent} does not exist")
+            raise ConfigError(f"study: the directory {path.parent} of {path} does not exist")
         backend: Any = JournalStorage(JournalFileBackend(str(path)))
     else:
         backend = storage
@@ -256,7 +256,7 @@ def calibrate(
     config = config or RealismConfig()
     fixed = dict(fixed or {})
     if metric not in METRICS:
-        raise ConfigError(f"--metric: unknown metric {metric!r}; known: {', '.join(METRICS)}")
+        raise ConfigError(f"metric: unknown metric {metric!r}; known: {', '.join(METRICS)}")
     search_config = config.model_copy(update={"max_tracks": train_tracks, "bootstrap": 0})
     name = study_name or f"{behavior}-{metric}"
     handle = open_study(study, storage, name, seed)

@@ -47,7 +47,7 @@ def bag_format_for(path: Path, fmt: str | None) -> BagFormat:
     """The storage of an output: ``fmt`` if given, else by suffix (.bag, .db3, .mcap; a directory: mcap)."""
     if fmt:
         if fmt not in ("ros1", "sqlite3", "mcap"):
-            raise ConfigError(f"--format: expected ros1, sqlite3 or mcap, got {fmt!r}")
+            raise ConfigError(f"format: expected ros1, sqlite3 or mcap, got {fmt!r}")
         if (fmt == "ros1") != (path.suffix == ".bag"):
             raise ConfigError(f"{path}: a {fmt} bag {'needs' if fmt == 'ros1' else 'cannot have'} the suffix .bag")
         return fmt  # type: ignore[return-value]  # checked against the literal values above

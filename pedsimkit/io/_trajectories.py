@@ -273,7 +273,7 @@ def ego_motion(traj: Trajectories, ego: Ego) -> tuple[FloatArray, FloatArray, Fl
         t, p, v = traj.samples_of(ego.track_id)
         return t, np.column_stack([p, _held_heading(v, 0.0)]), None, ego.track_id
     if ego.speed <= 0 or not np.isfinite(ego.speed):
-        raise ConfigError(f"--robot-speed: must be a positive number of m/s, got {ego.speed!r}")
+        raise ConfigError(f"speed: must be a positive number of m/s, got {ego.speed!r}")
     if isinstance(ego, VirtualRobot):
         path = np.array([ego.start, ego.goal], dtype=np.float64)
         t0 = float(ego.start_time)

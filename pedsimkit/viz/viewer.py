@@ -91,11 +91,11 @@ def viewer_command(path: str | Path, *, web: bool = False, port: int = 9876, web
         if sys.platform.startswith("linux") and not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
             raise ConfigError("no display here for the native viewer: use --web (and forward the ports over SSH)")
         return [binary, str(path)]
-    for name, value in (("--port", port), ("--web-port", web_port)):
+    for name, value in (("port", port), ("web_port", web_port)):
         if not 1 <= value <= 65535:
             raise ConfigError(f"{name}: {value} is not a TCP port (1..65535)")
     if port == web_port:
-        raise ConfigError(f"--port and --web-port must differ (both {port})")
+        raise ConfigError(f"web_port: must differ from port (both {port})")
     return [
         binary,
         "--serve-web",
