@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import json
 import time
 from pathlib import Path
@@ -10,7 +11,8 @@ from pathlib import Path
 import typer
 
 from pedsimkit._atomic import atomic_write_text
-from pedsimkit.cli.common import parse_behavior_choice, run_recording
+from pedsimkit.cli.common import run_recording
+from pedsimkit.core.behavior_choice import parse_behavior_option
 from pedsimkit.errors import ConfigError
 
 __all__ = ["register"]
@@ -22,7 +24,9 @@ def evaluate(
         "random-orca", help="evaluation scenario (random-orca, circular-sfm, ...) or a generated one"
     ),
     behavior: str = typer.Option(
-        "", help="pedestrian strategy or mixture 'orca:0.5,sfm:0.5' (overrides the scenario's)"
+        "",
+        help="pedestrian strategy, mixture 'orca:0.5,sfm:0.5' or with parameters 'sfm(social_factor=3):0.5,orca:0.5' "
+        "(overrides the scenario's; docs/plugins.md)",
     ),
     episodes: int = typer.Option(500, help="robot episodes (the paper: 500)"),
     seed: int = typer.Option(0, help="base seed of the fixed scene list"),
@@ -40,7 +44,10 @@ def evaluate(
 
     if episodes < 1:
         raise ConfigError(f"--episodes: must be >= 1, got {episodes}")
-    chosen = resolve_scenario(scenario, parse_behavior_choice(behavior) if behavior else None)
+    option = parse_behavior_option(behavior) if behavior else None
+    chosen = resolve_scenario(scenario, option.choice if option is not None else None)
+    if option is not None:
+        chosen = dataclasses.replace(chosen, behavior_params=option.params)
     agent = resolve_policy(policy)
     # Environment 0 (all its scenes) is recorded (RecorderConfig's default); the picture shows its first scene.
     visuals = run_recording(rrd, png, policy=agent)

@@ -15,7 +15,8 @@ import numpy as np
 import typer
 
 from pedsimkit._limits import check_memory
-from pedsimkit.cli.common import fields_as_flags, parse_behavior_choice, run_recording
+from pedsimkit.cli.common import fields_as_flags, run_recording
+from pedsimkit.core.behavior_choice import parse_behavior_option
 from pedsimkit.core.scenario_file import load_scenario_file
 from pedsimkit.core.scenarios import make_scene
 from pedsimkit.core.simulation import run_simulation
@@ -32,7 +33,10 @@ def simulate(
     ] = "",
     behavior: Annotated[
         str,
-        typer.Option(help="strategy name or mixture 'orca:0.5,sfm:0.5' (file: overrides every pedestrian)"),
+        typer.Option(
+            help="strategy, mixture 'orca:0.5,sfm:0.5' or with parameters 'sfm(social_factor=3):0.5,orca:0.5' "
+            "(docs/plugins.md); with a file: one strategy for every pedestrian"
+        ),
     ] = "",
     steps: Annotated[int, typer.Option(min=1, help="number of steps")] = 200,
     seed: Annotated[int, typer.Option(help="random seed (same seed, same run)")] = 0,
@@ -48,7 +52,8 @@ def simulate(
     """Simulate one scene and print a summary (arrivals, collisions by type, mean speed)."""
     if (scenario_file is None) == (not scenario):
         raise ConfigError("give either a scenario file or --scenario NAME (not both)")
-    choice = parse_behavior_choice(behavior) if behavior else None
+    option = parse_behavior_option(behavior) if behavior else None
+    choice = option.choice if option is not None else None
     if scenario_file is not None:
         scene, file_dt = load_scenario_file(scenario_file)
         if choice is not None:
@@ -61,6 +66,8 @@ def simulate(
         rng = np.random.default_rng(seed)
         scene = make_scene(scenario, rng, choice or "orca")
         step_dt = dt or 0.1
+    if option is not None:  # --behavior's parameters over the file's `behaviors:`, key by key
+        scene.behavior_params = option.merged_params(scene.behavior_params)
     if step_dt <= 0:
         raise ConfigError(f"--dt: must be positive, got {dt}")
     # Output paths were checked before any work (cli/_guard.py); the rows are checked before allocating.

@@ -15,7 +15,7 @@ implementation, marked with :data:`hookimpl` or not, and one that matches no hoo
 and the closest hook. Keep other helpers of a plug-in module free of that prefix.
 
 .. versionadded:: 0.1
-.. versionchanged:: 0.1
+.. versionchanged:: 0.2
    Hooks are called through ``pm.hook`` and unknown ``pedsimkit_`` functions are rejected
    (``PluginManager.check_pending``); before, a misspelt hook was silently ignored.
 """

@@ -46,6 +46,9 @@ Random numbers must come from ``ctx.rngs[e]`` for environment ``e`` (never the g
 second reset changes nothing.
 
 .. versionadded:: 0.1
+.. versionchanged:: 0.2
+   ``strict_params`` and ``goal_arrival`` added; ``registers`` checks the installed entry point and
+   the name's uniqueness (``installed=False`` to skip the former); ``time_budget`` is opt-in.
 """
 
 from __future__ import annotations
