@@ -29,8 +29,10 @@ from pedsimkit.behaviors.replay import Replay, TrackWindow, recorded_tracks, win
 from pedsimkit.core.policy import Policy, check_policy_spec
 from pedsimkit.core.scene import DEFAULT_PEDESTRIAN_RADIUS, DEFAULT_ROBOT_RADIUS, PedestrianSpec, RobotSpec, Scene
 from pedsimkit.core.world import WorldConfig
+from pedsimkit.envs.actions import DISCRETE_ACTIONS
 from pedsimkit.envs.batched import CrowdNavVecEnv, StepInfo
 from pedsimkit.errors import ConfigError
+from pedsimkit.eval._replay_open_loop import _future_positions, unicycle_rollout
 from pedsimkit.eval._tracking import EpisodeTracker
 from pedsimkit.eval.metrics import INTIMATE_DISTANCE, PERSONAL_DISTANCE, EpisodeRecord, episode_outcome
 from pedsimkit.eval.runner import EvalScenario, _env_config, check_env_matches
@@ -550,9 +552,6 @@ def unavoidable_starts(
         per window: ``{"unavoidable": bool, "ttc_s": float}``, the time to collision of the robot
         standing still (0: overlapping at the start; inf: none within ``horizon``).
     """
-    from pedsimkit.envs.actions import DISCRETE_ACTIONS
-    from pedsimkit.eval._replay_open_loop import _future_positions, unicycle_rollout
-
     candidates = np.concatenate([np.zeros((1, 2)), DISCRETE_ACTIONS])  # row 0: standing still
     count = max(1, round(horizon / dt))
     times = horizon * np.arange(0, count + 1) / count  # from t = 0: overlapping at the start counts

@@ -20,7 +20,7 @@ import numpy as np
 
 from pedsimkit.core.plugins import get_registry
 from pedsimkit.core.policy import Policy, PolicySpec, check_policy_spec
-from pedsimkit.core.scenarios import BehaviorChoice, make_scene
+from pedsimkit.core.scenarios import SCENARIOS, BehaviorChoice, make_scene
 from pedsimkit.core.scene import Scene
 from pedsimkit.core.world import WorldConfig
 from pedsimkit.envs.batched import CrowdNavVecEnv, StepInfo
@@ -82,8 +82,6 @@ def resolve_scenario(name: str, behavior: BehaviorChoice | None) -> EvalScenario
             return preset
         label = behavior if isinstance(behavior, str) else "+".join(behavior)
         return EvalScenario(f"{preset.scenario}-{label}", preset.scenario, behavior, f"{preset.scenario} with {label}")
-    from pedsimkit.core.scenarios import SCENARIOS
-
     if name in SCENARIOS:
         chosen = behavior if behavior is not None else "orca"
         label = chosen if isinstance(chosen, str) else "+".join(chosen)

@@ -28,6 +28,7 @@ from typing import Any, Literal
 
 import numpy as np
 
+from pedsimkit.core.plugins import get_registry
 from pedsimkit.core.policy import Policy, check_policy_spec
 from pedsimkit.envs.config import DEFAULT_SENSORS
 from pedsimkit.errors import ConfigError
@@ -262,13 +263,9 @@ def _number(value: float) -> float | None:
 # --- open loop ----------------------------------------------------------------------------------
 
 
-def _map_settings(sensors: Mapping[str, Any], name: str) -> Any:
-    """The validated parameters of the policy's ``sensor-map`` or ``ped-map`` sensor (defaults filled)."""
-    from pedsimkit.sensors.ped_map import PedestrianMapParams
-    from pedsimkit.sensors.sensor_map import SensorMapParams
-
-    model = SensorMapParams if name == "sensor-map" else PedestrianMapParams
-    return model.model_validate(dict(sensors.get(name) or {}))
+def _map_sensor(sensors: Mapping[str, Any], name: str) -> Any:
+    """The policy's ``sensor-map`` or ``ped-map`` sensor as it was configured (defaults filled), from the registry."""
+    return get_registry().sensor(name, dict(sensors.get(name) or {}))
 
 
 def _same(theirs: Any, ours: Any) -> bool:
@@ -316,14 +313,15 @@ def check_observations(policy: Policy, dataset: Dataset, source: str) -> list[st
     for group, sensor in (("sensor_map", "sensor-map"), ("ped_map", "ped-map")):
         if group not in groups:
             continue
-        grid = _map_settings(sensors, sensor).map
+        grid = _map_sensor(sensors, sensor).params.map
         for name, flag in (("resolution", "--map-resolution"), ("center", None), ("orientation", None)):
             theirs, ours = geometry.get(name), getattr(grid, name)
             if theirs is not None and not _same(theirs, ours):
                 hint = f" (re-import with {flag} {ours})" if flag else ""
                 raise ConfigError(f"{source}: the maps have {name} {theirs}, the policy was trained on {ours}{hint}")
     if "ped_map" in groups:
-        ped = _map_settings(sensors, "ped-map")
+        ped_map = _map_sensor(sensors, "ped-map")
+        ped = ped_map.params
         relative = bool(dataset.meta.get("options", {}).get("relative_velocity", False))
         if relative != (ped.velocity == "relative"):
             fix = "with --relative-velocity" if ped.velocity == "relative" else "without --relative-velocity"
@@ -331,9 +329,7 @@ def check_observations(policy: Policy, dataset: Dataset, source: str) -> list[st
                 f"{source}: pedestrian velocities are {'relative' if relative else 'absolute'}, the policy reads "
                 f"{ped.velocity} ones (re-import {fix})"
             )
-        from pedsimkit.sensors.ped_map import PedestrianMap
-
-        scale, theirs = PedestrianMap(ped).velocity_scale, dataset.meta.get("velocity_scale")
+        scale, theirs = ped_map.velocity_scale, dataset.meta.get("velocity_scale")
         if theirs is not None and abs(float(theirs) - scale) > 1e-9:
             raise ConfigError(
                 f"{source}: pedestrian velocities are scaled by {theirs} m/s, the policy by {scale} m/s "
@@ -428,7 +424,8 @@ def _choice_indices(commands: np.ndarray, choices: Sequence[tuple[float, float]]
     """(T,) int64: the index of each (T, 2) command among a discrete policy's ``choices`` (K, 2),
     exact for commands taken from them (the nearest one otherwise)."""
     table = np.asarray(choices, dtype=np.float64)
-    return np.argmin(((commands[:, None, :] - table[None]) ** 2).sum(axis=-1), axis=1).astype(np.int64)
+    nearest: np.ndarray = np.argmin(((commands[:, None, :] - table[None]) ** 2).sum(axis=-1), axis=1)
+    return nearest.astype(np.int64)
 
 
 # --- replay -------------------------------------------------------------------------------------

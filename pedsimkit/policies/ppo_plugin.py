@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Mapping
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -12,6 +12,10 @@ from pydantic import Field
 from pedsimkit.core.params import PluginParams
 from pedsimkit.core.policy import ActionSpec, ObservationSpec, Policy, PolicySpec, per_robot
 from pedsimkit.core.state import WorldState
+from pedsimkit.envs.actions import DISCRETE_ACTIONS
+
+if TYPE_CHECKING:  # the module imports torch
+    from pedsimkit.policies.ppo_policy import LoadedPolicy
 
 __all__ = ["PPOParams", "PPOPolicy"]
 
@@ -37,6 +41,7 @@ class PPOPolicy(Policy[PPOParams]):
 
     def __init__(self, params: Mapping[str, Any] | None = None) -> None:
         super().__init__(params)
+        # torch loads with the first PPO policy, not with the plug-in listing
         from pedsimkit.policies.ppo_policy import load_policy
 
         self.loaded = load_policy(self.params.checkpoint, self.params.device)
@@ -60,10 +65,8 @@ class PPOPolicy(Policy[PPOParams]):
         return self.loaded.commands(self.loaded.actions(observation, stochastic=self.params.stochastic))
 
 
-def _spec_of(loaded: Any) -> PolicySpec:
+def _spec_of(loaded: LoadedPolicy) -> PolicySpec:
     """The contract of a :class:`~pedsimkit.policies.ppo_policy.LoadedPolicy`, read from its file."""
-    from pedsimkit.envs.actions import DISCRETE_ACTIONS
-
     world = loaded.config.env.world
     choices = tuple((float(v), float(w)) for v, w in DISCRETE_ACTIONS) if loaded.discrete else ()
     return PolicySpec(

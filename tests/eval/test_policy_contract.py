@@ -15,7 +15,7 @@ from pedsimkit.core.policy import ObservationSpec, Policy, PolicySpec, check_pol
 from pedsimkit.core.state import WorldState
 from pedsimkit.envs.batched import CrowdNavVecEnv
 from pedsimkit.errors import PluginError
-from pedsimkit.eval import evaluate, resolve_policy
+from pedsimkit.eval import evaluate, resolve_policy, resolve_scenario
 from pedsimkit.eval.runner import EVAL_SCENARIOS, _env_config, check_env_matches
 
 SHIPPED_POLICY = Path(__file__).resolve().parents[2] / "pedsimkit" / "data" / "ppo_psd_mixed.pt"
@@ -135,3 +135,17 @@ def test_the_shipped_policy_acts_the_same_per_agent_and_per_robot() -> None:
     details = policy.details(flat)
     assert details["probabilities"].shape == (6, 28)
     np.testing.assert_allclose(details["probabilities"].sum(axis=1), 1.0, atol=1e-5)
+
+
+def test_the_documented_example_policy_evaluates() -> None:
+    """docs/policies.md's example, executed: it declares its observation, runs, and reaches goals."""
+    text = (Path(__file__).resolve().parents[2] / "docs" / "policies.md").read_text()
+    code = re.search(r"## A policy that reads observations\n\n```python\n(.*?)```", text, re.S)
+    assert code is not None
+    namespace: dict[str, object] = {}
+    exec(compile(code.group(1), "docs/policies.md", "exec"), namespace)
+    policy = cast(type[Policy], namespace["TowardGoal"])()
+    spec = check_policy_spec(policy)
+    assert spec.observation_keys == ("goal",)
+    records = evaluate(policy, resolve_scenario("empty", None), episodes=4, batch=2, max_steps=300)
+    assert [r.outcome for r in records] == ["success"] * 4, records
