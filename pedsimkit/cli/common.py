@@ -8,28 +8,12 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from pedsimkit._atomic import atomic_write, atomic_write_text  # re-exported for the commands
-from pedsimkit.core.scenarios import BehaviorChoice
 from pedsimkit.errors import ConfigError
 
 if TYPE_CHECKING:
     from pedsimkit.viz.run_outputs import RunRecording
 
-__all__ = ["atomic_write", "atomic_write_text", "fields_as_flags", "parse_behavior_choice", "run_recording"]
-
-
-def parse_behavior_choice(text: str) -> BehaviorChoice:
-    """``"orca"`` -> ``"orca"``; ``"orca:0.5,sfm:0.5"`` -> ``{"orca": 0.5, "sfm": 0.5}``."""
-    text = text.strip()
-    if ":" not in text and "," not in text:
-        return text
-    mixture: dict[str, float] = {}
-    for part in text.split(","):
-        name, sep, weight = part.partition(":")
-        try:
-            mixture[name.strip()] = float(weight) if sep else 1.0
-        except ValueError:
-            raise ConfigError(f"--behavior: {part!r} is not NAME:WEIGHT") from None
-    return mixture
+__all__ = ["atomic_write", "atomic_write_text", "fields_as_flags", "run_recording"]
 
 
 @contextlib.contextmanager
