@@ -11,6 +11,7 @@ the rule it breaks:
 - **third-party**: a module outside the standard library needs its top-level name or a dotted
   prefix (``rsl_rl.env``) in P's "third-party" cell;
 - **cycle**: no import cycle between modules of different packages;
+- **stale**: every entry of a row is needed by some import (the table says no more than the code);
 - **lazy**: a function-local import carries a comment (in its block of imports or on the line above) saying why
   it is not at the top (heavy optional dependency, start-up time, an import cycle).
 """
@@ -51,9 +52,10 @@ class Import:
 
 
 def _cell_names(cell: str) -> tuple[str, ...]:
+    """The backticked names of a cell, leaving out those in parenthesised explanations."""
     if "everything" in cell:
         return ("*",)
-    return tuple(re.findall(r"`([^`]+)`", cell))
+    return tuple(re.findall(r"`([^`]+)`", re.sub(r"\([^()]*\)", "", cell)))
 
 
 def read_table(text: str) -> dict[str, Rule]:
@@ -132,8 +134,10 @@ def imports_of(path: Path) -> list[Import]:
             module = _resolve(path, node)
             # ``from pedsimkit.viz import dataset`` may name a submodule: keep the finest name.
             names = [
-                f"{module}.{alias.name}" if (PACKAGE.parent / f"{module}.{alias.name}".replace(".", "/")).exists()
-                or (PACKAGE.parent / (f"{module}.{alias.name}".replace(".", "/") + ".py")).exists() else module
+                f"{module}.{alias.name}"
+                if (PACKAGE.parent / f"{module}.{alias.name}".replace(".", "/")).exists()
+                or (PACKAGE.parent / (f"{module}.{alias.name}".replace(".", "/") + ".py")).exists()
+                else module
                 for alias in node.names
             ]
         else:
@@ -175,6 +179,27 @@ def violations(rules: dict[str, Rule]) -> list[str]:
             elif top not in sys.stdlib_module_names and not _allowed(imp.module, rule.third_party + shared.third_party):
                 problems.append(f"{head}: third-party: {top} is not in {package or 'pedsimkit'}'s row")
     return problems
+
+
+def unused_permissions(rules: dict[str, Rule]) -> list[str]:
+    """Table entries no import needs (a stale row says more than the code does)."""
+    used: dict[str, set[str]] = {name: set() for name in rules}
+    shared = rules.get(EVERY_PACKAGE, Rule((), ()))
+    for path in PACKAGE.rglob("*.py"):
+        package = package_of(path)
+        rule = rules.get(package, Rule((), ()))
+        for imp in imports_of(path):
+            inner = imp.module.removeprefix("pedsimkit").removeprefix(".")
+            internal = imp.module.split(".")[0] == "pedsimkit"
+            allowed = (rule.internal + shared.internal) if internal else (rule.third_party + shared.third_party)
+            target = inner if internal else imp.module
+            used[package] |= {a for a in allowed if target == a or target.startswith(a + ".")}
+    return [
+        f"docs/architecture.md: {name or 'pedsimkit'} may import {entry}, but nothing does"
+        for name, rule in rules.items()
+        for entry in rule.internal + rule.third_party
+        if name != EVERY_PACKAGE and entry != "*" and entry not in used[name]
+    ]
 
 
 def cross_package_cycles() -> list[str]:
@@ -232,11 +257,7 @@ def cross_package_cycles() -> list[str]:
         parts = module.split(".")
         return parts[1] if len(parts) > 2 or (len(parts) == 2 and (PACKAGE / parts[1]).is_dir()) else ""
 
-    return [
-        "cycle: " + " <-> ".join(sorted(c))
-        for c in components
-        if len(c) > 1 and len({package(m) for m in c}) > 1
-    ]
+    return ["cycle: " + " <-> ".join(sorted(c)) for c in components if len(c) > 1 and len({package(m) for m in c}) > 1]
 
 
 def test_the_table_names_every_package() -> None:
@@ -249,6 +270,11 @@ def test_the_table_names_every_package() -> None:
 def test_every_import_obeys_the_architecture_table() -> None:
     problems = violations(read_table(ARCHITECTURE.read_text(encoding="utf-8")))
     assert not problems, "docs/architecture.md's table is broken by:\n" + "\n".join(problems)
+
+
+def test_the_table_allows_nothing_unused() -> None:
+    stale = unused_permissions(read_table(ARCHITECTURE.read_text(encoding="utf-8")))
+    assert not stale, "remove these from the table (or say why they stay):\n" + "\n".join(stale)
 
 
 def test_no_import_cycle_crosses_packages() -> None:
