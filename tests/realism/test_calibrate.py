@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 import subprocess
 import sys
 
@@ -84,7 +85,7 @@ def test_two_workers_share_one_study(tmp_path, scenes):
 
 def test_bad_calibration_inputs(scenes):
     train, test = scenes
-    with pytest.raises(ConfigError, match="exactly one of --study"):
+    with pytest.raises(ConfigError, match=re.escape("study: give exactly one of study (a journal file) or storage")):
         calibrate("sfm", train, test, trials=1, config=FAST)
     with pytest.raises(ConfigError, match="unknown metric"):
         calibrate("sfm", train, test, trials=1, config=FAST, storage="sqlite:///:memory:", metric="nope")
