@@ -123,7 +123,7 @@ class _NoDuplicateKeys:
         for key_node, _ in node.value:
             if key_node.tag == "tag:yaml.org,2002:merge":
                 continue
-            key = self.construct_object(key_node, deep=True)  # type: ignore[attr-defined]
+            key = self.construct_object(key_node, deep=True)  # type: ignore[attr-defined]  # from the loader this mixes into
             try:
                 duplicate = key in seen
                 seen.add(key)
@@ -133,11 +133,11 @@ class _NoDuplicateKeys:
                 raise yaml.constructor.ConstructorError(
                     None, None, f"duplicate key {key!r} (the last would win silently)", key_node.start_mark
                 )
-        mapping: dict[Any, Any] = super().construct_mapping(node, deep=deep)  # type: ignore[misc]
+        mapping: dict[Any, Any] = super().construct_mapping(node, deep=deep)  # type: ignore[misc]  # the base comes from the loader mixed with
         return mapping
 
 
-class _StrictLoader(_NoDuplicateKeys, _BaseLoader):  # type: ignore[misc]
+class _StrictLoader(_NoDuplicateKeys, _BaseLoader):  # type: ignore[misc]  # CSafeLoader or SafeLoader: Any to mypy
     """``yaml.safe_load``'s loader (libyaml when installed) that refuses duplicate keys."""
 
 

@@ -30,7 +30,7 @@ F = TypeVar("F", bound=Callable[..., Any])
 try:
     import fcntl
 except ImportError:  # pragma: no cover - not POSIX: no locking
-    fcntl = None  # type: ignore[assignment]
+    fcntl = None  # type: ignore[assignment]  # not POSIX: the module is absent and locking is skipped
 
 
 def _holder(handle: int) -> str:
@@ -100,6 +100,6 @@ def run_directory_locked(is_writer: Callable[[], bool] = lambda: True) -> Callab
             with run_directory_lock(run_dir):
                 return function(config, run_dir, *args, **kwargs)
 
-        return locked  # type: ignore[return-value]
+        return locked  # type: ignore[return-value]  # functools.wraps keeps the signature; mypy cannot see it is F
 
     return decorate

@@ -106,7 +106,7 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     finally:
         for signum, handler in previous.items():
-            signal.signal(signum, handler)  # type: ignore[arg-type]
+            signal.signal(signum, handler)  # type: ignore[arg-type]  # a handler signal.signal returned, kept as object
     return returned if isinstance(returned, int) else 0
 
 

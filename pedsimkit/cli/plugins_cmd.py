@@ -19,7 +19,7 @@ def plugins(
     if kind:
         if kind not in kinds:
             raise ConfigError(f"--kind: unknown kind {kind!r}; known: {', '.join(kinds)}")
-        kinds = [kind]  # type: ignore[list-item]
+        kinds = [kind]
     rows = [
         (info.name, info.kind, info.origin, info.description)
         for k in kinds

@@ -183,7 +183,7 @@ def validate(
         result = run_validation(
             policy,
             dataset,
-            mode,  # type: ignore[arg-type]
+            mode,  # type: ignore[arg-type]  # a str, checked against MODES above
             open_cfg,
             replay_cfg,
             on_step=recording.on_step if recording else None,

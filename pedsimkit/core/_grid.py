@@ -18,7 +18,7 @@ __all__ = ["build_grids", "cell_span", "count_overlaps", "grid_layout", "pairs_w
 # numba ships no type information: every kernel below carries the same ignore.
 
 
-@numba.njit(cache=True)  # type: ignore[untyped-decorator,unused-ignore]
+@numba.njit(cache=True)  # type: ignore[untyped-decorator,unused-ignore]  # numba's njit is untyped where numba has no stubs
 def grid_layout(
     pos: NDArray[np.float64], use: NDArray[np.bool_], min_cell: float = 0.0
 ) -> tuple[float, float, float, int, int]:
@@ -45,7 +45,7 @@ def grid_layout(
     return x0, y0, cell, nx, ny
 
 
-@numba.njit(cache=True)  # type: ignore[untyped-decorator,unused-ignore]
+@numba.njit(cache=True)  # type: ignore[untyped-decorator,unused-ignore]  # numba's njit is untyped where numba has no stubs
 def build_grids(
     pos: NDArray[np.float64],
     use: NDArray[np.bool_],
@@ -85,7 +85,7 @@ def build_grids(
                 fill[cells[j]] += 1
 
 
-@numba.njit(cache=True)  # type: ignore[untyped-decorator,unused-ignore]
+@numba.njit(cache=True)  # type: ignore[untyped-decorator,unused-ignore]  # numba's njit is untyped where numba has no stubs
 def cell_span(
     px: float, py: float, reach: float, x0: float, y0: float, size: float, nx: int, ny: int
 ) -> tuple[int, int, int, int]:
@@ -102,7 +102,7 @@ def cell_span(
     return gx0, gx1, gy0, gy1
 
 
-@numba.njit(cache=True)  # type: ignore[untyped-decorator,unused-ignore]
+@numba.njit(cache=True)  # type: ignore[untyped-decorator,unused-ignore]  # numba's njit is untyped where numba has no stubs
 def count_overlaps(
     origin: NDArray[np.float64],
     cell: NDArray[np.float64],
@@ -151,7 +151,7 @@ def count_overlaps(
     return out
 
 
-@numba.njit(cache=True)  # type: ignore[untyped-decorator,unused-ignore]
+@numba.njit(cache=True)  # type: ignore[untyped-decorator,unused-ignore]  # numba's njit is untyped where numba has no stubs
 def pairs_within(
     origin: NDArray[np.float64],
     cell: NDArray[np.float64],

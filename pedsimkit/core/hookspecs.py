@@ -43,7 +43,7 @@ hookimpl = pluggy.HookimplMarker(PROJECT_NAME)
 
 
 @hookspec
-def pedsimkit_behaviors() -> Sequence[type[Behavior]]:  # type: ignore[empty-body]
+def pedsimkit_behaviors() -> Sequence[type[Behavior]]:  # type: ignore[empty-body]  # a hookspec: pluggy calls the implementations, not this body
     """Return the pedestrian strategy classes this plug-in provides.
 
     Each must subclass :class:`pedsimkit.core.behavior.Behavior` and set a unique ``name``.
@@ -51,10 +51,10 @@ def pedsimkit_behaviors() -> Sequence[type[Behavior]]:  # type: ignore[empty-bod
 
 
 @hookspec
-def pedsimkit_sensors() -> Sequence[type[Sensor]]:  # type: ignore[empty-body]
+def pedsimkit_sensors() -> Sequence[type[Sensor]]:  # type: ignore[empty-body]  # a hookspec: pluggy calls the implementations, not this body
     """Return the sensor classes this plug-in provides (subclasses of ``Sensor``)."""
 
 
 @hookspec
-def pedsimkit_policies() -> Sequence[type[Policy]]:  # type: ignore[empty-body]
+def pedsimkit_policies() -> Sequence[type[Policy]]:  # type: ignore[empty-body]  # a hookspec: pluggy calls the implementations, not this body
     """Return the policy classes this plug-in provides (subclasses of ``Policy``)."""

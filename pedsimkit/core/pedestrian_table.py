@@ -144,7 +144,7 @@ def write_pedestrian_table(path: Path, pedestrians: Sequence[PedestrianSpec]) ->
     }
     path = Path(path)
     if path.suffix.lower() == ".npz":
-        np.savez(path, **columns)  # type: ignore[arg-type]
+        np.savez(path, **columns)  # type: ignore[arg-type]  # numpy's stub types **kwds as the allow_pickle bool
         return
     with path.open("w", newline="", encoding="utf-8") as handle:
         writer = csv.writer(handle)

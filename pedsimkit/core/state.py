@@ -76,9 +76,9 @@ class PedestrianState:
     goal_mode: IntArray
     gait_phase: FloatArray
     # Optional for callers that build a state by hand: default to "present for ever" where valid.
-    exists: BoolArray = None  # type: ignore[assignment]
-    appear_time: FloatArray = None  # type: ignore[assignment]
-    leave_time: FloatArray = None  # type: ignore[assignment]
+    exists: BoolArray = None  # type: ignore[assignment]  # filled in __post_init__
+    appear_time: FloatArray = None  # type: ignore[assignment]  # filled in __post_init__
+    leave_time: FloatArray = None  # type: ignore[assignment]  # filled in __post_init__
 
     def __post_init__(self) -> None:
         if self.exists is None:

@@ -39,7 +39,7 @@ __all__ = ["CrowdNavParallelEnv"]
 AgentObservation = dict[str, np.ndarray]
 
 
-class CrowdNavParallelEnv(ParallelEnv[str, AgentObservation, Any]):  # type: ignore[misc]
+class CrowdNavParallelEnv(ParallelEnv[str, AgentObservation, Any]):  # type: ignore[misc]  # pettingzoo is untyped (Any)
     """The robots of one scene as PettingZoo agents (see the module docstring).
 
     Args:

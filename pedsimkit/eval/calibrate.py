@@ -66,13 +66,13 @@ def _constraints(info: Any) -> tuple[float | None, float | None, bool, bool]:
     low_strict = high_strict = False
     for m in info.metadata:
         if isinstance(m, Gt):
-            low, low_strict = float(m.gt), True  # type: ignore[arg-type]
+            low, low_strict = float(m.gt), True  # type: ignore[arg-type]  # numeric bounds: annotated_types types them as protocols
         elif isinstance(m, Ge):
-            low = float(m.ge)  # type: ignore[arg-type]
+            low = float(m.ge)  # type: ignore[arg-type]  # as above
         elif isinstance(m, Lt):
-            high, high_strict = float(m.lt), True  # type: ignore[arg-type]
+            high, high_strict = float(m.lt), True  # type: ignore[arg-type]  # as above
         elif isinstance(m, Le):
-            high = float(m.le)  # type: ignore[arg-type]
+            high = float(m.le)  # type: ignore[arg-type]  # as above
     return low, high, low_strict, high_strict
 
 

@@ -51,7 +51,7 @@ def bag_format_for(path: Path, fmt: str | None) -> BagFormat:
         if (fmt == "ros1") != (path.suffix == ".bag"):
             raise ConfigError(f"{path}: a {fmt} bag {'needs' if fmt == 'ros1' else 'cannot have'} the suffix .bag")
         return fmt  # type: ignore[return-value]  # checked against the literal values above
-    return {".bag": "ros1", ".db3": "sqlite3"}.get(path.suffix, "mcap")  # type: ignore[return-value]
+    return {".bag": "ros1", ".db3": "sqlite3"}.get(path.suffix, "mcap")  # type: ignore[return-value]  # every value is one of the Literal's
 
 
 def _covariance(variances: tuple[float, ...]) -> np.ndarray:

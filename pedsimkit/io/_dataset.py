@@ -151,7 +151,7 @@ class Dataset:
 
         def write(tmp: Path) -> None:
             with open(tmp, "wb") as handle:  # a handle: np.savez would append ".npz" to a name
-                np.savez_compressed(handle, **payload)
+                np.savez_compressed(handle, **payload)  # type: ignore[arg-type]  # numpy's stub types **kwds as allow_pickle
 
         return atomic_write(path, write)
 

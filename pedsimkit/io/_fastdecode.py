@@ -11,13 +11,14 @@ from __future__ import annotations
 
 import struct
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 __all__ = ["TrackArrays", "spencer_tracks_cdr", "spencer_tracks_ros1"]
 
-_FIELDS = [
+_FIELDS: list[tuple[Any, ...]] = [
     ("track_id", "<u8"), ("is_occluded", "u1"), ("is_matched", "u1"), ("detection_id", "<u8"),
     ("age_sec", "<i4"), ("age_nsec", "<u4"), ("position", "<f8", (3,)), ("orientation", "<f8", (4,)),
     ("pose_covariance", "<f8", (36,)), ("linear", "<f8", (3,)), ("angular", "<f8", (3,)),
@@ -40,7 +41,9 @@ def _cdr_dtype() -> np.dtype:
         formats.append(dt)
         offsets.append(offset)
         offset += dt.itemsize
-    return np.dtype({"names": names, "formats": formats, "offsets": offsets, "itemsize": (offset + 7) // 8 * 8})
+    layout: Any = {"names": names, "formats": formats, "offsets": offsets, "itemsize": (offset + 7) // 8 * 8}
+    cdr: np.dtype[Any] = np.dtype(layout)  # a dict layout; numpy's stubs type it as a TypedDict
+    return cdr
 
 
 _CDR_TRACK = _cdr_dtype()

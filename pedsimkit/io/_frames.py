@@ -125,7 +125,8 @@ class FrameBuilder:
             return np.unique(stamps)
         step = 1e9 / self.options.rate_hz
         count = int(np.floor((stamps[-1] - stamps[0]) / step + 1e-9)) + 1
-        return stamps[0] + np.round(np.arange(count) * step).astype(np.int64)
+        placed: NDArray[np.int64] = stamps[0] + np.round(np.arange(count) * step).astype(np.int64)
+        return placed
 
     def _setup_transforms(self) -> None:
         """Odometry as the world->base edge where tf lacks it; laser mounts from the options; pose source."""

@@ -286,8 +286,8 @@ def import_bag(paths: Sequence[str | Path], options: ImportOptions | None = None
     """
     options = options or ImportOptions()
     warnings: list[str] = []
-    paths = [Path(p) for p in paths]
-    with Bag(paths) as bag:
+    bag_paths = [Path(p) for p in paths]
+    with Bag(bag_paths) as bag:
         sel = select_topics(
             bag,
             warnings,
@@ -303,7 +303,7 @@ def import_bag(paths: Sequence[str | Path], options: ImportOptions | None = None
         frames = FrameBuilder(bag.label, options, logs.tracks, logs.scans, logs.odom, logs.cmd, logs.tf, warnings)
         arrays = frames.build()
         ego = _ego(bag)
-    dataset = Dataset(**arrays, meta=_meta(paths, sel, options, frames))
+    dataset = Dataset(**arrays, meta=_meta(bag_paths, sel, options, frames))
     if ego is not None:
         dataset.meta["ego"] = ego
     if frames.dropped_scanless:

@@ -65,7 +65,8 @@ def quat_rotate(q: FloatArray, v: FloatArray) -> FloatArray:
 def yaw_of(q: FloatArray) -> FloatArray:
     """(...) rad: rotation about z of (..., 4) quaternions (x, y, z, w), in (-pi, pi]."""
     x, y, z, w = np.moveaxis(q, -1, 0)
-    return np.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+    yaw: FloatArray = np.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+    return yaw
 
 
 def yaw_quaternion(yaw: FloatArray) -> FloatArray:

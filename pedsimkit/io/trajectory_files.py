@@ -11,7 +11,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from pathlib import Path
-from typing import BinaryIO
+from typing import Any, BinaryIO
 
 import numba
 import numpy as np
@@ -43,7 +43,7 @@ def _two_product(a: float, b: float) -> tuple[float, float]:
 
 
 @numba.njit(cache=True)
-def _write_int(buf: NDArray[np.uint8], pos: int, value: int) -> int:
+def _write_int(buf: NDArray[np.uint8], pos: int, value: int | np.integer[Any]) -> int:
     if value == 0:
         buf[pos] = 48
         return pos + 1
@@ -197,4 +197,4 @@ def write_trajectories(path: Path, rows: NDArray[np.float64], dt: float, num_ped
 
 def _save_npz(path: Path, columns: dict[str, NDArray[np.generic]]) -> None:
     with path.open("wb") as handle:  # a handle: np.savez would append .npz to a temporary name
-        np.savez(handle, **columns)  # type: ignore[arg-type]
+        np.savez(handle, **columns)  # type: ignore[arg-type]  # numpy's stub types **kwds as the allow_pickle bool

@@ -125,10 +125,10 @@ class LoadedPolicy:
         dist = self.actor.distribution
         out: dict[str, NDArray[np.float64]] = {}
         if self.discrete:
-            out["probabilities"] = dist.probabilities.cpu().numpy().astype(np.float64)  # type: ignore[union-attr]
+            out["probabilities"] = dist.probabilities.cpu().numpy().astype(np.float64)
         else:
-            out["mean"] = dist.mean.cpu().numpy().astype(np.float64)  # type: ignore[union-attr]
-            out["std"] = dist.std.cpu().numpy().astype(np.float64)  # type: ignore[union-attr]
+            out["mean"] = dist.mean.cpu().numpy().astype(np.float64)
+            out["std"] = dist.std.cpu().numpy().astype(np.float64)
         # A privileged critic reads the crowd-state vector, which evaluation environments do not compute.
         if self.critic is not None and all(k in observation for k in self.critic_groups):
             value = self.critic(self.tensors(observation, self.critic_groups))
@@ -167,8 +167,9 @@ class ExportedPolicy(nn.Module):
         actor = loaded.actor
         self.encoder = copy.deepcopy(actor.map_encoder)
         self.normalizer = copy.deepcopy(actor.obs_normalizer)
-        self.has_goal = actor.goal_projection is not None
-        self.goal_projection = copy.deepcopy(actor.goal_projection) if self.has_goal else nn.Identity()
+        projection = actor.goal_projection  # nn.Linear, or None without vector observations
+        self.has_goal = projection is not None
+        self.goal_projection = copy.deepcopy(projection) if projection is not None else nn.Identity()
         self.head = copy.deepcopy(actor.mlp)
         self.discrete = loaded.discrete
         self.use_ped_map = "ped_map" in loaded.groups
@@ -185,6 +186,10 @@ class ExportedPolicy(nn.Module):
         if self.has_goal:
             features = torch.cat([features, self.goal_projection(self.normalizer(goal))], dim=-1)
         out = self.head(features)
+        # Buffers read as Tensor | Module to mypy; jit.annotate says Tensor to both it and TorchScript
+        # (which parses comments in forward, so no type: ignore can stand here).
         if self.discrete:
-            return self.table[out.argmax(dim=-1)]
-        return torch.maximum(torch.minimum(out, self.high), self.low)
+            table = torch.jit.annotate(torch.Tensor, self.table)
+            return table[out.argmax(dim=-1)]
+        low, high = torch.jit.annotate(torch.Tensor, self.low), torch.jit.annotate(torch.Tensor, self.high)
+        return torch.maximum(torch.minimum(out, high), low)

@@ -217,7 +217,7 @@ def greedy_student(
 
 def _head(model: nn.Module, batch: TensorDict) -> torch.Tensor:
     """The model's raw output (logits, Gaussian mean or value) for a batch."""
-    out: torch.Tensor = model.mlp(model.get_latent(batch))  # type: ignore[operator]
+    out: torch.Tensor = model.mlp(model.get_latent(batch))  # type: ignore[operator]  # nn.Module attributes type as Tensor | Module
     return out
 
 
@@ -265,7 +265,7 @@ def pretrain(
     for model in (actor, critic):
         if model is not None:
             for chunk in torch.arange(new_from, n).split(4096):
-                model.update_normalization(batch_of(chunk))  # type: ignore[operator]
+                model.update_normalization(batch_of(chunk))  # type: ignore[operator]  # a MapNavModel method, typed via nn.Module
     params = list(actor.parameters())
     fit_critic = config.fit_critic and critic is not None
     if fit_critic:

@@ -1,7 +1,7 @@
 """All rsl-rl glue in one place (rsl-rl-lib >= 5.5): model, categorical head, split-LR PPO, runner.
 
-Behaviour and sensor plug-ins never import rsl_rl; only this module, the VecEnv adapter
-(:mod:`pedsimkit.envs.rsl_vecenv`) and the trainer do.
+Behaviour and sensor plug-ins never import rsl_rl; only this module and the VecEnv adapter
+(:mod:`pedsimkit.envs.rsl_vecenv`, which implements ``rsl_rl.env.VecEnv``) do (docs/architecture.md).
 
 - :class:`MapNavModel`: the paper's network (:mod:`pedsimkit.policies.network`) as an rsl-rl model:
   4-D observation groups (the maps) go through the conv trunk, 2-D groups (the target pose) through
@@ -174,7 +174,7 @@ class MapNavModel(MLPModel):
         other = [g for g in groups if g not in self.map_groups and g not in self.vector_groups]
         if other or not self.map_groups:
             raise ValueError(f"MapNavModel needs >= 1 map group (B, C, H, W) and vector groups (B, D); got {groups}")
-        net: NetworkConfig = self._net_config  # type: ignore[attr-defined]
+        net: NetworkConfig = self._net_config
         size = int(obs[self.map_groups[0]].shape[-1])
         self.map_encoder = MapEncoder([int(obs[g].shape[1]) for g in self.map_groups], size, net)
         vector_dim = sum(int(obs[g].shape[-1]) for g in self.vector_groups)
@@ -182,7 +182,7 @@ class MapNavModel(MLPModel):
         return self.vector_groups, vector_dim
 
     def _get_latent_dim(self) -> int:
-        net: NetworkConfig = self._net_config  # type: ignore[attr-defined]
+        net: NetworkConfig = self._net_config
         return net.feature_dim + (net.goal_dim if self.goal_projection is not None else 0)
 
     def get_latent(self, obs: TensorDict, masks: torch.Tensor | None = None, hidden_state: Any = None) -> torch.Tensor:
@@ -194,7 +194,7 @@ class MapNavModel(MLPModel):
 
     def update_normalization(self, obs: TensorDict) -> None:
         if self.obs_normalization and self.vector_groups:
-            self.obs_normalizer.update(torch.cat([obs[g] for g in self.vector_groups], dim=-1))  # type: ignore[operator]
+            self.obs_normalizer.update(torch.cat([obs[g] for g in self.vector_groups], dim=-1))
 
 
 class SplitLRPPO(PPO):
@@ -212,8 +212,8 @@ class SplitLRPPO(PPO):
         actor_params = list(self.actor.parameters())
         seen = {id(p) for p in actor_params}
         critic_params = [p for p in self.critic.parameters() if id(p) not in seen]
-        optimizer_class = type(self.optimizer)
-        self.optimizer = optimizer_class(
+        optimizer_class: Any = type(self.optimizer)  # rsl-rl's choice (Adam, SGD, ...), rebuilt with two groups
+        self.optimizer: torch.optim.Optimizer = optimizer_class(
             [
                 {"params": actor_params, "lr": self.learning_rate},
                 {"params": critic_params, "lr": critic_learning_rate},
@@ -297,7 +297,7 @@ class NavRunner(OnPolicyRunner):
         if not train_cfg.get("store_code_state", False):
             # rsl-rl writes git/<repo>.diff of the working tree into the log directory; opt-in only
             # (logging.git_diff), since a shared run directory would publish uncommitted work.
-            self.logger._store_code_state = list  # type: ignore[method-assign]  # returns no files
+            self.logger._store_code_state = list  # returns no files
 
     def _configure_multi_gpu(self) -> None:
         """Data-parallel set-up under ``torchrun`` (``WORLD_SIZE`` > 1): gloo on CPU, NCCL on CUDA.

@@ -129,8 +129,8 @@ class CrowdState(Sensor[CrowdStateParams]):
         return state
 
 
-def _goal_features(pose: FloatArray) -> FloatArray:
-    """(..., 3) target pose (x, y, alpha) -> (..., 5) distance, cos/sin bearing, cos/sin alpha."""
+def _goal_features(pose: NDArray[np.floating[Any]]) -> NDArray[np.floating[Any]]:
+    """(..., 3) target pose (x, y, alpha) -> (..., 5) distance, cos/sin bearing, cos/sin alpha (pose's dtype)."""
     bearing = np.arctan2(pose[..., 1], pose[..., 0])
     return np.stack(
         [

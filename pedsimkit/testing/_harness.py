@@ -239,7 +239,7 @@ class Recorder:
     def __post_init__(self) -> None:
         self._inner: Callable[..., Any] = self.behavior.compute_velocities
         # An instance attribute shadows the method: the world calls the recorder.
-        self.behavior.compute_velocities = self  # type: ignore[method-assign]
+        self.behavior.compute_velocities = self  # type: ignore[method-assign]  # the probe wraps the method on this instance
 
     def _flag(self, check: str, message: str) -> None:
         self.problems.setdefault(check, Problem(check, f"call {len(self.outputs)}: {message}"))

@@ -522,7 +522,7 @@ class BehaviorConformance:
                 goal_arrival=cls.goal_arrival,
             )
             # A cache per subclass (its own __dict__), deliberately not a declared class attribute.
-            cls._conformance_report = cached  # type: ignore[attr-defined]
+            cls._conformance_report = cached  # type: ignore[attr-defined]  # the per-subclass cache above
         return cached
 
     def _require(self, check: str) -> None:

@@ -86,7 +86,7 @@ def log_scene(stream: rr.RecordingStream, root: str, state: WorldState, env: int
             rr.Mesh3D(
                 vertex_positions=np.concatenate(vertices),
                 triangle_indices=np.concatenate(triangles).astype(np.uint32),
-                albedo_factor=_OBSTACLE_COLOR,
+                albedo_factor=int(_OBSTACLE_COLOR),
             ),
         )
         outlines = [xyz(np.concatenate([p, p[:1]]), Z["obstacle"]) for p in polygons]

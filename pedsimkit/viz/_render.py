@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import functools
 from collections.abc import Callable
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 import rerun as rr
@@ -348,7 +348,7 @@ def _maps(store: ColumnStore, frame: int, track: EnvTrack, rows: RobotRows, dire
                 if path not in track.styled:
                     track.styled.add(path)
                     h, w = image.shape[:2]
-                    model = "L" if image.ndim == 2 else "RGB"
+                    model: Literal["L", "RGB"] = "L" if image.ndim == 2 else "RGB"
                     fmt = rr.components.ImageFormat(width=w, height=h, color_model=model, channel_datatype="U8")
                     direct.append((path, rr.Image.from_fields(format=fmt), True))
                 store.row(path, rr.Image, frame, buffer=image.reshape(-1))

@@ -74,8 +74,8 @@ def pack_rgba(rgb: ArrayLike, alpha: int = 255) -> NDArray[np.uint32]:
         (...) uint32.
     """
     c = np.asarray(rgb, dtype=np.uint32)
-    packed: NDArray[np.uint32] = (c[..., 0] << 24) | (c[..., 1] << 16) | (c[..., 2] << 8) | np.uint32(alpha)
-    return packed
+    packed = (c[..., 0] << 24) | (c[..., 1] << 16) | (c[..., 2] << 8) | np.uint32(alpha)
+    return packed.astype(np.uint32, copy=False)  # numpy's stubs widen the shifts to signed
 
 
 def grey_u8(values: ArrayLike, low: float = 0.0, high: float = 1.0) -> NDArray[np.uint8]:
@@ -83,7 +83,8 @@ def grey_u8(values: ArrayLike, low: float = 0.0, high: float = 1.0) -> NDArray[n
     v = np.asarray(values, dtype=np.float32)
     span = high - low if high > low else 1.0
     scaled = np.clip((v - low) * (255.0 / span), 0.0, 255.0)
-    return np.rint(scaled).astype(np.uint8)
+    grey: NDArray[np.uint8] = np.rint(scaled).astype(np.uint8)
+    return grey
 
 
 def _diverging_lut() -> NDArray[np.uint8]:
@@ -93,7 +94,8 @@ def _diverging_lut() -> NDArray[np.uint8]:
     blue = np.array([33.0, 102.0, 172.0])
     red = np.array([178.0, 24.0, 43.0])
     lut = np.where(t < 0.0, white + (-t) * (blue - white), white + t * (red - white))
-    return np.rint(lut).astype(np.uint8)
+    colours: NDArray[np.uint8] = np.rint(lut).astype(np.uint8)
+    return colours
 
 
 _LUT = _diverging_lut()

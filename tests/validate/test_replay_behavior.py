@@ -163,8 +163,11 @@ def test_conformance_kit(eth_like, base: str) -> None:
     path, _ = eth_like
     # One window for all environments: the kit's batch_invariant check rebuilds environment k alone
     # as environment 0 of a one-environment world, and windows are assigned by environment index.
-    report = check_behavior(Replay, {"dataset": str(path), "windows": [1.0], "window": 8.0, "base": base})
-    assert report.passed
+    # Replayed people walk their recorded tracks, not toward the kit's scene goals: no goal-arrival check.
+    report = check_behavior(
+        Replay, {"dataset": str(path), "windows": [1.0], "window": 8.0, "base": base}, goal_arrival=False
+    )
+    assert report.passed, report
 
 
 def test_bad_parameters(eth_like, tmp_path: Path) -> None:
