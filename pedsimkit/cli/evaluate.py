@@ -11,7 +11,7 @@ from pathlib import Path
 import typer
 
 from pedsimkit._atomic import atomic_write_text
-from pedsimkit.cli.common import run_recording
+from pedsimkit.cli.common import fields_as_flags, run_recording
 from pedsimkit.core.behavior_choice import parse_behavior_option
 from pedsimkit.errors import ConfigError
 
@@ -45,7 +45,8 @@ def evaluate(
     if episodes < 1:
         raise ConfigError(f"--episodes: must be >= 1, got {episodes}")
     option = parse_behavior_option(behavior) if behavior else None
-    chosen = resolve_scenario(scenario, option.choice if option is not None else None)
+    with fields_as_flags({"scenario": "--scenario"}):
+        chosen = resolve_scenario(scenario, option.choice if option is not None else None)
     if option is not None:
         chosen = dataclasses.replace(chosen, behavior_params=option.params)
     agent = resolve_policy(policy)

@@ -87,7 +87,7 @@ def resolve_scenario(name: str, behavior: BehaviorChoice | None) -> EvalScenario
         label = chosen if isinstance(chosen, str) else "+".join(chosen)
         return EvalScenario(f"{name}-{label}", name, chosen, f"{name} with {label}")
     known = sorted(EVAL_SCENARIOS) + sorted(set(SCENARIOS) - set(EVAL_SCENARIOS))
-    raise ConfigError(f"--scenario: unknown scenario {name!r}{did_you_mean(name, known)}; known: {', '.join(known)}")
+    raise ConfigError(f"scenario: unknown scenario {name!r}{did_you_mean(name, known)}; known: {', '.join(known)}")
 
 
 def resolve_policy(text: str) -> Policy:
@@ -227,7 +227,7 @@ def evaluate(
         PluginError: the policy's spec is malformed or does not match the environment.
     """
     if episodes < 1:
-        raise ConfigError(f"--episodes: must be >= 1, got {episodes}")
+        raise ConfigError(f"episodes: must be >= 1, got {episodes}")
     spec = check_policy_spec(policy)
     scenes = _SceneList(scenario, seed, scenario_params, episodes)
     num_envs = max(1, min(batch, scenes.needed))

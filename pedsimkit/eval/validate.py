@@ -531,7 +531,7 @@ def validate(
             policy whose observations the dataset does not hold, or nothing to validate.
     """
     if mode not in MODES:
-        raise ConfigError(f"--mode: expected one of {', '.join(MODES)}, got {mode!r}")
+        raise ConfigError(f"mode: expected one of {', '.join(MODES)}, got {mode!r}")
     path = Path(dataset)
     data = load_dataset(path)
     if len(data) == 0:

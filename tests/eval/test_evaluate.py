@@ -72,3 +72,14 @@ def test_cli_contract(tmp_path, cli):
     assert "success_rate" in result.stdout
     bad = cli("evaluate", "orca", "--episodes", "0")
     assert bad.returncode == 2 and bad.stderr.startswith("error: --episodes") and "Traceback" not in bad.stderr
+
+
+def test_library_errors_name_the_field_and_the_cli_the_flag(cli):
+    import re
+
+    with pytest.raises(ConfigError, match=re.escape("scenario: unknown scenario 'randum' (did you mean 'random'?)")):
+        resolve_scenario("randum", None)
+    with pytest.raises(ConfigError, match=re.escape("episodes: must be >= 1, got 0")):
+        evaluate(resolve_policy("straight"), EVAL_SCENARIOS["random-orca"], episodes=0)
+    bad = cli("evaluate", "straight", "--scenario", "randum", "--episodes", "1")
+    assert bad.returncode == 2 and bad.stderr.startswith("error: --scenario: unknown scenario 'randum'"), bad.stderr
