@@ -1,11 +1,28 @@
 """numba kernels of the ``orca`` behaviour: RVO2 2.0.3's ORCA, in float64, for many agents at once.
 
 The algorithm is RVO2's (van den Berg, Guy, Snape, Lin, Manocha; snape/RVO2, Apache-2.0), rewritten
-in pedsimkit's own code from its published structure. :func:`solve_agents` (and its parallel
-twin) runs, per agent:
+in pedsimkit's own code from its published structure. :func:`solve_agents` (serial or on numba's
+thread pool) runs, per agent:
 obstacle neighbours and agent neighbours (:mod:`pedsimkit.behaviors._orca_spatial`), obstacle ORCA
 lines, agent ORCA lines, the 2-D linear program and, only when it is infeasible, the fallback
 program -- RVO2's ``computeNeighbors`` + ``computeNewVelocity``.
+
+What the kernel is given is a handful of named structures (NamedTuples of arrays, read by name in
+the numba code), built by the behaviour (:mod:`pedsimkit.behaviors.orca`) and nowhere else:
+
+- :class:`Agents` -- who is solved: (A,) environment and pedestrian indices, max speeds, preferred
+  velocities;
+- :class:`Candidates` -- who is avoided: positions, velocities, radii and avoidance shares of the
+  pedestrians, then the robots;
+- :class:`Grid` -- the uniform grid over the candidates (agent neighbours);
+- :class:`ObstacleTree` -- RVO2's obstacle vertices and BSP tree (obstacle neighbours and lines);
+- :class:`Settings` -- RVO2's scalar parameters and dt, by name;
+- and :func:`solve_agents` returns a :class:`Solution` (new velocities, line counts).
+
+Each environment's part is taken once per run of its agents as views without the E axis
+(:func:`_environment`). At the numba boundary the structures travel as plain tuples and are named
+again inside: numba's dispatcher types a NamedTuple argument field by field in Python (about
+0.5 µs per array, ~15 µs per call for these 24 arrays, measured), a plain tuple in C.
 
 Vectors are passed as scalar pairs ``(x, y)`` to keep the inner loops allocation-free. A line is a
 point and a unit direction; velocity v satisfies it when det(direction, point - v) <= 0, i.e. v lies
@@ -15,15 +32,118 @@ on the left of the directed line. Units: m, s, m/s, world frame.
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numba
 import numpy as np
+from numpy.typing import NDArray
 
 from pedsimkit.behaviors import _orca_spatial as spatial
 from pedsimkit.behaviors._orca_spatial import RVO_EPSILON, _det
 
+__all__ = ["Agents", "Candidates", "Grid", "ObstacleTree", "Settings", "Solution", "solve_agents"]
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.int64]
+BoolArray = NDArray[np.bool_]
+
 _TINY = 1e-12
 """Below this length a vector has no direction (coincident points); only a fallback applies."""
+
+
+# --- what the kernel is given ----------------------------------------------------------------------
+# One NamedTuple per kind of input; the behaviour builds them by name and the numba code reads them
+# by name. Arrays are C-contiguous; inside the kernel each environment sees views without the E axis.
+
+
+class Agents(NamedTuple):
+    """The A pedestrians to solve, and what is read of them only."""
+
+    env: IntArray
+    """(A,) int64: environment of agent a (agents of one environment are contiguous)."""
+    pedestrian: IntArray
+    """(A,) int64: its pedestrian slot, which is also its candidate slot."""
+    max_speed: FloatArray
+    """(E, N) float64, m/s: radius of the speed disc of the linear programs."""
+    preferred: FloatArray
+    """(E, N, 2) float64, m/s, world frame: preferred velocities."""
+
+
+class Candidates(NamedTuple):
+    """Everyone an agent may avoid: K = N pedestrian slots first (pedestrian i is candidate i), then
+    the robots; invalid slots are simply not in the grid."""
+
+    position: FloatArray
+    """(E, K, 2) float64, m, world frame."""
+    velocity: FloatArray
+    """(E, K, 2) float64, m/s, world frame."""
+    radius: FloatArray
+    """(E, K) float64, m."""
+    share: FloatArray
+    """(E, K) float64: share of the avoidance an agent takes toward each (RVO2: 1/2; robots per mode)."""
+
+
+class Grid(NamedTuple):
+    """The uniform grid per environment over the valid candidates (:func:`_orca_spatial.build_grids`)."""
+
+    origin: FloatArray
+    """(E, 2) float64, m, world frame: corner of cell (0, 0)."""
+    cell: FloatArray
+    """(E,) float64, m: cell size."""
+    dims: IntArray
+    """(E, 2) int64: cells along x and y."""
+    cell_start: IntArray
+    """(E, C + 1) int64: candidates of cell c are ``cell_items[cell_start[c]:cell_start[c + 1]]``."""
+    cell_items: IntArray
+    """(E, K) int64: candidate slots, cell by cell."""
+
+
+class ObstacleTree(NamedTuple):
+    """RVO2's obstacle vertices after the tree split edges, and the BSP tree, per environment
+    (M = largest vertex count of the batch, padded; :func:`_orca_spatial.build_obstacle_tree`)."""
+
+    points: FloatArray
+    """(E, M, 2) float64, m, world frame: vertices."""
+    next_index: IntArray
+    """(E, M) int64: next vertex of the polygon (the edge i -> next_index[i])."""
+    prev_index: IntArray
+    """(E, M) int64: previous vertex."""
+    direction: FloatArray
+    """(E, M, 2) float64: unit direction of edge i -> next_index[i]."""
+    convex: BoolArray
+    """(E, M) bool: RVO2's convexity of each vertex."""
+    node_obstacle: IntArray
+    """(E, M) int64: edge of each tree node; node 0 is the root, -1 in node 0 means no obstacles."""
+    node_left: IntArray
+    """(E, M) int64: left child node, -1 none."""
+    node_right: IntArray
+    """(E, M) int64: right child node, -1 none."""
+
+
+class Settings(NamedTuple):
+    """RVO2's agent parameters (``OrcaParams``) and the time step."""
+
+    neighbor_dist: float
+    """m: candidates farther away are not neighbours."""
+    max_neighbors: int
+    """How many of the nearest neighbours get a line."""
+    time_horizon: float
+    """s: velocities stay collision-free against agents this long."""
+    time_horizon_obst: float
+    """s: the same against obstacles."""
+    dt: float
+    """s: time step (the horizon of agents that already overlap)."""
+
+
+class Solution(NamedTuple):
+    """What :func:`solve_agents` returns, row a for agent a."""
+
+    velocity: FloatArray
+    """(A, 2) float64, m/s, world frame: the new velocity."""
+    num_lines: IntArray
+    """(A,) int64: ORCA lines used (obstacle and agent lines), RVO2's ``getAgentNumORCALines``."""
+    num_obstacle_lines: IntArray
+    """(A,) int64: of which obstacle lines."""
 
 
 # --- small vector helpers ------------------------------------------------------------------------
@@ -268,12 +388,14 @@ def _obstacle_collision_line(o1, o2, r1x, r1y, r2x, r2y, s, dist_sq_line, radius
 
 
 @numba.njit(cache=True)
-def _add_obstacle_line(o1, px, py, vx, vy, radius, inv_tau, opt, nxt, prv, udir, convex, dirs, pts, n):
-    """Append the ORCA line of obstacle edge o1 -> next[o1] for an agent at p with velocity v.
+def _add_obstacle_line(tree, o1, px, py, vx, vy, radius, inv_tau, dirs, pts, n):
+    """Append the ORCA line of obstacle edge o1 -> next[o1] of ``tree`` (one environment's
+    :class:`ObstacleTree`) for an agent at p with velocity v.
 
     The obstacle takes no share of the avoidance (no 1/2 factor). Returns the new line count.
     """
-    o2 = nxt[o1]
+    opt, prv, udir, convex = tree.points, tree.prev_index, tree.direction, tree.convex
+    o2 = tree.next_index[o1]
     r1x, r1y = opt[o1, 0] - px, opt[o1, 1] - py
     r2x, r2y = opt[o2, 0] - px, opt[o2, 1] - py
     # Skip an edge whose cut-off points an earlier obstacle line already covers.
@@ -303,16 +425,17 @@ def _add_obstacle_line(o1, px, py, vx, vy, radius, inv_tau, opt, nxt, prv, udir,
     if right_foreign:
         rx, ry = udir[o2, 0], udir[o2, 1]
     return _project_on_obstacle_vo(
-        o1, o2, px, py, vx, vy, radius, inv_tau, opt, udir, lx, ly, rx, ry, left_foreign, right_foreign, dirs, pts, n
+        tree, o1, o2, px, py, vx, vy, radius, inv_tau, lx, ly, rx, ry, left_foreign, right_foreign, dirs, pts, n
     )
 
 
 @numba.njit(cache=True)
 def _project_on_obstacle_vo(
-    o1, o2, px, py, vx, vy, radius, inv_tau, opt, udir, lx, ly, rx, ry, left_foreign, right_foreign, dirs, pts, n
+    tree, o1, o2, px, py, vx, vy, radius, inv_tau, lx, ly, rx, ry, left_foreign, right_foreign, dirs, pts, n
 ):
     """Project the current velocity on the nearest part of the edge's truncated velocity obstacle
     (left or right cut-off circle, cut-off segment, left or right leg) and append that line."""
+    opt, udir = tree.points, tree.direction
     lcx, lcy = inv_tau * (opt[o1, 0] - px), inv_tau * (opt[o1, 1] - py)
     rcx, rcy = inv_tau * (opt[o2, 0] - px), inv_tau * (opt[o2, 1] - py)
     cvx, cvy = rcx - lcx, rcy - lcy
@@ -349,77 +472,100 @@ def _project_on_obstacle_vo(
 # --- one agent, then all agents ------------------------------------------------------------------
 
 
+class _Scratch(NamedTuple):
+    """Work arrays of one thread, reused for every agent it solves (L = M + max_neighbors + 1 lines)."""
+
+    stack: IntArray  # (2 M + 2, 2) obstacle-tree traversal: node, phase
+    obstacle_idx: IntArray  # (M + 1,) obstacle neighbours, nearest first
+    obstacle_dist: FloatArray  # (M + 1,) their squared distances, m^2
+    agent_idx: IntArray  # (max_neighbors + 1,) agent neighbours (candidate slots), nearest first
+    agent_dist: FloatArray  # (max_neighbors + 1,) their squared distances, m^2
+    dirs: FloatArray  # (L, 2) ORCA line directions
+    pts: FloatArray  # (L, 2) ORCA line points, m/s
+    proj_dirs: FloatArray  # (L, 2) lines of the fallback program
+    proj_pts: FloatArray  # (L, 2)
+
+
 @numba.njit(cache=True)
-def _solve_env(
-    lo,
-    hi,
-    ped_idx,
-    ped_speed,
-    pref,
-    pos,
-    vel,
-    radius,
-    share,
-    grid,
-    cell_start,
-    cell_items,
-    opt,
-    nxt,
-    prv,
-    udir,
-    convex,
-    node_obst,
-    node_left,
-    node_right,
-    params,
-    scratch,
-    out_vel,
-    out_lines,
-):
-    """Agents lo..hi-1, all of one environment, whose per-environment arrays are passed as views:
-    ped_speed (N,), pref (N, 2), pos/vel (K, 2), radius/share (K,), grid (x0, y0, cell, nx, ny),
-    the environment's obstacle arrays (M, ...). Writes out_vel/out_lines rows lo..hi-1."""
-    neighbor_dist, max_neighbors = params[0], int(params[1])
-    inv_tau, tau_obst, inv_dt = 1.0 / params[2], params[3], 1.0 / params[4]
-    stack, on_idx, on_dist, an_idx, an_dist, dirs, pts, proj_dirs, proj_pts = scratch
-    has_obstacles = node_obst[0] >= 0
-    x0, y0, cell, nx, ny = grid[0], grid[1], grid[2], int(grid[3]), int(grid[4])
+def _scratch(max_vertices, max_neighbors):
+    max_lines = max_vertices + max_neighbors + 1
+    return _Scratch(
+        stack=np.empty((2 * max_vertices + 2, 2), np.int64),
+        obstacle_idx=np.empty(max_vertices + 1, np.int64),
+        obstacle_dist=np.empty(max_vertices + 1),
+        agent_idx=np.empty(max_neighbors + 1, np.int64),
+        agent_dist=np.empty(max_neighbors + 1),
+        dirs=np.empty((max_lines, 2)),
+        pts=np.empty((max_lines, 2)),
+        proj_dirs=np.empty((max_lines, 2)),
+        proj_pts=np.empty((max_lines, 2)),
+    )
+
+
+@numba.njit(cache=True)
+def _environment(e, agents, candidates, grid, obstacles):
+    """Environment ``e``'s views of the batch structures: every array without its leading E axis."""
+    return (
+        Agents(
+            env=agents.env, pedestrian=agents.pedestrian, max_speed=agents.max_speed[e], preferred=agents.preferred[e]
+        ),
+        Candidates(
+            position=candidates.position[e],
+            velocity=candidates.velocity[e],
+            radius=candidates.radius[e],
+            share=candidates.share[e],
+        ),
+        Grid(
+            origin=grid.origin[e],
+            cell=grid.cell[e],
+            dims=grid.dims[e],
+            cell_start=grid.cell_start[e],
+            cell_items=grid.cell_items[e],
+        ),
+        ObstacleTree(
+            points=obstacles.points[e],
+            next_index=obstacles.next_index[e],
+            prev_index=obstacles.prev_index[e],
+            direction=obstacles.direction[e],
+            convex=obstacles.convex[e],
+            node_obstacle=obstacles.node_obstacle[e],
+            node_left=obstacles.node_left[e],
+            node_right=obstacles.node_right[e],
+        ),
+    )
+
+
+@numba.njit(cache=True)
+def _solve_env(lo, hi, agents, candidates, grid, tree, settings, scratch, solution):
+    """Agents lo..hi-1, all of one environment, given that environment's views (:func:`_environment`).
+
+    Writes rows lo..hi-1 of ``solution``.
+    """
+    inv_tau, tau_obst, inv_dt = 1.0 / settings.time_horizon, settings.time_horizon_obst, 1.0 / settings.dt
+    neighbor_dist_sq, max_neighbors = settings.neighbor_dist * settings.neighbor_dist, settings.max_neighbors
+    dirs, pts = scratch.dirs, scratch.pts
+    pos, vel, radius, share = candidates.position, candidates.velocity, candidates.radius, candidates.share
+    has_obstacles = tree.node_obstacle[0] >= 0
     for a in range(lo, hi):
-        i = ped_idx[a]
+        i = agents.pedestrian[a]
         px, py, vx, vy = pos[i, 0], pos[i, 1], vel[i, 0], vel[i, 1]
-        r, vmax = radius[i], ped_speed[i]
+        r, vmax = radius[i], agents.max_speed[i]
         # Obstacle lines first (the hard constraints of the fallback program).
         n = 0
         if has_obstacles:
             range_sq = (tau_obst * vmax + r) ** 2
             n_on = spatial.obstacle_neighbors(
-                px, py, range_sq, opt, nxt, node_obst, node_left, node_right, stack, on_idx, on_dist
+                px, py, range_sq, tree, scratch.stack, scratch.obstacle_idx, scratch.obstacle_dist
             )
             for k in range(n_on):
-                n = _add_obstacle_line(
-                    on_idx[k], px, py, vx, vy, r, 1.0 / tau_obst, opt, nxt, prv, udir, convex, dirs, pts, n
-                )
+                n = _add_obstacle_line(tree, scratch.obstacle_idx[k], px, py, vx, vy, r, 1.0 / tau_obst, dirs, pts, n)
         n_obstacle = n
         # Then one line per agent neighbour, nearest first; each takes its share of the correction.
         n_an = spatial.agent_neighbors(
-            i,
-            px,
-            py,
-            neighbor_dist * neighbor_dist,
-            max_neighbors,
-            pos,
-            x0,
-            y0,
-            cell,
-            nx,
-            ny,
-            cell_start,
-            cell_items,
-            an_idx,
-            an_dist,
+            i, px, py, neighbor_dist_sq, max_neighbors, pos, grid, scratch.agent_idx, scratch.agent_dist
         )
         for k in range(n_an):
-            j = an_idx[k]
+            j = scratch.agent_idx[k]
             dx, dy, ux, uy = _agent_line(
                 pos[j, 0] - px,
                 pos[j, 1] - py,
@@ -431,229 +577,90 @@ def _solve_env(
                 1.0 if i < j else -1.0,
             )
             n = _push(dirs, pts, n, dx, dy, vx + share[j] * ux, vy + share[j] * uy)
-        fail, rx, ry = _lp2(dirs, pts, n, vmax, pref[i, 0], pref[i, 1], False)
+        fail, rx, ry = _lp2(dirs, pts, n, vmax, agents.preferred[i, 0], agents.preferred[i, 1], False)
         if fail < n:
-            rx, ry = _lp3(dirs, pts, n, n_obstacle, fail, vmax, rx, ry, proj_dirs, proj_pts)
-        out_vel[a, 0], out_vel[a, 1] = rx, ry
-        out_lines[a, 0], out_lines[a, 1] = n, n_obstacle
+            rx, ry = _lp3(dirs, pts, n, n_obstacle, fail, vmax, rx, ry, scratch.proj_dirs, scratch.proj_pts)
+        solution.velocity[a, 0], solution.velocity[a, 1] = rx, ry
+        solution.num_lines[a], solution.num_obstacle_lines[a] = n, n_obstacle
 
 
 @numba.njit(cache=True)
-def _solve_block(
-    lo,
-    hi,
-    env_idx,
-    ped_idx,
-    ped_speed,
-    pref,
-    cand_pos,
-    cand_vel,
-    cand_radius,
-    cand_share,
-    grid_origin,
-    grid_cell,
-    grid_dims,
-    cell_start,
-    cell_items,
-    opt,
-    nxt,
-    prv,
-    udir,
-    convex,
-    node_obst,
-    node_left,
-    node_right,
-    params,
-    out_vel,
-    out_lines,
-):
-    """Agents lo..hi-1 of :func:`solve_agents` with one scratch buffer, in runs of one environment
-    (the per-environment views are taken once per run, not per agent)."""
-    max_vertices = opt.shape[1]
-    max_neighbors = int(params[1])
-    max_lines = max_vertices + max_neighbors + 1
-    scratch = (
-        np.empty((2 * max_vertices + 2, 2), np.int64),
-        np.empty(max_vertices + 1, np.int64),
-        np.empty(max_vertices + 1),
-        np.empty(max_neighbors + 1, np.int64),
-        np.empty(max_neighbors + 1),
-        np.empty((max_lines, 2)),
-        np.empty((max_lines, 2)),
-        np.empty((max_lines, 2)),
-        np.empty((max_lines, 2)),
-    )
-    grid = np.empty(5)
+def _solve_block(lo, hi, agents, candidates, grid, obstacles, settings, solution):
+    """Agents lo..hi-1 with one scratch buffer, in runs of one environment (the per-environment
+    views are taken once per run, not per agent)."""
+    scratch = _scratch(obstacles.points.shape[1], settings.max_neighbors)
     a = lo
     while a < hi:
-        e = env_idx[a]
+        e = agents.env[a]
         end = a + 1
-        while end < hi and env_idx[end] == e:
+        while end < hi and agents.env[end] == e:
             end += 1
-        grid[0], grid[1], grid[2] = grid_origin[e, 0], grid_origin[e, 1], grid_cell[e]
-        grid[3], grid[4] = grid_dims[e, 0], grid_dims[e, 1]
-        _solve_env(
-            a,
-            end,
-            ped_idx,
-            ped_speed[e],
-            pref[e],
-            cand_pos[e],
-            cand_vel[e],
-            cand_radius[e],
-            cand_share[e],
-            grid,
-            cell_start[e],
-            cell_items[e],
-            opt[e],
-            nxt[e],
-            prv[e],
-            udir[e],
-            convex[e],
-            node_obst[e],
-            node_left[e],
-            node_right[e],
-            params,
-            scratch,
-            out_vel,
-            out_lines,
-        )
+        env_agents, env_candidates, env_grid, env_tree = _environment(e, agents, candidates, grid, obstacles)
+        _solve_env(a, end, env_agents, env_candidates, env_grid, env_tree, settings, scratch, solution)
         a = end
 
 
 @numba.njit(cache=True)
-def solve_agents(
-    env_idx,
-    ped_idx,
-    ped_speed,
-    pref,
-    cand_pos,
-    cand_vel,
-    cand_radius,
-    cand_share,
-    grid_origin,
-    grid_cell,
-    grid_dims,
-    cell_start,
-    cell_items,
-    opt,
-    nxt,
-    prv,
-    udir,
-    convex,
-    node_obst,
-    node_left,
-    node_right,
-    params,
-    out_vel,
-    out_lines,
-):
-    """ORCA's new velocity for agents a = 0..A-1, pedestrian ped_idx[a] of environment env_idx[a].
-
-    Args:
-        env_idx, ped_idx: (A,) int64.
-        ped_speed: (E, N) m/s max speed. pref: (E, N, 2) m/s preferred velocity.
-        cand_pos, cand_vel: (E, K, 2) m, m/s of all candidates (pedestrians first, so pedestrian i
-            is candidate i). cand_radius: (E, K) m. cand_share: (E, K) share of the avoidance
-            taken toward each (1/2 reciprocal, 1 full).
-        grid_origin (E, 2), grid_cell (E,), grid_dims (E, 2), cell_start, cell_items: the grids of
-            ``_orca_spatial.build_grids``.
-        opt, nxt, prv, udir, convex, node_obst, node_left, node_right: (E, M, ...) obstacle vertices
-            and tree per environment (``_orca_spatial.build_obstacle_tree``).
-        params: (neighbor_dist m, max_neighbors, time_horizon s, time_horizon_obst s, dt s).
-        out_vel: (A, 2) m/s, written. out_lines: (A, 2) int64, written: lines, of which obstacle lines.
-    """
+def _solve_serial(agents, candidates, grid, obstacles, settings, solution):
+    """:func:`solve_agents` on this thread; the arguments are the structures as plain tuples."""
+    agents = Agents(*agents)
     _solve_block(
         0,
-        env_idx.shape[0],
-        env_idx,
-        ped_idx,
-        ped_speed,
-        pref,
-        cand_pos,
-        cand_vel,
-        cand_radius,
-        cand_share,
-        grid_origin,
-        grid_cell,
-        grid_dims,
-        cell_start,
-        cell_items,
-        opt,
-        nxt,
-        prv,
-        udir,
-        convex,
-        node_obst,
-        node_left,
-        node_right,
-        params,
-        out_vel,
-        out_lines,
+        agents.env.shape[0],
+        agents,
+        Candidates(*candidates),
+        Grid(*grid),
+        ObstacleTree(*obstacles),
+        Settings(*settings),
+        Solution(*solution),
     )
 
 
 @numba.njit(cache=True, parallel=True)
-def solve_agents_parallel(
-    env_idx,
-    ped_idx,
-    ped_speed,
-    pref,
-    cand_pos,
-    cand_vel,
-    cand_radius,
-    cand_share,
-    grid_origin,
-    grid_cell,
-    grid_dims,
-    cell_start,
-    cell_items,
-    opt,
-    nxt,
-    prv,
-    udir,
-    convex,
-    node_obst,
-    node_left,
-    node_right,
-    params,
-    chunks,
-    out_vel,
-    out_lines,
-):
+def _solve_parallel(agents, candidates, grid, obstacles, settings, solution, chunks):
     """:func:`solve_agents` on the thread pool, the agents split into ``chunks`` contiguous blocks.
 
     Every agent is solved independently, so the result equals the serial one bit for bit. Compiled
     only when first used (large crowds): parallel compilation is the slow part of the warm-up.
     """
-    count = env_idx.shape[0]
+    agents = Agents(*agents)
+    candidates, grid, obstacles = Candidates(*candidates), Grid(*grid), ObstacleTree(*obstacles)
+    settings, solution = Settings(*settings), Solution(*solution)
+    count = agents.env.shape[0]
     chunks = max(1, min(count, chunks))
     for c in numba.prange(chunks):
         _solve_block(
-            c * count // chunks,
-            (c + 1) * count // chunks,
-            env_idx,
-            ped_idx,
-            ped_speed,
-            pref,
-            cand_pos,
-            cand_vel,
-            cand_radius,
-            cand_share,
-            grid_origin,
-            grid_cell,
-            grid_dims,
-            cell_start,
-            cell_items,
-            opt,
-            nxt,
-            prv,
-            udir,
-            convex,
-            node_obst,
-            node_left,
-            node_right,
-            params,
-            out_vel,
-            out_lines,
+            c * count // chunks, (c + 1) * count // chunks, agents, candidates, grid, obstacles, settings, solution
         )
+
+
+def solve_agents(
+    agents: Agents,
+    candidates: Candidates,
+    grid: Grid,
+    obstacles: ObstacleTree,
+    settings: Settings,
+    threads: int = 1,
+) -> Solution:
+    """ORCA's new velocity for agents a = 0..A-1, pedestrian ``agents.pedestrian[a]`` of environment
+    ``agents.env[a]``, from the pre-step state.
+
+    Args:
+        agents, candidates, grid, obstacles: the batch, see the structures' docstrings.
+        settings: RVO2's agent parameters and the time step.
+        threads: 1 runs on this thread; more runs on numba's thread pool, 4 blocks per thread (the
+            result is the same bit for bit).
+
+    Returns:
+        The solution, (A, ...) arrays.
+    """
+    count = agents.env.shape[0]
+    solution = Solution(np.zeros((count, 2)), np.zeros(count, np.int64), np.zeros(count, np.int64))
+    # numba's dispatcher types a NamedTuple argument field by field in Python (about 0.5 µs per
+    # array, measured), a plain tuple in C: the kernels take tuples and name them again inside.
+    packed = (tuple(agents), tuple(candidates), tuple(grid), tuple(obstacles), tuple(settings), tuple(solution))
+    if threads > 1:
+        _solve_parallel(*packed, 4 * threads)
+    else:
+        _solve_serial(*packed)
+    return solution

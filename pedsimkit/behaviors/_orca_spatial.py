@@ -34,9 +34,14 @@ def _det(ax: float, ay: float, bx: float, by: float) -> float:
 
 
 @numba.njit(cache=True)
-def obstacle_neighbors(px, py, range_sq, opt, nxt, node_obst, node_left, node_right, stack, out_idx, out_dist):
+def obstacle_neighbors(px, py, range_sq, tree, stack, out_idx, out_dist):
     """RVO2's obstacle query: edges within sqrt(range_sq) with the agent strictly on their right, in
-    the order RVO2's BSP traversal and stable insertion sort give. Returns their count."""
+    the order RVO2's BSP traversal and stable insertion sort give. Returns their count.
+
+    ``tree`` is one environment's :class:`~pedsimkit.behaviors._orca_kernel.ObstacleTree` (M, ...).
+    """
+    opt, nxt = tree.points, tree.next_index
+    node_obst, node_left, node_right = tree.node_obstacle, tree.node_left, tree.node_right
     count = 0
     if node_obst[0] < 0:
         return 0
@@ -93,14 +98,16 @@ def _dist_sq_point_segment(ax, ay, bx, by, cx, cy):
 
 
 @numba.njit(cache=True)
-def agent_neighbors(
-    self_k, px, py, range_sq, k_max, pos, x0, y0, cell, nx, ny, cell_start, cell_items, out_idx, out_dist
-):
+def agent_neighbors(self_k, px, py, range_sq, k_max, pos, grid, out_idx, out_dist):
     """The k_max nearest candidates closer than sqrt(range_sq), sorted by distance (RVO2's set).
 
-    Searches grid rings outwards; the range shrinks to the k-th distance once the list is full,
-    and a ring stops the search once it lies wholly beyond the range.
+    ``pos`` (K, 2) m and ``grid`` (one environment's :class:`~pedsimkit.behaviors._orca_kernel.Grid`)
+    are those of one environment. Searches grid rings outwards; the range shrinks to the k-th
+    distance once the list is full, and a ring stops the search once it lies wholly beyond the range.
     """
+    x0, y0, cell = grid.origin[0], grid.origin[1], grid.cell
+    nx, ny = grid.dims[0], grid.dims[1]
+    cell_start, cell_items = grid.cell_start, grid.cell_items
     count = 0
     if k_max <= 0:
         return 0

@@ -15,6 +15,7 @@ for bit. fastmath is off for the same reason.
 from __future__ import annotations
 
 import math
+from typing import Any, NamedTuple
 
 import numba
 import numpy as np
@@ -22,7 +23,7 @@ from numpy.typing import NDArray
 
 from pedsimkit.core.neighbors import cell_span
 
-__all__ = ["PARAM_INDEX", "sfm_step"]
+__all__ = ["Settings", "sfm_step"]
 
 FloatArray = NDArray[np.float64]
 
@@ -35,32 +36,33 @@ COS_OPPOSITE = math.cos(2.5)
 COS_AHEAD = math.cos(0.3)
 """... and it is "ahead" when it sits within 0.3 rad of the desired direction."""
 
-PARAM_INDEX = {
-    name: k
-    for k, name in enumerate(
-        (
-            "lambda_importance",
-            "gamma",
-            "n",
-            "n_prime",
-            "social_cutoff",
-            "look_ahead_range",
-            "obstacle_sigma",
-            "obstacle_radius",
-            "pedsim_integration",
-            "relaxation_time",
-            "momentum",
-            "slowdown_time",
-            "dt",
-            "desired_factor",
-            "social_factor",
-            "obstacle_factor",
-            "look_ahead_factor",
-            "robots_as_agents",
-        )
-    )
-}
-"""Position of each scalar in the ``params`` vector of :func:`sfm_step`."""
+
+class Settings(NamedTuple):
+    """The scalars of :func:`sfm_step`: ``SocialForceParams`` of the same names (the meaning is
+    documented there and in docs/behaviors/sfm.md), the three derived from its options, and dt."""
+
+    lambda_importance: float
+    gamma: float
+    n: float
+    n_prime: float
+    social_cutoff: float
+    look_ahead_range: float
+    obstacle_sigma: float
+    obstacle_radius: float
+    """m; < 0: each pedestrian's own radius (``obstacle_radius=None``)."""
+    pedsim_integration: bool
+    """``integration == "pedsim"`` (else relaxation)."""
+    relaxation_time: float
+    momentum: float
+    slowdown_time: float
+    dt: float
+    """s, the time step."""
+    desired_factor: float
+    social_factor: float
+    obstacle_factor: float
+    look_ahead_factor: float
+    robots_as_agents: bool
+    """``robot_mode == "agent"``."""
 
 
 @numba.njit(cache=True)
@@ -239,7 +241,7 @@ def interaction_forces(
     seg_group: NDArray[np.int64],
     circles: NDArray[np.float64],
     circle_valid: NDArray[np.bool_],
-    params: NDArray[np.float64],
+    settings: Settings,
 ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
     """Social, obstacle and look-ahead forces (unscaled, m/s^2) of the controlled pedestrians.
 
@@ -257,15 +259,15 @@ def interaction_forces(
         seg_valid: (E, S) bool.
         seg_group: (E, S) int64, polygon id of the segment, -1 for a room wall.
         circles: (E, C, 3) (x, y, r) m; circle_valid: (E, C) bool.
-        params: scalars in the order of :data:`PARAM_INDEX` (this function reads the first 8;
-            obstacle radius < 0 means each pedestrian's radius).
+        settings: the scalars (this function reads the social, look-ahead and obstacle ones).
 
     Returns:
         social, obstacle, look_ahead: (E, N, 2) each; zero for uncontrolled slots.
     """
-    lam, gamma, n, n_prime = params[0], params[1], params[2], params[3]
-    social_cut_sq, look_sq, sigma, obstacle_radius = params[4] ** 2, params[5] ** 2, params[6], params[7]
-    reach = max(params[4], params[5])
+    lam, gamma, n, n_prime = settings.lambda_importance, settings.gamma, settings.n, settings.n_prime
+    social_cut_sq, look_sq = settings.social_cutoff**2, settings.look_ahead_range**2
+    sigma, obstacle_radius = settings.obstacle_sigma, settings.obstacle_radius
+    reach = max(settings.social_cutoff, settings.look_ahead_range)
     num_envs, num_peds = position.shape[0], position.shape[1]
     num_robots = robot_position.shape[1]
     social = np.zeros((num_envs, num_peds, 2))
@@ -382,7 +384,7 @@ def sfm_step(
     seg_group: NDArray[np.int64],
     circles: NDArray[np.float64],
     circle_valid: NDArray[np.bool_],
-    params: NDArray[np.float64],
+    settings: tuple[Any, ...],
 ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]:
     """One SFM decision for every controlled pedestrian; the arrays are the fields of ``WorldState``.
 
@@ -397,15 +399,18 @@ def sfm_step(
         seg_group: (E, S) polygon id of each edge, -1 for a wall (the nearest point is taken per
             polygon, as libpedsim does per obstacle).
         circles: (E, C, 3); circle_valid: (E, C).
-        params: scalars in the order of :data:`PARAM_INDEX`.
+        settings: a :class:`Settings` passed as ``tuple(settings)`` (numba's dispatcher types a
+            NamedTuple field by field in Python, a plain tuple in C; it is named again here).
 
     Returns:
         new velocity, desired, social, obstacle, look-ahead force: (E, N, 2) each, m/s and m/s^2,
         the forces already multiplied by their factors; zero for uncontrolled slots.
     """
-    pedsim = params[8] > 0.5
-    tau, momentum, slowdown, dt = params[9], params[10], params[11], params[12]
-    f_des, f_soc, f_obs, f_look = params[13], params[14], params[15], params[16]
+    named = Settings(*settings)
+    pedsim = named.pedsim_integration
+    tau, momentum, slowdown, dt = named.relaxation_time, named.momentum, named.slowdown_time, named.dt
+    f_des, f_soc, f_obs = named.desired_factor, named.social_factor, named.obstacle_factor
+    f_look = named.look_ahead_factor
     num_envs, num_peds = position.shape[0], position.shape[1]
     direction = np.zeros((num_envs, num_peds, 2))
     desired = np.zeros((num_envs, num_peds, 2))
@@ -420,7 +425,7 @@ def sfm_step(
             # v0 = min(v_max, |g - p| / t_slow): a damped stop at the goal.
             v0 = min(max_speed[e, i], dist / slowdown)
             desired[e, i, 0], desired[e, i, 1] = v0 * direction[e, i, 0], v0 * direction[e, i, 1]
-    robots_as_agents = params[17] > 0.5
+    robots_as_agents = named.robots_as_agents
     social, obstacle, look = interaction_forces(
         position,
         velocity,
@@ -442,7 +447,7 @@ def sfm_step(
         seg_group,
         circles,
         circle_valid,
-        params,
+        named,
     )
     new_velocity = np.zeros((num_envs, num_peds, 2))
     for e in range(num_envs):

@@ -87,22 +87,11 @@ class _ObstacleCache:
     """RVO2's obstacle structure per environment, after the tree has split edges.
 
     Attributes:
-        points: (E, M, 2) m, world frame; vertices (M = largest count of the batch, padded).
-        next_index, prev_index: (E, M) int64, within the environment.
-        direction: (E, M, 2) unit edge directions.
-        convex: (E, M) bool.
-        node_obstacle, node_left, node_right: (E, M) int64, the BSP tree (node 0 is the root, -1 none).
+        tree: the kernel's (E, M, ...) arrays (M = largest vertex count of the batch, padded).
         source: copies of the obstacle arrays this was built from, to notice changes.
     """
 
-    points: FloatArray
-    next_index: IntArray
-    prev_index: IntArray
-    direction: FloatArray
-    convex: BoolArray
-    node_obstacle: IntArray
-    node_left: IntArray
-    node_right: IntArray
+    tree: kernel.ObstacleTree
     source: tuple[NDArray[np.generic], ...]
 
 
@@ -133,7 +122,6 @@ def obstacle_polygons(obstacles: ObstacleState, env: int, circle_sides: int) -> 
 
 
 _Vertices = tuple[FloatArray, IntArray, IntArray, FloatArray, BoolArray]
-_Tree = tuple[FloatArray, IntArray, IntArray, FloatArray, BoolArray, IntArray, IntArray, IntArray]
 
 
 def _rvo2_vertices(polygons: Sequence[FloatArray]) -> _Vertices:
@@ -157,8 +145,23 @@ def _rvo2_vertices(polygons: Sequence[FloatArray]) -> _Vertices:
     return points, nxt.astype(np.int64), prv.astype(np.int64), direction, convex
 
 
-def _build_tree(polygons: Sequence[FloatArray]) -> _Tree:
-    """RVO2's ``processObstacles`` for one environment: vertices after splitting, and the tree."""
+def _padded_tree(num_envs: int, width: int) -> kernel.ObstacleTree:
+    """(E, width, ...) arrays without obstacles: zeros, and -1 ("no node") in the tree's nodes."""
+    return kernel.ObstacleTree(
+        points=np.zeros((num_envs, width, 2)),
+        next_index=np.zeros((num_envs, width), np.int64),
+        prev_index=np.zeros((num_envs, width), np.int64),
+        direction=np.zeros((num_envs, width, 2)),
+        convex=np.zeros((num_envs, width), bool),
+        node_obstacle=np.full((num_envs, width), -1, np.int64),
+        node_left=np.full((num_envs, width), -1, np.int64),
+        node_right=np.full((num_envs, width), -1, np.int64),
+    )
+
+
+def _build_tree(polygons: Sequence[FloatArray]) -> kernel.ObstacleTree:
+    """RVO2's ``processObstacles`` for one environment: vertices after splitting, and the tree
+    (an :class:`~pedsimkit.behaviors._orca_kernel.ObstacleTree` whose arrays lack the E axis)."""
     points, nxt, prv, direction, convex = _rvo2_vertices(polygons)
     count = len(points)
     capacity = 2 * count + 8
@@ -173,15 +176,15 @@ def _build_tree(polygons: Sequence[FloatArray]) -> _Tree:
         cv[:count] = convex
         total, node_obst, node_left, node_right = spatial.build_obstacle_tree(opt, nx_, pv_, ud, cv, count)
         if total >= 0:
-            return (
-                opt[:total],
-                nx_[:total],
-                pv_[:total],
-                ud[:total],
-                cv[:total],
-                node_obst[:total],
-                node_left[:total],
-                node_right[:total],
+            return kernel.ObstacleTree(
+                points=opt[:total],
+                next_index=nx_[:total],
+                prev_index=pv_[:total],
+                direction=ud[:total],
+                convex=cv[:total],
+                node_obstacle=node_obst[:total],
+                node_left=node_left[:total],
+                node_right=node_right[:total],
             )
         capacity *= 2  # more edges were split than there was room for
 
@@ -240,47 +243,27 @@ class Orca(Behavior[OrcaParams]):
     @staticmethod
     def _merge(
         cache: _ObstacleCache | None,
-        built: dict[int, tuple[NDArray[np.generic], ...]],
+        built: Mapping[int, kernel.ObstacleTree],
         num_envs: int,
         source: tuple[NDArray[np.generic], ...],
     ) -> _ObstacleCache:
         """Write freshly built environments into the padded arrays, growing them when needed."""
-        old = 0 if cache is None or cache.points.shape[0] != num_envs else cache.points.shape[1]
-        width = max([old, 1] + [len(b[0]) for b in built.values()])
+        old = 0 if cache is None or cache.tree.points.shape[0] != num_envs else cache.tree.points.shape[1]
+        width = max([old, 1] + [len(b.points) for b in built.values()])
         if cache is None or width != old:
-            grown = _ObstacleCache(
-                np.zeros((num_envs, width, 2)),
-                np.zeros((num_envs, width), np.int64),
-                np.zeros((num_envs, width), np.int64),
-                np.zeros((num_envs, width, 2)),
-                np.zeros((num_envs, width), bool),
-                np.full((num_envs, width), -1, np.int64),
-                np.full((num_envs, width), -1, np.int64),
-                np.full((num_envs, width), -1, np.int64),
-                source,
-            )
+            grown = _padded_tree(num_envs, width)
             if old:
                 assert cache is not None
-                for name in (
-                    "points",
-                    "next_index",
-                    "prev_index",
-                    "direction",
-                    "convex",
-                    "node_obstacle",
-                    "node_left",
-                    "node_right",
-                ):
-                    getattr(grown, name)[:, :old] = getattr(cache, name)
-            cache = grown
+                for grown_array, old_array in zip(grown, cache.tree, strict=True):
+                    grown_array[:, :old] = old_array
+            cache = _ObstacleCache(grown, source)
         cache.source = source
-        for e, (points, nxt, prv, direction, convex, node_obst, node_left, node_right) in built.items():
-            m = len(points)
-            cache.node_obstacle[e] = cache.node_left[e] = cache.node_right[e] = -1
-            cache.points[e, :m], cache.next_index[e, :m], cache.prev_index[e, :m] = points, nxt, prv
-            cache.direction[e, :m], cache.convex[e, :m] = direction, convex
-            cache.node_obstacle[e, :m] = node_obst
-            cache.node_left[e, :m], cache.node_right[e, :m] = node_left, node_right
+        empty = _padded_tree(1, width)
+        for e, env_tree in built.items():
+            m = len(env_tree.points)
+            for batch_array, empty_array, env_array in zip(cache.tree, empty, env_tree, strict=True):
+                batch_array[e] = empty_array[0]
+                batch_array[e, :m] = env_array
         return cache
 
     # --- velocities -------------------------------------------------------------------------
@@ -314,52 +297,32 @@ class Orca(Behavior[OrcaParams]):
                 f"orca: preferred velocities have shape {preferred.shape}, expected {(num_envs, n_ped, 2)} (E, N, 2)"
             )
         obstacles = self._update_obstacles(world.obstacles)
-        cand = _Candidates.gather(world, _ROBOT_SHARE[self.params.robot_mode])
+        candidates, grid = _gather_candidates(world, _ROBOT_SHARE[self.params.robot_mode])
         mask = np.asarray(controlled, dtype=bool) & p.valid
         # Contiguous copies: nonzero's views are strided, and a second array layout is a second compile.
         env_idx, ped_idx = (np.ascontiguousarray(i, dtype=np.int64) for i in np.nonzero(mask))
-        out_vel = np.zeros((len(env_idx), 2))
-        out_lines = np.zeros((len(env_idx), 2), np.int64)
+        agents = kernel.Agents(env=env_idx, pedestrian=ped_idx, max_speed=_f64(p.max_speed), preferred=preferred)
         prm = self.params
-        params = np.array([prm.neighbor_dist, prm.max_neighbors, prm.time_horizon, prm.time_horizon_obst, dt])
+        settings = kernel.Settings(
+            neighbor_dist=float(prm.neighbor_dist),
+            max_neighbors=int(prm.max_neighbors),
+            time_horizon=float(prm.time_horizon),
+            time_horizon_obst=float(prm.time_horizon_obst),
+            dt=float(dt),
+        )
+        # Ask numba for its threads only for large crowds: the query starts numba's OpenMP layer, which
+        # resets the thread count torch shares with it (a 1-thread rollout would run on 2 again).
+        threads = numba.get_num_threads() if len(env_idx) >= _PARALLEL_MIN_AGENTS else 1
         if len(env_idx):
-            args = (
-                env_idx,
-                ped_idx,
-                _f64(p.max_speed),
-                preferred,
-                cand.position,
-                cand.velocity,
-                cand.radius,
-                cand.share,
-                cand.origin,
-                cand.cell,
-                cand.dims,
-                cand.cell_start,
-                cand.cell_items,
-                obstacles.points,
-                obstacles.next_index,
-                obstacles.prev_index,
-                obstacles.direction,
-                obstacles.convex,
-                obstacles.node_obstacle,
-                obstacles.node_left,
-                obstacles.node_right,
-                params,
-            )
-            # Ask numba for its threads only for large crowds: the query starts numba's OpenMP layer, which
-            # resets the thread count torch shares with it (a 1-thread rollout would run on 2 again).
-            threads = numba.get_num_threads() if len(env_idx) >= _PARALLEL_MIN_AGENTS else 1
-            if threads > 1:
-                kernel.solve_agents_parallel(*args, 4 * threads, out_vel, out_lines)  # 4 blocks per thread
-            else:
-                kernel.solve_agents(*args, out_vel, out_lines)
+            solution = kernel.solve_agents(agents, candidates, grid, obstacles.tree, settings, threads)
+        else:
+            solution = kernel.Solution(np.zeros((0, 2)), np.zeros(0, np.int64), np.zeros(0, np.int64))
         velocity = np.zeros((num_envs, n_ped, 2))
-        velocity[env_idx, ped_idx] = out_vel
+        velocity[env_idx, ped_idx] = solution.velocity
         lines = np.zeros((num_envs, n_ped))
         obstacle_lines = np.zeros((num_envs, n_ped))
-        lines[env_idx, ped_idx] = out_lines[:, 0]
-        obstacle_lines[env_idx, ped_idx] = out_lines[:, 1]
+        lines[env_idx, ped_idx] = solution.num_lines
+        obstacle_lines[env_idx, ped_idx] = solution.num_obstacle_lines
         self._debug = {
             "orca/preferred_velocity": np.where(mask[..., None], preferred, 0.0),
             "orca/new_velocity": velocity,
@@ -383,45 +346,31 @@ def _f64(array: NDArray[np.generic]) -> FloatArray:
     return np.ascontiguousarray(array, dtype=np.float64)
 
 
-@dataclass
-class _Candidates:
-    """Everything an ORCA agent may avoid: pedestrians 0..N-1, then robots N..N+R-1, with their grid.
+def _gather_candidates(world: WorldState, robot_share: float) -> tuple[kernel.Candidates, kernel.Grid]:
+    """Everything an ORCA agent may avoid, pedestrians 0..N-1 then robots N..N+R-1, and their grid.
 
-    Attributes:
-        position, velocity: (E, N + R, 2) m, m/s, world frame.
-        radius: (E, N + R) m.
-        valid: (E, N + R) bool; valid pedestrians of any strategy, robots per ``robot_mode``.
-        share: (E, N + R) the share of the avoidance taken toward each (RVO2: 1/2).
-        origin, cell, dims, cell_start, cell_items: the uniform grid (``_orca_spatial.build_grids``).
+    Valid pedestrians of any strategy are gridded, robots only while present and when
+    ``robot_share`` > 0 (``robot_mode`` 'ignore' gives 0). Shapes: see the kernel's structures.
     """
-
-    position: FloatArray
-    velocity: FloatArray
-    radius: FloatArray
-    valid: BoolArray
-    share: FloatArray
-    origin: FloatArray
-    cell: FloatArray
-    dims: IntArray
-    cell_start: IntArray
-    cell_items: IntArray
-
-    @classmethod
-    def gather(cls, world: WorldState, robot_share: float) -> _Candidates:
-        """Stack pedestrians and (unless ignored) present robots of every environment and grid them."""
-        p, r = world.pedestrians, world.robots
-        position = _f64(np.concatenate([p.position, r.position], axis=1))
-        velocity = _f64(np.concatenate([p.velocity, r.velocity], axis=1))
-        radius = _f64(np.concatenate([p.radius, r.radius], axis=1))
-        valid = np.concatenate([p.valid, r.present & (robot_share > 0.0)], axis=1)
+    p, r = world.pedestrians, world.robots
+    candidates = kernel.Candidates(
+        position=_f64(np.concatenate([p.position, r.position], axis=1)),
+        velocity=_f64(np.concatenate([p.velocity, r.velocity], axis=1)),
+        radius=_f64(np.concatenate([p.radius, r.radius], axis=1)),
         # Pedestrians are all assumed to reciprocate (RVO2's 1/2); robots take ``robot_share``.
-        share = np.concatenate([np.full(p.valid.shape, 0.5), np.full(r.valid.shape, robot_share)], axis=1)
-        num_envs, k = valid.shape
-        origin, cell, dims = np.zeros((num_envs, 2)), np.ones(num_envs), np.ones((num_envs, 2), np.int64)
-        cell_start = np.zeros((num_envs, 4 * k + 5), np.int64)
-        cell_items = np.zeros((num_envs, k), np.int64)
-        spatial.build_grids(position, valid, origin, cell, dims, cell_start, cell_items)
-        return cls(position, velocity, radius, valid, share, origin, cell, dims, cell_start, cell_items)
+        share=np.concatenate([np.full(p.valid.shape, 0.5), np.full(r.valid.shape, robot_share)], axis=1),
+    )
+    valid = np.concatenate([p.valid, r.present & (robot_share > 0.0)], axis=1)
+    num_envs, k = valid.shape
+    grid = kernel.Grid(
+        origin=np.zeros((num_envs, 2)),
+        cell=np.ones(num_envs),
+        dims=np.ones((num_envs, 2), np.int64),
+        cell_start=np.zeros((num_envs, 4 * k + 5), np.int64),
+        cell_items=np.zeros((num_envs, k), np.int64),
+    )
+    spatial.build_grids(candidates.position, valid, grid.origin, grid.cell, grid.dims, grid.cell_start, grid.cell_items)
+    return candidates, grid
 
 
 @hookimpl

@@ -30,7 +30,7 @@ import numpy as np
 from numpy.typing import NDArray
 from pydantic import Field
 
-from pedsimkit.behaviors._sfm_kernel import PARAM_INDEX, sfm_step
+from pedsimkit.behaviors._sfm_kernel import Settings, sfm_step
 from pedsimkit.core.behavior import Behavior, StepContext
 from pedsimkit.core.hookspecs import hookimpl
 from pedsimkit.core.params import PluginParams
@@ -41,23 +41,6 @@ __all__ = ["SocialForce", "SocialForceParams"]
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
-
-_FLOAT_PARAMS = (
-    "lambda_importance",
-    "gamma",
-    "n",
-    "n_prime",
-    "social_cutoff",
-    "look_ahead_range",
-    "obstacle_sigma",
-    "relaxation_time",
-    "momentum",
-    "slowdown_time",
-    "desired_factor",
-    "social_factor",
-    "obstacle_factor",
-    "look_ahead_factor",
-)
 
 
 class SocialForceParams(PluginParams):
@@ -142,7 +125,7 @@ class SocialForce(Behavior[SocialForceParams]):
             c(seg_group),
             c(o.circles, f64),
             c(o.circle_valid, np.bool_),
-            self._kernel_params(dt),
+            tuple(self._kernel_settings(dt)),  # a plain tuple: see sfm_step
         )
         self._debug = {
             "sfm/desired": desired,
@@ -150,22 +133,19 @@ class SocialForce(Behavior[SocialForceParams]):
             "sfm/obstacle": obstacle,
             "sfm/look_ahead": look,
         }
-        return new_velocity  # type: ignore[no-any-return]
+        return new_velocity
 
-    def _kernel_params(self, dt: float) -> FloatArray:
-        """The scalar parameters as the kernel's vector (order of ``PARAM_INDEX``)."""
+    def _kernel_settings(self, dt: float) -> Settings:
+        """The kernel's scalars: the parameters of the same name, and those derived from the options."""
         prm = self.params
-        values = {
-            **{name: float(getattr(prm, name)) for name in _FLOAT_PARAMS},
-            "obstacle_radius": -1.0 if prm.obstacle_radius is None else prm.obstacle_radius,
-            "pedsim_integration": 1.0 if prm.integration == "pedsim" else 0.0,
-            "robots_as_agents": 1.0 if prm.robot_mode == "agent" else 0.0,
-            "dt": dt,
+        derived: dict[str, float | bool] = {
+            "obstacle_radius": -1.0 if prm.obstacle_radius is None else float(prm.obstacle_radius),
+            "pedsim_integration": prm.integration == "pedsim",
+            "robots_as_agents": prm.robot_mode == "agent",
+            "dt": float(dt),
         }
-        vector = np.zeros(len(PARAM_INDEX))
-        for name, k in PARAM_INDEX.items():
-            vector[k] = values[name]
-        return vector
+        # Every other field is a float parameter of the same name (an AttributeError if one is missing).
+        return Settings._make(derived[k] if k in derived else float(getattr(prm, k)) for k in Settings._fields)
 
     def debug_info(self) -> dict[str, FloatArray]:
         """Forces of the last call, each (E, N, 2) m/s^2 and already multiplied by its factor.
