@@ -20,7 +20,7 @@ from pedsimkit.core import (
 )
 from pedsimkit.errors import PedsimkitError
 
-__version__ = "0.1.0"
+__version__ = "0.2.0"
 
 __all__ = [
     "Behavior",

@@ -10,6 +10,7 @@ from __future__ import annotations
 import importlib
 import re
 from collections.abc import Iterator
+from importlib.metadata import version
 from pathlib import Path
 from types import SimpleNamespace
 
@@ -30,6 +31,8 @@ from pedsimkit.envs.config import EnvConfig, EnvGroup
 from pedsimkit.errors import ConfigError, PluginError, ScenarioError
 
 BUILT_INS = {"constant-velocity", "orca", "sfm", "static"}
+
+PEDSIMKIT = f"pedsimkit {version('pedsimkit')}"  # the installed distribution the registry credits
 
 
 @pytest.fixture
@@ -84,7 +87,7 @@ def test_two_distributions_claiming_one_name(site: Path) -> None:
     with pytest.raises(
         PluginError,
         match=re.escape(
-            "two plug-ins claim the behavior name 'sfm': 'sfm = pedsimkit.behaviors.sfm' from pedsimkit 0.1.0 "
+            f"two plug-ins claim the behavior name 'sfm': 'sfm = pedsimkit.behaviors.sfm' from {PEDSIMKIT} "
             "and 'clash = tmp_clash_mod' from pedsimkit-clash 2.0; uninstall one of them"
         ),
     ) as info:
@@ -200,12 +203,12 @@ def test_creation_errors_name_the_plugin_and_field() -> None:
     registry = load_registry()
     with pytest.raises(
         ConfigError,
-        match=re.escape("behavior 'sfm' (pedsimkit 0.1.0): gamma: Input should be greater than 0 (got -1.0)"),
+        match=re.escape(f"behavior 'sfm' ({PEDSIMKIT}): gamma: Input should be greater than 0 (got -1.0)"),
     ):
         registry.behavior("sfm", {"gamma": -1.0})
     with pytest.raises(
         ConfigError,
-        match=re.escape("behavior 'sfm' (pedsimkit 0.1.0): integraton: Extra inputs are not permitted (got 'pedsim')"),
+        match=re.escape(f"behavior 'sfm' ({PEDSIMKIT}): integraton: Extra inputs are not permitted (got 'pedsim')"),
     ):
         registry.behavior("sfm", {"integraton": "pedsim"})
 
