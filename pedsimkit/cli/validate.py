@@ -15,10 +15,20 @@ import typer
 
 from pedsimkit._atomic import _UMASK, atomic_write_text
 from pedsimkit.cli.bags import check_output
+from pedsimkit.cli.common import fields_as_flags
 from pedsimkit.core.plugins import get_registry
 from pedsimkit.errors import ConfigError
 
 __all__ = ["register"]
+
+_REPLAY_FLAGS = {
+    "reactive": "--reactive",
+    "window": "--window",
+    "stride": "--stride",
+    "goal_horizon": "--goal-horizon",
+    "batch": "--batch",
+}
+"""ReplayConfig / parse_reactive fields -> the options of ``validate`` that set them."""
 
 
 def _bounds(text: str) -> tuple[float, float, float, float] | None:
@@ -163,16 +173,17 @@ def validate(
     if not (np.isfinite(collision_margin) and collision_margin >= 0):
         raise ConfigError(f"--collision-margin: must be >= 0 m, got {collision_margin!r}")
     open_cfg = OpenLoopConfig(horizon=horizon, collision_margin=collision_margin)
-    modes = [] if [r.strip().lower() for r in reactive] == ["none"] else [parse_reactive(r) for r in reactive]
-    replay_cfg = ReplayConfig(
-        window=window,
-        stride=stride,
-        goal_horizon=goal_horizon,
-        bounds=_bounds(bounds),
-        exclude_ids=tuple(exclude_id),
-        batch=batch,
-        seed=seed,
-    )
+    with fields_as_flags(_REPLAY_FLAGS):
+        modes = [] if [r.strip().lower() for r in reactive] == ["none"] else [parse_reactive(r) for r in reactive]
+        replay_cfg = ReplayConfig(
+            window=window,
+            stride=stride,
+            goal_horizon=goal_horizon,
+            bounds=_bounds(bounds),
+            exclude_ids=tuple(exclude_id),
+            batch=batch,
+            seed=seed,
+        )
     if mode != "open-loop":
         for m in modes:
             get_registry().info("behavior", m.base)  # an unknown strategy fails here, with the known names

@@ -96,7 +96,7 @@ def parse_reactive(text: str) -> ReplayMode:
     except ValueError:
         radius = math.nan
     if not name or not (math.isfinite(radius) and radius > 0):
-        raise ConfigError(f"--reactive: expected STRATEGY:DIST with DIST > 0 m (e.g. orca:2.0), got {text!r}")
+        raise ConfigError(f"reactive: expected STRATEGY:DIST with DIST > 0 m (e.g. orca:2.0), got {text!r}")
     return ReplayMode(name, radius)
 
 
@@ -144,19 +144,20 @@ class ReplayConfig:
     seed: int = 0
 
     def __post_init__(self) -> None:
-        checks = {"--window": self.window, "--stride": self.stride, "--goal-horizon": self.goal_horizon}
-        for option, value in checks.items():
+        # Messages start with the field (the CLI maps fields to its flags).
+        checks = {"window": self.window, "stride": self.stride, "goal_horizon": self.goal_horizon}
+        for name, value in checks.items():
             if value is not None and not (math.isfinite(value) and value > 0):
-                raise ConfigError(f"{option}: must be a positive number of seconds, got {value!r}")
+                raise ConfigError(f"{name}: must be a positive number of seconds, got {value!r}")
         if self.goal_horizon is not None and self.goal_horizon > self.window + 1e-9:
             raise ConfigError(
-                f"--goal-horizon: {self.goal_horizon:g} s is longer than the window ({self.window:g} s); "
+                f"goal_horizon: {self.goal_horizon:g} s is longer than the window ({self.window:g} s); "
                 "the episode would time out before the recorded robot got there"
             )
         if not (math.isfinite(self.trigger_radius) and self.trigger_radius >= 0):
-            raise ConfigError(f"--trigger-radius: must be >= 0 m, got {self.trigger_radius!r}")
+            raise ConfigError(f"trigger_radius: must be >= 0 m, got {self.trigger_radius!r}")
         if self.batch < 1:
-            raise ConfigError(f"--batch: must be >= 1, got {self.batch}")
+            raise ConfigError(f"batch: must be >= 1, got {self.batch}")
 
     @property
     def resolved_stride(self) -> float:

@@ -140,11 +140,11 @@ def test_validate_replay_summary_and_json(crossing: Path) -> None:
 
 
 def test_config_errors() -> None:
-    with pytest.raises(ConfigError, match=re.escape("--goal-horizon: 30 s is longer than the window (20 s)")):
+    with pytest.raises(ConfigError, match=re.escape("goal_horizon: 30 s is longer than the window (20 s)")):
         ReplayConfig(goal_horizon=30.0)
-    with pytest.raises(ConfigError, match=re.escape("--window: must be a positive number of seconds, got -1.0")):
+    with pytest.raises(ConfigError, match=re.escape("window: must be a positive number of seconds, got -1.0")):
         ReplayConfig(window=-1.0)
-    with pytest.raises(ConfigError, match=re.escape("--trigger-radius: must be >= 0 m")):
+    with pytest.raises(ConfigError, match=re.escape("trigger_radius: must be >= 0 m")):
         ReplayConfig(trigger_radius=float("nan"))
 
 
