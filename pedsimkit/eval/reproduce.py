@@ -1,7 +1,7 @@
 """Reproduce the paper's Table 2 and Fig. 5, and the short demo report.
 
 Each PPO variant comes from ``runs/<config name>/policy.pt`` (what ``pedsimkit train
-configs/<config name>.yaml`` writes); PPO-PSD falls back to the shipped pretrained policy.
+configs/<config name>.yaml`` writes), else from the policy shipped as ``pedsimkit/data/<config name>.pt``.
 Missing variants are trained first when asked (``--train``), otherwise reported as missing.
 """
 
@@ -30,7 +30,10 @@ from pedsimkit.policies.trainer import train
 
 __all__ = ["SHIPPED_POLICY", "VARIANT_CONFIGS", "ReproduceResult", "demo", "find_policy", "reproduce"]
 
-SHIPPED_POLICY = Path(__file__).resolve().parents[1] / "data" / "ppo_psd_mixed.pt"
+SHIPPED_DIR = Path(__file__).resolve().parents[1] / "data"
+"""Where the trained policies shipped with pedsimkit lie, one per config: ``<config name>.pt``."""
+
+SHIPPED_POLICY = SHIPPED_DIR / "ppo_psd_mixed.pt"
 """The pretrained PPO-PSD policy shipped with pedsimkit (trained by configs/ppo_psd_mixed.yaml)."""
 
 VARIANT_CONFIGS = {
@@ -44,12 +47,12 @@ VARIANT_CONFIGS = {
 
 
 def find_policy(method: str, runs_dir: Path) -> Path | None:
-    """The policy file of a method, or None."""
-    candidate = runs_dir / VARIANT_CONFIGS[method] / "policy.pt"
-    if candidate.is_file():
-        return candidate
-    if method == "PPO-PSD" and SHIPPED_POLICY.is_file():
-        return SHIPPED_POLICY
+    """The policy file of a method: ``runs/<config>/policy.pt`` (a run of its config here) first,
+    else the one shipped in ``pedsimkit/data/<config>.pt``, else None."""
+    config = VARIANT_CONFIGS[method]
+    for candidate in (runs_dir / config / "policy.pt", SHIPPED_DIR / f"{config}.pt"):
+        if candidate.is_file():
+            return candidate
     return None
 
 

@@ -1,0 +1,30 @@
+"""Which policy file `reproduce` takes for a method: a run of its config here, else the shipped one."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from pedsimkit.eval import reproduce
+from pedsimkit.eval.reproduce import SHIPPED_POLICY, VARIANT_CONFIGS, find_policy
+
+
+def test_the_shipped_psd_policy_is_found_without_runs(tmp_path: Path) -> None:
+    assert find_policy("PPO-PSD", tmp_path / "no-runs") == SHIPPED_POLICY
+
+
+@pytest.mark.parametrize("method", sorted(VARIANT_CONFIGS))
+def test_a_run_comes_before_the_shipped_file_and_missing_is_none(
+    method: str, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    shipped, runs = tmp_path / "data", tmp_path / "runs"
+    shipped.mkdir()
+    monkeypatch.setattr(reproduce, "SHIPPED_DIR", shipped)
+    config = VARIANT_CONFIGS[method]
+    assert find_policy(method, runs) is None
+    (shipped / f"{config}.pt").write_bytes(b"shipped")
+    assert find_policy(method, runs) == shipped / f"{config}.pt"
+    (runs / config).mkdir(parents=True)
+    (runs / config / "policy.pt").write_bytes(b"trained here")
+    assert find_policy(method, runs) == runs / config / "policy.pt"
