@@ -209,7 +209,9 @@ def test_outputs_appear_together_or_not_at_all(tmp_path):
     [(signal.SIGINT, 130, "error: interrupted"), (signal.SIGTERM, 143, "error: interrupted (SIGTERM)")],
 )
 def test_signals_leave_nothing_at_the_final_names(tmp_path, signum, status, message):
-    command = [sys.executable, "-m", "pedsimkit.cli.main", "evaluate", "orca", "--episodes", "2000"]
+    # 20,000 episodes: minutes of work, so the signal always lands in a running command (2,000 could
+    # finish within the second below on an idle machine, and the test then checked nothing).
+    command = [sys.executable, "-m", "pedsimkit.cli.main", "evaluate", "orca", "--episodes", "20000"]
     command += ["--rrd", "e.rrd", "--json", "e.json", "--png", "e.png"]
     env = {**os.environ, "OMP_NUM_THREADS": "1", "PYTHONWARNINGS": "ignore"}
     process = subprocess.Popen(command, cwd=tmp_path, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
@@ -218,6 +220,7 @@ def test_signals_leave_nothing_at_the_final_names(tmp_path, signum, status, mess
         assert time.monotonic() < deadline and process.poll() is None
         time.sleep(0.1)
     time.sleep(1.0)
+    assert process.poll() is None, "the command ended before the signal: nothing was interrupted"
     process.send_signal(signum)
     _, err = process.communicate(timeout=120)
     assert process.returncode == status
