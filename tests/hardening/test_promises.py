@@ -204,6 +204,11 @@ def test_outputs_appear_together_or_not_at_all(tmp_path):
     assert out.read_text() == "rows\n" and sorted(p.name for p in tmp_path.iterdir()) == ["a.csv"]
 
 
+def _default_signal_handlers() -> None:
+    for signum in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(signum, signal.SIG_DFL)
+
+
 @pytest.mark.parametrize(
     ("signum", "status", "message"),
     [(signal.SIGINT, 130, "error: interrupted"), (signal.SIGTERM, 143, "error: interrupted (SIGTERM)")],
@@ -214,12 +219,16 @@ def test_signals_leave_nothing_at_the_final_names(tmp_path, signum, status, mess
     command = [sys.executable, "-m", "pedsimkit.cli.main", "evaluate", "orca", "--episodes", "20000"]
     command += ["--rrd", "e.rrd", "--json", "e.json", "--png", "e.png"]
     env = {**os.environ, "OMP_NUM_THREADS": "1", "PYTHONWARNINGS": "ignore"}
-    # Compile the kernels first (numba's disk cache). On a fresh clone the first evaluate spends a
-    # long time in numba's compiler; CI there saw SIGINT exit 0 or not exit within 120 s, while
-    # with warm caches it exits 130 within 1.3 s. Signals during compilation are a known gap.
-    warm = subprocess.run([*command[:5], "--episodes", "1"], cwd=tmp_path / "..", env=env, capture_output=True)
-    assert warm.returncode == 0, warm.stderr
-    process = subprocess.Popen(command, cwd=tmp_path, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    process = subprocess.Popen(
+        command,
+        cwd=tmp_path,
+        env=env,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        # As from a terminal: when the suite itself runs as a background job (`make test &`), SIGINT
+        # is ignored and inherited, and the CLI rightly leaves an inherited SIG_IGN alone.
+        preexec_fn=_default_signal_handlers,
+    )
     deadline = time.monotonic() + 240
     while not any(p.name.startswith(".e.rrd") for p in tmp_path.iterdir()):  # the recording has started
         assert time.monotonic() < deadline and process.poll() is None
