@@ -31,6 +31,7 @@ __all__ = [
     "MetricSummary",
     "episode_outcome",
     "mean_interval",
+    "success_difference_interval",
     "summarize",
     "wilson_interval",
 ]
@@ -125,6 +126,26 @@ def wilson_interval(successes: int, n: int, z: float = 1.96) -> tuple[float, flo
     centre = (p + z * z / (2 * n)) / denom
     half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / denom
     return (max(0.0, centre - half), min(1.0, centre + half))
+
+
+def success_difference_interval(
+    successes_a: int, n_a: int, successes_b: int, n_b: int, z: float = 1.96
+) -> tuple[float, float, float]:
+    """(p_a - p_b, low, high): Newcombe's hybrid score interval (95 %) for the difference of two
+    independent proportions, built from the two Wilson intervals.
+
+    Unlike the normal (Wald) interval it stays inside [-1, 1] and keeps its coverage near 0 and 1,
+    where a good policy's success rate lies. NaNs when either sample is empty.
+    """
+    if n_a == 0 or n_b == 0:
+        return (math.nan, math.nan, math.nan)
+    p_a, p_b = successes_a / n_a, successes_b / n_b
+    low_a, high_a = wilson_interval(successes_a, n_a, z)
+    low_b, high_b = wilson_interval(successes_b, n_b, z)
+    diff = p_a - p_b
+    low = diff - math.sqrt((p_a - low_a) ** 2 + (high_b - p_b) ** 2)
+    high = diff + math.sqrt((high_a - p_a) ** 2 + (p_b - low_b) ** 2)
+    return (diff, low, high)
 
 
 def mean_interval(values: Sequence[float], z: float = 1.96) -> tuple[float, float, float]:

@@ -10,16 +10,22 @@ import io
 import json
 import math
 from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 
 from pedsimkit._atomic import atomic_write, atomic_write_text
-from pedsimkit.eval.metrics import EpisodeRecord, MetricSummary
+from pedsimkit.eval.metrics import EpisodeRecord, MetricSummary, success_difference_interval
 
 __all__ = [
     "FIG5_SCENARIOS",
+    "PAPER_ORDERINGS",
     "PAPER_TABLE2",
     "TABLE2_ROWS",
+    "Ordering",
+    "OrderingCheck",
+    "check_orderings",
     "fig5_chart",
+    "orderings_table",
     "summary_table",
     "table2",
     "write_jsonl",
@@ -67,6 +73,98 @@ FIG5_SCENARIOS = [
     ("PPO-circular", "robots-circular"),
 ]
 """Fig. 5's five scenarios."""
+
+
+@dataclass(frozen=True)
+class Ordering:
+    """A claim of the paper: ``better`` has a higher success rate than ``worse`` on each scenario."""
+
+    claim: str
+    better: str
+    worse: str
+    scenarios: tuple[str, ...]
+
+
+_TABLE2_SCENARIOS = tuple(scenario for _, scenario in TABLE2_ROWS)
+_FIG5_SCENARIOS = tuple(scenario for _, scenario in FIG5_SCENARIOS)
+
+PAPER_ORDERINGS = [
+    Ordering("the pedestrian map helps (Table 2)", "PPO-PSD", "PPO-SD", _TABLE2_SCENARIOS),
+    Ordering("the pedestrian map helps (Table 2)", "PPO-PSC", "PPO-SD", _TABLE2_SCENARIOS),
+    Ordering("discrete actions beat continuous ones (Table 2)", "PPO-PSD", "PPO-PSC", _TABLE2_SCENARIOS),
+    Ordering("training on both strategies beats ORCA only (Fig. 5)", "PPO-PSD", "PPO-ORCA", _FIG5_SCENARIOS),
+    Ordering("training on both strategies beats SFM only (Fig. 5)", "PPO-PSD", "PPO-SFM", _FIG5_SCENARIOS),
+    Ordering(
+        "a single-strategy policy is better on its own strategy (Fig. 5)",
+        "PPO-ORCA",
+        "PPO-SFM",
+        ("random-orca", "circular-orca"),
+    ),
+    Ordering(
+        "a single-strategy policy is better on its own strategy (Fig. 5)",
+        "PPO-SFM",
+        "PPO-ORCA",
+        ("random-sfm", "circular-sfm"),
+    ),
+]
+"""The orderings the paper reports in Table 2 and for Fig. 5 (Sec. IV-C), as checks on our results."""
+
+
+@dataclass(frozen=True)
+class OrderingCheck:
+    """One ordering on one scenario: the success difference (better - worse) with its 95 % interval.
+
+    ``verdict`` is "holds" (the interval lies above 0), "reversed" (below 0), "not resolved" (it
+    contains 0: the episodes cannot tell the two apart) or "missing" (a result is absent).
+    """
+
+    ordering: Ordering
+    scenario: str
+    difference: float
+    low: float
+    high: float
+    verdict: str
+
+
+def _successes(summary: MetricSummary) -> tuple[int, int]:
+    """(successful episodes, episodes) of a summary."""
+    return round(summary.mean("success_rate") * summary.episodes), summary.episodes
+
+
+def check_orderings(
+    results: Mapping[tuple[str, str], MetricSummary], orderings: Sequence[Ordering] = PAPER_ORDERINGS
+) -> list[OrderingCheck]:
+    """Every ordering on every one of its scenarios against ``results[(scenario, method)]``."""
+    checks = []
+    for ordering in orderings:
+        for scenario in ordering.scenarios:
+            better, worse = results.get((scenario, ordering.better)), results.get((scenario, ordering.worse))
+            if better is None or worse is None or not better.episodes or not worse.episodes:
+                checks.append(OrderingCheck(ordering, scenario, math.nan, math.nan, math.nan, "missing"))
+                continue
+            diff, low, high = success_difference_interval(*_successes(better), *_successes(worse))
+            verdict = "holds" if low > 0 else "reversed" if high < 0 else "not resolved"
+            checks.append(OrderingCheck(ordering, scenario, diff, low, high, verdict))
+    return checks
+
+
+def orderings_table(checks: Sequence[OrderingCheck]) -> str:
+    """The checks as Markdown: a row per (ordering, scenario) and a count of each verdict."""
+    lines = [
+        "| claim | scenario | ordering | success difference [95 %] | verdict |",
+        "|---|---|---|---|---|",
+    ]
+    for check in checks:
+        difference = (
+            "-"
+            if not math.isfinite(check.difference)
+            else f"{check.difference:+.3f} [{check.low:+.3f}, {check.high:+.3f}]"
+        )
+        order = f"{check.ordering.better} > {check.ordering.worse}"
+        lines.append(f"| {check.ordering.claim} | {check.scenario} | {order} | {difference} | {check.verdict} |")
+    counts = {v: sum(1 for c in checks if c.verdict == v) for v in ("holds", "not resolved", "reversed", "missing")}
+    lines += ["", ", ".join(f"{v}: {n}" for v, n in counts.items() if n) + f" (of {len(checks)})."]
+    return "\n".join(lines) + "\n"
 
 
 def _fmt(value: float | None, digits: int = 3) -> str:

@@ -17,7 +17,9 @@ from pedsimkit.eval.metrics import EpisodeRecord, MetricSummary, summarize
 from pedsimkit.eval.report import (
     FIG5_SCENARIOS,
     TABLE2_ROWS,
+    check_orderings,
     fig5_chart,
+    orderings_table,
     scenario_success,
     summary_table,
     table2,
@@ -162,6 +164,15 @@ def _report_text(result: ReproduceResult, episodes: int, seed: int, table: str, 
     lines += ["## Table 2", "", table]
     if fig5:
         lines += ["## Fig. 5", "", "![success on five scenarios](fig5.png)", ""]
+        lines += [
+            "## The paper's orderings",
+            "",
+            "Each claim of Table 2 and Sec. IV-C as a success difference (better - worse) with its 95 % "
+            "interval (Newcombe's hybrid score): it holds when the interval lies above 0, is reversed "
+            "below 0, and is not resolved when the interval contains 0.",
+            "",
+            orderings_table(check_orderings(result.results)),
+        ]
     lines += ["## Every metric, by scenario", ""]
     for (scenario, method), summary in result.results.items():
         lines.append(summary_table(summary, f"{method} on {scenario} ({result.timings[(scenario, method)]:.1f} s)"))

@@ -28,3 +28,18 @@ def test_a_run_comes_before_the_shipped_file_and_missing_is_none(
     (runs / config).mkdir(parents=True)
     (runs / config / "policy.pt").write_bytes(b"trained here")
     assert find_policy(method, runs) == runs / config / "policy.pt"
+
+
+def test_the_report_checks_the_paper_orderings() -> None:
+    from pedsimkit.eval.metrics import MetricSummary, wilson_interval
+
+    def success(k: int, n: int) -> MetricSummary:
+        return MetricSummary(n, {"success_rate": (k / n, *wilson_interval(k, n))})
+
+    result = reproduce.ReproduceResult()
+    result.results = {("random-orca", "PPO-PSD"): success(400, 500), ("random-orca", "PPO-SD"): success(300, 500)}
+    result.timings = dict.fromkeys(result.results, 1.0)
+    text = reproduce._report_text(result, 500, 0, "table", fig5=True)
+    section = text.split("## The paper's orderings")[1].split("\n## ")[0]
+    assert "| random-orca | PPO-PSD > PPO-SD | +0.200 [" in section and "| holds |" in section
+    assert "| circular-orca | PPO-PSD > PPO-SD | - | missing |" in section

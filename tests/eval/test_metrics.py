@@ -80,3 +80,18 @@ def test_json_has_no_nan():
     data = s.to_json()
     assert data["extra_time"] is None and data["success_rate"] == 0.0
     assert episode("timeout").to_json()["extra_time"] is None
+
+
+def test_success_difference_interval_matches_newcombe_1998():
+    # Newcombe (1998), Stat. Med. 17:873, Table II, method 10 (hybrid score): 56/70 - 48/80 and 9/10 - 3/10.
+    from pedsimkit.eval.metrics import success_difference_interval
+
+    diff, low, high = success_difference_interval(56, 70, 48, 80)
+    assert diff == pytest.approx(0.2)
+    assert (round(low, 4), round(high, 4)) == (0.0524, 0.3339)
+    _, low, high = success_difference_interval(9, 10, 3, 10)
+    assert (round(low, 4), round(high, 4)) == (0.1705, 0.8090)
+    # It stays within [-1, 1] at the extremes, where a normal interval would not.
+    _, low, high = success_difference_interval(10, 10, 0, 20)
+    assert 0 < low < high <= 1.0
+    assert all(math.isnan(x) for x in success_difference_interval(0, 0, 3, 10))

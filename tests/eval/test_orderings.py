@@ -1,0 +1,39 @@
+"""The paper's orderings checked on evaluation summaries (the report's 'orderings' section)."""
+
+import math
+
+from pedsimkit.eval.metrics import MetricSummary, wilson_interval
+from pedsimkit.eval.report import PAPER_ORDERINGS, Ordering, check_orderings, orderings_table
+
+
+def summary(successes: int, episodes: int) -> MetricSummary:
+    low, high = wilson_interval(successes, episodes)
+    return MetricSummary(episodes, {"success_rate": (successes / episodes, low, high)})
+
+
+def test_each_verdict_follows_the_interval():
+    ordering = Ordering("claim", "A", "B", ("s1", "s2", "s3", "s4"))
+    results = {
+        ("s1", "A"): summary(450, 500),
+        ("s1", "B"): summary(300, 500),  # clearly better
+        ("s2", "A"): summary(250, 500),
+        ("s2", "B"): summary(260, 500),  # indistinguishable
+        ("s3", "A"): summary(100, 500),
+        ("s3", "B"): summary(400, 500),  # clearly worse
+        ("s4", "A"): summary(100, 500),  # B missing
+    }
+    checks = check_orderings(results, [ordering])
+    assert [c.verdict for c in checks] == ["holds", "not resolved", "reversed", "missing"]
+    assert math.isclose(checks[0].difference, 0.3)
+    assert checks[0].low > 0 and checks[2].high < 0 and checks[1].low < 0 < checks[1].high
+    table = orderings_table(checks)
+    assert "| claim | s1 | A > B | +0.300 [" in table
+    assert "holds: 1, not resolved: 1, reversed: 1, missing: 1 (of 4)." in table
+
+
+def test_paper_orderings_cover_table2_and_fig5():
+    pairs = {(o.better, o.worse) for o in PAPER_ORDERINGS}
+    assert {("PPO-PSD", "PPO-SD"), ("PPO-PSC", "PPO-SD"), ("PPO-PSD", "PPO-ORCA"), ("PPO-PSD", "PPO-SFM")} <= pairs
+    # The single-strategy policies are compared on their own strategy's scenes.
+    own = {o.better: o.scenarios for o in PAPER_ORDERINGS if {o.better, o.worse} == {"PPO-ORCA", "PPO-SFM"}}
+    assert own == {"PPO-ORCA": ("random-orca", "circular-orca"), "PPO-SFM": ("random-sfm", "circular-sfm")}
