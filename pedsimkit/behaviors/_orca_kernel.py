@@ -10,11 +10,12 @@ program -- RVO2's ``computeNeighbors`` + ``computeNewVelocity``.
 What the kernel is given is a handful of named structures (NamedTuples of arrays, read by name in
 the numba code), built by the behaviour (:mod:`pedsimkit.behaviors.orca`) and nowhere else:
 
-- :class:`Agents` -- who is solved: (A,) environment and pedestrian indices, max speeds, preferred
-  velocities;
+- :class:`Agents` -- who is solved: (A,) environment and candidate slots, max speeds, preferred
+  velocities (pedestrians, or robots for the ORCA robot policy);
 - :class:`Candidates` -- who is avoided: positions, velocities, radii and avoidance shares of the
   pedestrians, then the robots;
-- :class:`Grid` -- the uniform grid over the candidates (agent neighbours);
+- :class:`Grid` -- one of the world's neighbour-index grids (:mod:`pedsimkit.core.neighbors`) and
+  which of its members count: one over the pedestrians, one over the robots (agent neighbours);
 - :class:`ObstacleTree` -- RVO2's obstacle vertices and BSP tree (obstacle neighbours and lines);
 - :class:`Settings` -- RVO2's scalar parameters and dt, by name;
 - and :func:`solve_agents` returns a :class:`Solution` (new velocities, line counts).
@@ -22,7 +23,7 @@ the numba code), built by the behaviour (:mod:`pedsimkit.behaviors.orca`) and no
 Each environment's part is taken once per run of its agents as views without the E axis
 (:func:`_environment`). At the numba boundary the structures travel as plain tuples and are named
 again inside: numba's dispatcher types a NamedTuple argument field by field in Python (about
-0.5 µs per array, ~15 µs per call for these 24 arrays, measured), a plain tuple in C.
+0.5 µs per array, ~15 µs per call for 24 arrays, measured), a plain tuple in C.
 
 Vectors are passed as scalar pairs ``(x, y)`` to keep the inner loops allocation-free. A line is a
 point and a unit direction; velocity v satisfies it when det(direction, point - v) <= 0, i.e. v lies
@@ -57,21 +58,21 @@ _TINY = 1e-12
 
 
 class Agents(NamedTuple):
-    """The A pedestrians to solve, and what is read of them only."""
+    """The A agents to solve, and what is read of them only."""
 
     env: IntArray
     """(A,) int64: environment of agent a (agents of one environment are contiguous)."""
-    pedestrian: IntArray
-    """(A,) int64: its pedestrian slot, which is also its candidate slot."""
+    slot: IntArray
+    """(A,) int64: its candidate slot (pedestrian i is slot i, robot r is slot N + r)."""
     max_speed: FloatArray
-    """(E, N) float64, m/s: radius of the speed disc of the linear programs."""
+    """(A,) float64, m/s: radius of the speed disc of the linear programs."""
     preferred: FloatArray
-    """(E, N, 2) float64, m/s, world frame: preferred velocities."""
+    """(A, 2) float64, m/s, world frame: preferred velocities."""
 
 
 class Candidates(NamedTuple):
-    """Everyone an agent may avoid: K = N pedestrian slots first (pedestrian i is candidate i), then
-    the robots; invalid slots are simply not in the grid."""
+    """Everyone an agent may avoid: K = N + R slots, the N pedestrian slots first (pedestrian i is
+    candidate i), then the robots (robot r is candidate N + r); the grids say who counts."""
 
     position: FloatArray
     """(E, K, 2) float64, m, world frame."""
@@ -84,7 +85,8 @@ class Candidates(NamedTuple):
 
 
 class Grid(NamedTuple):
-    """The uniform grid per environment over the valid candidates (:func:`_orca_spatial.build_grids`)."""
+    """A uniform grid per environment over slots of one kind (a ``PointGrid`` of the world's
+    neighbour index: pedestrians, or robots), and the members an agent may see."""
 
     origin: FloatArray
     """(E, 2) float64, m, world frame: corner of cell (0, 0)."""
@@ -95,7 +97,10 @@ class Grid(NamedTuple):
     cell_start: IntArray
     """(E, C + 1) int64: candidates of cell c are ``cell_items[cell_start[c]:cell_start[c + 1]]``."""
     cell_items: IntArray
-    """(E, K) int64: candidate slots, cell by cell."""
+    """(E, S) int64: the grid's own slots (S = N or R), cell by cell."""
+    use: BoolArray
+    """(E, S) bool: the slots that are candidates (valid pedestrians; robots present and seen),
+    a subset of the grid's members. Robot slot r is candidate N + r."""
 
 
 class ObstacleTree(NamedTuple):
@@ -503,25 +508,30 @@ def _scratch(max_vertices, max_neighbors):
 
 
 @numba.njit(cache=True)
-def _environment(e, agents, candidates, grid, obstacles):
+def _grid_view(e, grid):
+    """Environment ``e``'s view of a :class:`Grid`: every array without its leading E axis."""
+    return Grid(
+        origin=grid.origin[e],
+        cell=grid.cell[e],
+        dims=grid.dims[e],
+        cell_start=grid.cell_start[e],
+        cell_items=grid.cell_items[e],
+        use=grid.use[e],
+    )
+
+
+@numba.njit(cache=True)
+def _environment(e, candidates, grid, robot_grid, obstacles):
     """Environment ``e``'s views of the batch structures: every array without its leading E axis."""
     return (
-        Agents(
-            env=agents.env, pedestrian=agents.pedestrian, max_speed=agents.max_speed[e], preferred=agents.preferred[e]
-        ),
         Candidates(
             position=candidates.position[e],
             velocity=candidates.velocity[e],
             radius=candidates.radius[e],
             share=candidates.share[e],
         ),
-        Grid(
-            origin=grid.origin[e],
-            cell=grid.cell[e],
-            dims=grid.dims[e],
-            cell_start=grid.cell_start[e],
-            cell_items=grid.cell_items[e],
-        ),
+        _grid_view(e, grid),
+        _grid_view(e, robot_grid),
         ObstacleTree(
             points=obstacles.points[e],
             next_index=obstacles.next_index[e],
@@ -536,7 +546,7 @@ def _environment(e, agents, candidates, grid, obstacles):
 
 
 @numba.njit(cache=True)
-def _solve_env(lo, hi, agents, candidates, grid, tree, settings, scratch, solution):
+def _solve_env(lo, hi, agents, candidates, grid, robot_grid, tree, settings, scratch, solution):
     """Agents lo..hi-1, all of one environment, given that environment's views (:func:`_environment`).
 
     Writes rows lo..hi-1 of ``solution``.
@@ -547,9 +557,9 @@ def _solve_env(lo, hi, agents, candidates, grid, tree, settings, scratch, soluti
     pos, vel, radius, share = candidates.position, candidates.velocity, candidates.radius, candidates.share
     has_obstacles = tree.node_obstacle[0] >= 0
     for a in range(lo, hi):
-        i = agents.pedestrian[a]
+        i = agents.slot[a]
         px, py, vx, vy = pos[i, 0], pos[i, 1], vel[i, 0], vel[i, 1]
-        r, vmax = radius[i], agents.max_speed[i]
+        r, vmax = radius[i], agents.max_speed[a]
         # Obstacle lines first (the hard constraints of the fallback program).
         n = 0
         if has_obstacles:
@@ -562,7 +572,7 @@ def _solve_env(lo, hi, agents, candidates, grid, tree, settings, scratch, soluti
         n_obstacle = n
         # Then one line per agent neighbour, nearest first; each takes its share of the correction.
         n_an = spatial.agent_neighbors(
-            i, px, py, neighbor_dist_sq, max_neighbors, pos, grid, scratch.agent_idx, scratch.agent_dist
+            i, px, py, neighbor_dist_sq, max_neighbors, pos, grid, robot_grid, scratch.agent_idx, scratch.agent_dist
         )
         for k in range(n_an):
             j = scratch.agent_idx[k]
@@ -577,7 +587,7 @@ def _solve_env(lo, hi, agents, candidates, grid, tree, settings, scratch, soluti
                 1.0 if i < j else -1.0,
             )
             n = _push(dirs, pts, n, dx, dy, vx + share[j] * ux, vy + share[j] * uy)
-        fail, rx, ry = _lp2(dirs, pts, n, vmax, agents.preferred[i, 0], agents.preferred[i, 1], False)
+        fail, rx, ry = _lp2(dirs, pts, n, vmax, agents.preferred[a, 0], agents.preferred[a, 1], False)
         if fail < n:
             rx, ry = _lp3(dirs, pts, n, n_obstacle, fail, vmax, rx, ry, scratch.proj_dirs, scratch.proj_pts)
         solution.velocity[a, 0], solution.velocity[a, 1] = rx, ry
@@ -585,7 +595,7 @@ def _solve_env(lo, hi, agents, candidates, grid, tree, settings, scratch, soluti
 
 
 @numba.njit(cache=True)
-def _solve_block(lo, hi, agents, candidates, grid, obstacles, settings, solution):
+def _solve_block(lo, hi, agents, candidates, grid, robot_grid, obstacles, settings, solution):
     """Agents lo..hi-1 with one scratch buffer, in runs of one environment (the per-environment
     views are taken once per run, not per agent)."""
     scratch = _scratch(obstacles.points.shape[1], settings.max_neighbors)
@@ -595,13 +605,13 @@ def _solve_block(lo, hi, agents, candidates, grid, obstacles, settings, solution
         end = a + 1
         while end < hi and agents.env[end] == e:
             end += 1
-        env_agents, env_candidates, env_grid, env_tree = _environment(e, agents, candidates, grid, obstacles)
-        _solve_env(a, end, env_agents, env_candidates, env_grid, env_tree, settings, scratch, solution)
+        env_candidates, env_grid, env_robot_grid, env_tree = _environment(e, candidates, grid, robot_grid, obstacles)
+        _solve_env(a, end, agents, env_candidates, env_grid, env_robot_grid, env_tree, settings, scratch, solution)
         a = end
 
 
 @numba.njit(cache=True)
-def _solve_serial(agents, candidates, grid, obstacles, settings, solution):
+def _solve_serial(agents, candidates, grid, robot_grid, obstacles, settings, solution):
     """:func:`solve_agents` on this thread; the arguments are the structures as plain tuples."""
     agents = Agents(*agents)
     _solve_block(
@@ -610,6 +620,7 @@ def _solve_serial(agents, candidates, grid, obstacles, settings, solution):
         agents,
         Candidates(*candidates),
         Grid(*grid),
+        Grid(*robot_grid),
         ObstacleTree(*obstacles),
         Settings(*settings),
         Solution(*solution),
@@ -617,20 +628,28 @@ def _solve_serial(agents, candidates, grid, obstacles, settings, solution):
 
 
 @numba.njit(cache=True, parallel=True)
-def _solve_parallel(agents, candidates, grid, obstacles, settings, solution, chunks):
+def _solve_parallel(agents, candidates, grid, robot_grid, obstacles, settings, solution, chunks):
     """:func:`solve_agents` on the thread pool, the agents split into ``chunks`` contiguous blocks.
 
     Every agent is solved independently, so the result equals the serial one bit for bit. Compiled
     only when first used (large crowds): parallel compilation is the slow part of the warm-up.
     """
     agents = Agents(*agents)
-    candidates, grid, obstacles = Candidates(*candidates), Grid(*grid), ObstacleTree(*obstacles)
-    settings, solution = Settings(*settings), Solution(*solution)
+    candidates, grid, robot_grid = Candidates(*candidates), Grid(*grid), Grid(*robot_grid)
+    obstacles, settings, solution = ObstacleTree(*obstacles), Settings(*settings), Solution(*solution)
     count = agents.env.shape[0]
     chunks = max(1, min(count, chunks))
     for c in numba.prange(chunks):
         _solve_block(
-            c * count // chunks, (c + 1) * count // chunks, agents, candidates, grid, obstacles, settings, solution
+            c * count // chunks,
+            (c + 1) * count // chunks,
+            agents,
+            candidates,
+            grid,
+            robot_grid,
+            obstacles,
+            settings,
+            solution,
         )
 
 
@@ -638,15 +657,18 @@ def solve_agents(
     agents: Agents,
     candidates: Candidates,
     grid: Grid,
+    robot_grid: Grid,
     obstacles: ObstacleTree,
     settings: Settings,
     threads: int = 1,
 ) -> Solution:
-    """ORCA's new velocity for agents a = 0..A-1, pedestrian ``agents.pedestrian[a]`` of environment
+    """ORCA's new velocity for agents a = 0..A-1, candidate ``agents.slot[a]`` of environment
     ``agents.env[a]``, from the pre-step state.
 
     Args:
-        agents, candidates, grid, obstacles: the batch, see the structures' docstrings.
+        agents, candidates, obstacles: the batch, see the structures' docstrings.
+        grid, robot_grid: the neighbour index's pedestrian and robot grids, with the members that
+            count as candidates.
         settings: RVO2's agent parameters and the time step.
         threads: 1 runs on this thread; more runs on numba's thread pool, 4 blocks per thread (the
             result is the same bit for bit).
@@ -658,7 +680,15 @@ def solve_agents(
     solution = Solution(np.zeros((count, 2)), np.zeros(count, np.int64), np.zeros(count, np.int64))
     # numba's dispatcher types a NamedTuple argument field by field in Python (about 0.5 µs per
     # array, measured), a plain tuple in C: the kernels take tuples and name them again inside.
-    packed = (tuple(agents), tuple(candidates), tuple(grid), tuple(obstacles), tuple(settings), tuple(solution))
+    packed = (
+        tuple(agents),
+        tuple(candidates),
+        tuple(grid),
+        tuple(robot_grid),
+        tuple(obstacles),
+        tuple(settings),
+        tuple(solution),
+    )
     if threads > 1:
         _solve_parallel(*packed, 4 * threads)
     else:

@@ -1,9 +1,9 @@
 """Spatial structures of the ``orca`` behaviour, as numba kernels: who is near whom.
 
-- :func:`build_grids` -- a uniform grid per environment over all candidates (pedestrians, robots),
-  the kernel of the core neighbour index (:mod:`pedsimkit.core._grid`);
-  :func:`agent_neighbors` then returns the ``max_neighbors`` nearest within ``neighbor_dist``,
-  sorted by distance: the same set as RVO2's agent kd-tree.
+- :func:`agent_neighbors` -- the ``max_neighbors`` nearest candidates within ``neighbor_dist``,
+  sorted by distance (ties by slot): the same set as RVO2's agent kd-tree, found on the world's
+  neighbour index (:mod:`pedsimkit.core.neighbors`: a grid over the pedestrians, one over the
+  robots), built once per step by the world and shared with every other pair search.
 - :func:`build_obstacle_tree` -- RVO2 2.0.3's obstacle BSP tree, including the edges it splits, and
   :func:`obstacle_neighbors`, its query: the edges in range with the agent strictly on their right,
   in RVO2's order (the order decides which edges an earlier ORCA line already "covers").
@@ -13,12 +13,14 @@ Rewritten from RVO2's published structure (snape/RVO2, Apache-2.0) in pedsimkit'
 
 from __future__ import annotations
 
+import math
+
 import numba
 import numpy as np
 
-from pedsimkit.core.neighbors import build_grids
+from pedsimkit.core.neighbors import cell_span
 
-__all__ = ["agent_neighbors", "build_grids", "build_obstacle_tree", "obstacle_neighbors"]
+__all__ = ["agent_neighbors", "build_obstacle_tree", "obstacle_neighbors"]
 
 RVO_EPSILON = 1e-5
 """RVO2's one tolerance: (almost) parallel lines in the programs, side tests in the obstacle tree."""
@@ -98,23 +100,89 @@ def _dist_sq_point_segment(ax, ay, bx, by, cx, cy):
 
 
 @numba.njit(cache=True)
-def agent_neighbors(self_k, px, py, range_sq, k_max, pos, grid, out_idx, out_dist):
-    """The k_max nearest candidates closer than sqrt(range_sq), sorted by distance (RVO2's set).
+def _insert_neighbor(j, d, count, k_max, out_idx, out_dist):
+    """Put candidate ``j`` at squared distance ``d`` into the sorted list; returns the new count.
 
-    ``pos`` (K, 2) m and ``grid`` (one environment's :class:`~pedsimkit.behaviors._orca_kernel.Grid`)
-    are those of one environment. Searches grid rings outwards; the range shrinks to the k-th
-    distance once the list is full, and a ring stops the search once it lies wholly beyond the range.
+    The list is ordered by (distance, slot): the lowest slot wins a tie, so the neighbours and their
+    order never depend on the grid's layout or the order cells are visited in.
     """
-    x0, y0, cell = grid.origin[0], grid.origin[1], grid.cell
-    nx, ny = grid.dims[0], grid.dims[1]
-    cell_start, cell_items = grid.cell_start, grid.cell_items
+    if count < k_max:
+        count += 1
+    k = count - 1
+    while k > 0 and (d < out_dist[k - 1] or (d == out_dist[k - 1] and j < out_idx[k - 1])):
+        out_dist[k] = out_dist[k - 1]
+        out_idx[k] = out_idx[k - 1]
+        k -= 1
+    out_dist[k] = d
+    out_idx[k] = j
+    return count
+
+
+@numba.njit(cache=True)
+def _admits(j, d, count, k_max, range_sq, out_idx):
+    """Whether candidate ``j`` at ``d`` enters: closer than the range while the list has room, else
+    before the last entry in (distance, slot) order."""
+    if count < k_max:
+        return d < range_sq
+    return d < range_sq or (d == range_sq and j < out_idx[k_max - 1])
+
+
+@numba.njit(cache=True)
+def _beyond(gap_sq, count, k_max, range_sq):
+    """Whether everything at squared distance >= ``gap_sq`` is out of reach (see :func:`_admits`)."""
+    return gap_sq >= range_sq if count < k_max else gap_sq > range_sq
+
+
+@numba.njit(cache=True)
+def _visit_cell(c, offset, self_k, px, py, k_max, pos, grid, count, range_sq, out_idx, out_dist):
+    """Offer the candidates of cell ``c`` (grid slot + ``offset`` = candidate slot); returns
+    (count, range_sq)."""
+    for s in range(grid.cell_start[c], grid.cell_start[c + 1]):
+        local = grid.cell_items[s]
+        if not grid.use[local]:
+            continue
+        j = local + offset
+        if j == self_k:
+            continue
+        d = (pos[j, 0] - px) ** 2 + (pos[j, 1] - py) ** 2
+        if not _admits(j, d, count, k_max, range_sq, out_idx):
+            continue
+        count = _insert_neighbor(j, d, count, k_max, out_idx, out_dist)
+        if count == k_max:
+            range_sq = out_dist[k_max - 1]
+    return count, range_sq
+
+
+@numba.njit(cache=True)
+def _box_gap_sq(grid, gx, gy, px, py):
+    """Squared distance from (px, py) to cell (gx, gy)'s box."""
+    size = grid.cell
+    bx0, by0 = grid.origin[0] + gx * size, grid.origin[1] + gy * size
+    ddx = max(0.0, bx0 - px, px - bx0 - size)
+    ddy = max(0.0, by0 - py, py - by0 - size)
+    return ddx * ddx + ddy * ddy
+
+
+@numba.njit(cache=True)
+def agent_neighbors(self_k, px, py, range_sq, k_max, pos, grid, robot_grid, out_idx, out_dist):
+    """The k_max nearest candidates closer than sqrt(range_sq), sorted by distance (RVO2's set),
+    ties by candidate slot.
+
+    ``pos`` (K, 2) m holds one environment's candidates; ``grid`` and ``robot_grid`` are that
+    environment's :class:`~pedsimkit.behaviors._orca_kernel.Grid` views over the pedestrians (slot
+    i = candidate i) and the robots (slot r = candidate N + r). The pedestrian grid is searched in
+    rings outwards, the robots over the cells their grid has within range; the range shrinks to the
+    k-th distance once the list is full, and a ring stops the search once it lies wholly beyond it.
+    """
     count = 0
     if k_max <= 0:
         return 0
+    x0, y0, cell = grid.origin[0], grid.origin[1], grid.cell
+    nx, ny = grid.dims[0], grid.dims[1]
     cx = min(max(int((px - x0) / cell), 0), nx - 1)
     cy = min(max(int((py - y0) / cell), 0), ny - 1)
     for ring in range(max(nx, ny)):
-        if ring >= 1 and ((ring - 1) * cell) ** 2 >= range_sq:
+        if ring >= 1 and _beyond(((ring - 1) * cell) ** 2, count, k_max, range_sq):
             break
         for gy in range(cy - ring, cy + ring + 1):
             if gy < 0 or gy >= ny:
@@ -124,30 +192,26 @@ def agent_neighbors(self_k, px, py, range_sq, k_max, pos, grid, out_idx, out_dis
             for gx in range(cx - ring, cx + ring + 1, max(step, 1)):
                 if gx < 0 or gx >= nx:
                     continue
-                bx0, by0 = x0 + gx * cell, y0 + gy * cell
-                ddx = max(0.0, bx0 - px, px - bx0 - cell)
-                ddy = max(0.0, by0 - py, py - by0 - cell)
-                if ddx * ddx + ddy * ddy >= range_sq:
+                if _beyond(_box_gap_sq(grid, gx, gy, px, py), count, k_max, range_sq):
                     continue
-                c = gy * nx + gx
-                for slot in range(cell_start[c], cell_start[c + 1]):
-                    j = cell_items[slot]
-                    if j == self_k:
-                        continue
-                    d = (pos[j, 0] - px) ** 2 + (pos[j, 1] - py) ** 2
-                    if d >= range_sq:
-                        continue
-                    if count < k_max:
-                        count += 1
-                    k = count - 1
-                    while k > 0 and d < out_dist[k - 1]:
-                        out_dist[k] = out_dist[k - 1]
-                        out_idx[k] = out_idx[k - 1]
-                        k -= 1
-                    out_dist[k] = d
-                    out_idx[k] = j
-                    if count == k_max:
-                        range_sq = out_dist[k_max - 1]
+                count, range_sq = _visit_cell(
+                    gy * nx + gx, 0, self_k, px, py, k_max, pos, grid, count, range_sq, out_idx, out_dist
+                )
+    # Robots: few, so only the cells of their grid that the range's box covers.
+    rx0, ry0, rcell = robot_grid.origin[0], robot_grid.origin[1], robot_grid.cell
+    rnx, rny = robot_grid.dims[0], robot_grid.dims[1]
+    if robot_grid.cell_start[rnx * rny] == 0:
+        return count  # no robot in this environment's grid
+    offset = grid.use.shape[0]
+    reach = math.sqrt(range_sq)
+    gx0, gx1, gy0, gy1 = cell_span(px, py, reach, rx0, ry0, rcell, rnx, rny)
+    for gy in range(gy0, gy1 + 1):
+        for gx in range(gx0, gx1 + 1):
+            if _beyond(_box_gap_sq(robot_grid, gx, gy, px, py), count, k_max, range_sq):
+                continue
+            count, range_sq = _visit_cell(
+                gy * rnx + gx, offset, self_k, px, py, k_max, pos, robot_grid, count, range_sq, out_idx, out_dist
+            )
     return count
 
 

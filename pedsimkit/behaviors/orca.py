@@ -7,7 +7,9 @@ velocity (toward its goal at max speed, slowed so as not to overshoot) that is c
 avoidance", ISRR 2009; the RVO2 library, snape/RVO2). The geometry, the linear programs, the
 neighbour rules and the obstacle tree follow RVO2 exactly, in float64 (RVO2 is float32); the
 kernels live in :mod:`pedsimkit.behaviors._orca_kernel` (ORCA lines, programs) and
-:mod:`pedsimkit.behaviors._orca_spatial` (grid, obstacle tree). See docs/behaviors/orca.md.
+:mod:`pedsimkit.behaviors._orca_spatial` (neighbour queries, obstacle tree); agent neighbours are
+found on the world's neighbour index (``WorldState.neighbor_index``: its pedestrian and robot
+grids), built once per step and shared with every other pair search. See docs/behaviors/orca.md.
 
 Neighbours are all valid pedestrians of the same environment, whatever their strategy (each is
 assumed to reciprocate, as in RVO2), and, depending on ``robot_mode``, the robots that are present.
@@ -31,6 +33,7 @@ from pedsimkit.behaviors import _orca_spatial as spatial
 from pedsimkit.core.behavior import Behavior, StepContext
 from pedsimkit.core.geometry import circle_polygon, preferred_velocity
 from pedsimkit.core.hookspecs import hookimpl
+from pedsimkit.core.neighbors import PointGrid
 from pedsimkit.core.params import PluginParams
 from pedsimkit.core.state import ObstacleState, WorldState
 from pedsimkit.errors import ConfigError
@@ -296,27 +299,15 @@ class Orca(Behavior[OrcaParams]):
             raise ConfigError(
                 f"orca: preferred velocities have shape {preferred.shape}, expected {(num_envs, n_ped, 2)} (E, N, 2)"
             )
-        obstacles = self._update_obstacles(world.obstacles)
-        candidates, grid = _gather_candidates(world, _ROBOT_SHARE[self.params.robot_mode])
         mask = np.asarray(controlled, dtype=bool) & p.valid
         # Contiguous copies: nonzero's views are strided, and a second array layout is a second compile.
         env_idx, ped_idx = (np.ascontiguousarray(i, dtype=np.int64) for i in np.nonzero(mask))
-        agents = kernel.Agents(env=env_idx, pedestrian=ped_idx, max_speed=_f64(p.max_speed), preferred=preferred)
-        prm = self.params
-        settings = kernel.Settings(
-            neighbor_dist=float(prm.neighbor_dist),
-            max_neighbors=int(prm.max_neighbors),
-            time_horizon=float(prm.time_horizon),
-            time_horizon_obst=float(prm.time_horizon_obst),
-            dt=float(dt),
+        robot_share = _ROBOT_SHARE[self.params.robot_mode]
+        agents = kernel.Agents(
+            env=env_idx, slot=ped_idx, max_speed=_f64(p.max_speed[env_idx, ped_idx]), preferred=preferred[mask]
         )
-        # Ask numba for its threads only for large crowds: the query starts numba's OpenMP layer, which
-        # resets the thread count torch shares with it (a 1-thread rollout would run on 2 again).
-        threads = numba.get_num_threads() if len(env_idx) >= _PARALLEL_MIN_AGENTS else 1
-        if len(env_idx):
-            solution = kernel.solve_agents(agents, candidates, grid, obstacles.tree, settings, threads)
-        else:
-            solution = kernel.Solution(np.zeros((0, 2)), np.zeros(0, np.int64), np.zeros(0, np.int64))
+        robots_seen = world.robots.present & (robot_share > 0.0)
+        solution = self._solve_agents(world, agents, robot_share, robots_seen, dt)
         velocity = np.zeros((num_envs, n_ped, 2))
         velocity[env_idx, ped_idx] = solution.velocity
         lines = np.zeros((num_envs, n_ped))
@@ -330,6 +321,68 @@ class Orca(Behavior[OrcaParams]):
             "orca/num_obstacle_lines": obstacle_lines,
         }
         return velocity
+
+    def solve_robots(
+        self, world: WorldState, controlled: BoolArray, preferred: FloatArray, max_speed: float, dt: float
+    ) -> FloatArray:
+        """ORCA's new velocity for robots solved as ORCA agents (the ORCA robot policy).
+
+        A robot avoids the valid pedestrians and the other robots present, each taking half of the
+        avoidance (as when the robot is added to RVO2 as an agent); ``robot_mode`` does not apply.
+
+        Args:
+            world: the state before the step.
+            controlled: (E, R) bool, the robots to solve for (only present ones are).
+            preferred: (E, R, 2) float64, m/s, world frame.
+            max_speed: m/s, the robots' speed limit.
+            dt: time step, s.
+
+        Returns:
+            (E, R, 2) float64, m/s, world frame; zero outside ``controlled``.
+        """
+        r = world.robots
+        preferred = np.ascontiguousarray(preferred, dtype=np.float64)
+        if preferred.shape != r.position.shape:
+            raise ConfigError(
+                f"orca: robot preferred velocities have shape {preferred.shape}, expected {r.position.shape} (E, R, 2)"
+            )
+        mask = np.asarray(controlled, dtype=bool) & r.present
+        env_idx, robot_idx = (np.ascontiguousarray(i, dtype=np.int64) for i in np.nonzero(mask))
+        agents = kernel.Agents(
+            env=env_idx,
+            slot=robot_idx + world.pedestrians.count,
+            max_speed=np.full(len(env_idx), float(max_speed)),
+            preferred=preferred[mask],
+        )
+        solution = self._solve_agents(world, agents, 0.5, r.present, dt)
+        velocity = np.zeros(r.position.shape)
+        velocity[env_idx, robot_idx] = solution.velocity
+        return velocity
+
+    def _solve_agents(
+        self, world: WorldState, agents: kernel.Agents, robot_share: float, robots_seen: BoolArray, dt: float
+    ) -> kernel.Solution:
+        """Run the kernel for ``agents`` against the valid pedestrians and the ``robots_seen`` (E, R),
+        found on the world's neighbour index; robots take ``robot_share`` of the avoidance."""
+        if not len(agents.env):
+            return kernel.Solution(np.zeros((0, 2)), np.zeros(0, np.int64), np.zeros(0, np.int64))
+        obstacles = self._update_obstacles(world.obstacles)
+        candidates = _gather_candidates(world, robot_share)
+        index = world.neighbor_index()  # the step's grids, built once and shared
+        grid = _grid(index, world.pedestrians.valid)
+        robot_grid = _grid(index.robots, robots_seen)
+        prm = self.params
+        settings = kernel.Settings(
+            neighbor_dist=float(prm.neighbor_dist),
+            max_neighbors=int(prm.max_neighbors),
+            time_horizon=float(prm.time_horizon),
+            time_horizon_obst=float(prm.time_horizon_obst),
+            dt=float(dt),
+        )
+        # Ask numba for its threads only for large crowds: the query starts numba's OpenMP layer, which
+        # resets the thread count torch shares with it (a 1-thread rollout would run on 2 again).
+        threads = numba.get_num_threads() if len(agents.env) >= _PARALLEL_MIN_AGENTS else 1
+        return kernel.solve_agents(agents, candidates, grid, robot_grid, obstacles.tree, settings, threads)
 
     def debug_info(self) -> dict[str, FloatArray]:
         """Internals of the last call, all (E, N, ...) and zero outside the controlled pedestrians.
@@ -346,31 +399,27 @@ def _f64(array: NDArray[np.generic]) -> FloatArray:
     return np.ascontiguousarray(array, dtype=np.float64)
 
 
-def _gather_candidates(world: WorldState, robot_share: float) -> tuple[kernel.Candidates, kernel.Grid]:
-    """Everything an ORCA agent may avoid, pedestrians 0..N-1 then robots N..N+R-1, and their grid.
+def _grid(grid: PointGrid, use: BoolArray) -> kernel.Grid:
+    """A grid of the neighbour index for the kernel, with the members ``use`` (E, S) that count."""
+    if np.any(use & ~grid.members):
+        raise ValueError("orca: a candidate is not in the neighbour index (rebuild it)")
+    return kernel.Grid(grid.origin, grid.cell, grid.dims, grid.cell_start, grid.cell_items, np.ascontiguousarray(use))
 
-    Valid pedestrians of any strategy are gridded, robots only while present and when
-    ``robot_share`` > 0 (``robot_mode`` 'ignore' gives 0). Shapes: see the kernel's structures.
+
+def _gather_candidates(world: WorldState, robot_share: float) -> kernel.Candidates:
+    """Everything an ORCA agent may avoid, pedestrians 0..N-1 then robots N..N+R-1.
+
+    Pedestrians of any strategy take RVO2's half of the avoidance, robots ``robot_share``.
+    Shapes: see the kernel's structures.
     """
     p, r = world.pedestrians, world.robots
-    candidates = kernel.Candidates(
+    return kernel.Candidates(
         position=_f64(np.concatenate([p.position, r.position], axis=1)),
         velocity=_f64(np.concatenate([p.velocity, r.velocity], axis=1)),
         radius=_f64(np.concatenate([p.radius, r.radius], axis=1)),
         # Pedestrians are all assumed to reciprocate (RVO2's 1/2); robots take ``robot_share``.
         share=np.concatenate([np.full(p.valid.shape, 0.5), np.full(r.valid.shape, robot_share)], axis=1),
     )
-    valid = np.concatenate([p.valid, r.present & (robot_share > 0.0)], axis=1)
-    num_envs, k = valid.shape
-    grid = kernel.Grid(
-        origin=np.zeros((num_envs, 2)),
-        cell=np.ones(num_envs),
-        dims=np.ones((num_envs, 2), np.int64),
-        cell_start=np.zeros((num_envs, 4 * k + 5), np.int64),
-        cell_items=np.zeros((num_envs, k), np.int64),
-    )
-    spatial.build_grids(candidates.position, valid, grid.origin, grid.cell, grid.dims, grid.cell_start, grid.cell_items)
-    return candidates, grid
 
 
 @hookimpl

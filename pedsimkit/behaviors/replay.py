@@ -395,7 +395,7 @@ class Replay(Behavior[ReplayParams]):
         has = (track >= 0)[..., None]
         goal = np.where(has, packed.final_position[e_idx, safe], p.goal)
         speed = np.where(track >= 0, np.minimum(p.max_speed, packed.preferred_speed[e_idx, safe]), p.max_speed)
-        return dataclasses.replace(world, pedestrians=dataclasses.replace(p, goal=goal, max_speed=speed))
+        return world.view(pedestrians=dataclasses.replace(p, goal=goal, max_speed=speed))
 
     def debug_info(self) -> dict[str, FloatArray]:
         """``replay/handed_over`` (E, N): 1.0 for pedestrians the base drives."""

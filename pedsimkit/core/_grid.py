@@ -13,7 +13,15 @@ import numba
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["build_grids", "cell_span", "count_overlaps", "grid_layout", "pairs_within"]
+__all__ = [
+    "build_grids",
+    "cell_span",
+    "count_overlaps",
+    "grid_layout",
+    "members_within",
+    "nearest_members",
+    "pairs_within",
+]
 
 # numba ships no type information: every kernel below carries the same ignore.
 
@@ -204,3 +212,123 @@ def pairs_within(
                         env_out[total + k], i_out[total + k], j_out[total + k] = e, i, row[k]
                 total += found
     return env_out, i_out, j_out
+
+
+@numba.njit(cache=True)  # type: ignore[untyped-decorator,unused-ignore]  # numba's njit is untyped where numba has no stubs
+def nearest_members(
+    origin: NDArray[np.float64],
+    cell: NDArray[np.float64],
+    dims: NDArray[np.int64],
+    cell_start: NDArray[np.int64],
+    cell_items: NDArray[np.int64],
+    built_position: NDArray[np.float64],
+    position: NDArray[np.float64],
+    radius: NDArray[np.float64],
+    valid: NDArray[np.bool_],
+    margin: NDArray[np.float64],
+    query: NDArray[np.float64],
+    query_radius: NDArray[np.float64],
+    query_mask: NDArray[np.bool_],
+) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
+    """Nearest valid member of each query disc by surface distance, at ``position``; ties: lowest slot.
+
+    The grid was built at ``built_position`` (E, N, 2); ``margin`` (E,) m bounds how far any member
+    moved since. Rings of cells around the query's cell are searched outwards until a ring lies
+    wholly beyond the best gap found. query: (E, Q, 2) m; query_radius, query_mask: (E, Q).
+    Returns distance (E, Q) (inf: none) and slot (E, Q) int64 (-1: none).
+    """
+    num_envs, num_queries = query_mask.shape
+    best = np.full((num_envs, num_queries), np.inf)
+    which = np.full((num_envs, num_queries), -1, np.int64)
+    for e in range(num_envs):
+        max_radius = 0.0
+        for i in range(valid.shape[1]):
+            if valid[e, i]:
+                max_radius = max(max_radius, radius[e, i])
+        x0, y0, size, nx, ny = origin[e, 0], origin[e, 1], cell[e], dims[e, 0], dims[e, 1]
+        for q in range(num_queries):
+            if not query_mask[e, q]:
+                continue
+            qx, qy, qr = query[e, q, 0], query[e, q, 1], query_radius[e, q]
+            # A member's gap is at least (its built distance) - margin - qr - max_radius.
+            slack = margin[e] + qr + max_radius + 1e-9  # and rounding at cell borders
+            cx = min(max(math.floor((qx - x0) / size), 0), nx - 1)
+            cy = min(max(math.floor((qy - y0) / size), 0), ny - 1)
+            gap_best, slot_best = np.inf, -1
+            for ring in range(max(nx, ny)):
+                if ring >= 1 and (ring - 1) * size - slack > gap_best:
+                    break
+                for gy in range(cy - ring, cy + ring + 1):
+                    if gy < 0 or gy >= ny:
+                        continue
+                    edge_row = gy == cy - ring or gy == cy + ring
+                    step = 1 if edge_row else max(2 * ring, 1)
+                    for gx in range(cx - ring, cx + ring + 1, step):
+                        if gx < 0 or gx >= nx:
+                            continue
+                        bx0, by0 = x0 + gx * size, y0 + gy * size
+                        ddx = max(0.0, bx0 - qx, qx - bx0 - size)
+                        ddy = max(0.0, by0 - qy, qy - by0 - size)
+                        if math.sqrt(ddx * ddx + ddy * ddy) - slack > gap_best:
+                            continue
+                        c = gy * nx + gx
+                        for s in range(cell_start[e, c], cell_start[e, c + 1]):
+                            j = cell_items[e, s]
+                            if not valid[e, j]:
+                                continue
+                            dx, dy = qx - position[e, j, 0], qy - position[e, j, 1]
+                            gap = math.sqrt(dx * dx + dy * dy) - qr - radius[e, j]
+                            if gap < gap_best or (gap == gap_best and j < slot_best):
+                                gap_best, slot_best = gap, j
+            best[e, q], which[e, q] = gap_best, slot_best
+    return best, which
+
+
+@numba.njit(cache=True)  # type: ignore[untyped-decorator,unused-ignore]  # numba's njit is untyped where numba has no stubs
+def members_within(
+    origin: NDArray[np.float64],
+    cell: NDArray[np.float64],
+    dims: NDArray[np.int64],
+    cell_start: NDArray[np.int64],
+    cell_items: NDArray[np.int64],
+    position: NDArray[np.float64],
+    use: NDArray[np.bool_],
+    query: NDArray[np.float64],
+    reach: NDArray[np.float64],
+    query_mask: NDArray[np.bool_],
+) -> NDArray[np.int64]:
+    """The ``use`` members closer than ``reach`` (E, Q) m to each query point (E, Q, 2) m.
+
+    Returns (E, Q, M) int64: each query's slots ascending, padded with -1 (M = the largest count).
+    """
+    num_envs, num_queries = query_mask.shape
+    counts = np.zeros((num_envs, num_queries), np.int64)
+    out = np.full((num_envs, num_queries, 0), -1, np.int64)
+    for sweep in range(2):  # count, then fill
+        if sweep == 1:
+            out = np.full((num_envs, num_queries, max(counts.max(), 0) if counts.size else 0), -1, np.int64)
+        for e in range(num_envs):
+            x0, y0, size, nx, ny = origin[e, 0], origin[e, 1], cell[e], dims[e, 0], dims[e, 1]
+            for q in range(num_queries):
+                if not query_mask[e, q]:
+                    continue
+                qx, qy, d = query[e, q, 0], query[e, q, 1], reach[e, q]
+                gx0, gx1, gy0, gy1 = cell_span(qx, qy, d, x0, y0, size, nx, ny)
+                found = 0
+                for gy in range(gy0, gy1 + 1):
+                    for gx in range(gx0, gx1 + 1):
+                        c = gy * nx + gx
+                        for s in range(cell_start[e, c], cell_start[e, c + 1]):
+                            j = cell_items[e, s]
+                            if not use[e, j]:
+                                continue
+                            dx, dy = position[e, j, 0] - qx, position[e, j, 1] - qy
+                            if dx * dx + dy * dy < d * d:
+                                if sweep == 1:
+                                    out[e, q, found] = j
+                                found += 1
+                if sweep == 0:
+                    counts[e, q] = found
+                else:
+                    out[e, q, :found] = np.sort(out[e, q, :found])
+    return out

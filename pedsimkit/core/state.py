@@ -17,13 +17,15 @@ behaviour, sensor and policy plug-ins read it.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 from enum import IntEnum
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-from pedsimkit.core.neighbors import NeighborIndex
+from pedsimkit.core.neighbors import NeighborIndex, PointGrid
 
 __all__ = ["GoalMode", "ObstacleState", "PedestrianState", "RobotState", "WorldState"]
 
@@ -234,18 +236,37 @@ class WorldState:
     _neighbors: NeighborIndex | None = field(default=None, init=False, repr=False, compare=False)
 
     def neighbor_index(self) -> NeighborIndex:
-        """The neighbour index over the pedestrians that exist, at their current positions.
+        """The neighbour index over the pedestrians that exist (or are valid) and, in
+        :attr:`~pedsimkit.core.neighbors.NeighborIndex.robots`, the robots present, at their
+        current positions.
 
-        Built on the first call after the positions or ``exists`` changed (the world calls it once
-        at the start of every step, so strategies get it without a rebuild), cached otherwise.
-        See :class:`~pedsimkit.core.neighbors.NeighborIndex` and docs/plugins.md.
+        Built on the first call after any of these positions or memberships changed (the world
+        calls it once at the start of every step, so strategies, robot policies and sensors get it
+        without a rebuild), cached otherwise. See :class:`~pedsimkit.core.neighbors.NeighborIndex`
+        and docs/plugins.md.
         """
-        p = self.pedestrians
+        p, r = self.pedestrians, self.robots
+        members = p.exists | p.valid
+        present = r.present
         index = self._neighbors
-        if index is None or not index.matches(p.position, p.exists):
-            index = NeighborIndex.build(p.position, p.exists)
+        if index is None or not index.matches(p.position, members):
+            index = NeighborIndex.build(p.position, members, robot_position=r.position, robot_members=present)
+            self._neighbors = index
+        elif not index.robots.matches(r.position, present):  # only robots moved (a respawn): regrid them
+            index = dataclasses.replace(index, robots=PointGrid.build(r.position, present))
             self._neighbors = index
         return index
+
+    def view(self, **changes: Any) -> WorldState:
+        """A copy with ``changes`` (as ``dataclasses.replace``) that shares this state's neighbour index.
+
+        For plug-ins that look at a variant of the world (other goals, speeds or radii): the view
+        serves the step's index instead of building its own; it still rebuilds if the changes move
+        anyone or change who is present (the index is checked against both on every use).
+        """
+        derived = dataclasses.replace(self, **changes)
+        derived._neighbors = self.neighbor_index()
+        return derived
 
     @property
     def num_envs(self) -> int:

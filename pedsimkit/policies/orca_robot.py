@@ -17,9 +17,9 @@ from numpy.typing import NDArray
 from pydantic import Field
 
 from pedsimkit.behaviors.orca import Orca, OrcaParams
-from pedsimkit.core.geometry import preferred_velocity, wrap_angle
+from pedsimkit.core.geometry import wrap_angle
 from pedsimkit.core.policy import ActionSpec, Policy, PolicySpec
-from pedsimkit.core.state import PedestrianState, RobotState, WorldState
+from pedsimkit.core.state import WorldState
 
 __all__ = ["OrcaRobot", "OrcaUnicycle"]
 
@@ -28,24 +28,16 @@ class OrcaRobotParams(OrcaParams):
     max_speed: float = Field(0.6, gt=0, description="robot max speed, m/s")
 
 
-def _agents_view(world: WorldState, robot_speed: float) -> tuple[WorldState, int]:
-    """The world with the robots appended to the pedestrians (and no robots): ORCA agents for all."""
-    p, r = world.pedestrians, world.robots
-    n = p.count
-    present = r.present
-    peds = PedestrianState(
-        position=np.concatenate([p.position, r.position], axis=1),
-        velocity=np.concatenate([p.velocity, r.velocity], axis=1),
-        goal=np.concatenate([p.goal, r.goal], axis=1),
-        start=np.concatenate([p.start, r.position], axis=1),
-        radius=np.concatenate([p.radius, r.radius], axis=1),
-        max_speed=np.concatenate([p.max_speed, np.full(r.radius.shape, robot_speed)], axis=1),
-        valid=np.concatenate([p.valid, present], axis=1),
-        strategy=np.concatenate([p.strategy, np.full(present.shape, -1)], axis=1),
-        goal_mode=np.concatenate([p.goal_mode, np.zeros(present.shape, np.int64)], axis=1),
-        gait_phase=np.concatenate([p.gait_phase, np.zeros(present.shape)], axis=1),
-    )
-    return replace(world, pedestrians=peds, robots=RobotState.empty(present.shape[0])), n
+def _robot_preferred_velocity(world: WorldState, robot_speed: float) -> NDArray[np.float64]:
+    """(E, R, 2) m/s, world frame: toward the goal at ``robot_speed``, slowed so as not to overshoot
+    (``preferred_velocity`` of a pedestrian, for the robots); zero for robots not present."""
+    r = world.robots
+    to_goal = r.goal - r.position
+    dist = np.linalg.norm(to_goal, axis=-1)
+    speed = np.minimum(np.full(dist.shape, robot_speed), dist / world.dt)
+    velocity: NDArray[np.float64] = to_goal * (speed / np.maximum(dist, 1e-12))[..., None]
+    velocity[~r.present] = 0.0
+    return velocity
 
 
 class OrcaRobot(Policy[OrcaRobotParams]):
@@ -68,11 +60,9 @@ class OrcaRobot(Policy[OrcaRobotParams]):
 
     def act(self, observation: Mapping[str, NDArray[np.float32]], world: WorldState) -> NDArray[np.float64]:
         speed = float(self.params.max_speed)
-        view, n = _agents_view(world, speed)
-        controlled = np.zeros(view.pedestrians.valid.shape, bool)
-        controlled[:, n:] = world.robots.present
-        velocity = self._orca.solve(view, controlled, preferred_velocity(view), world.dt)
-        return velocity[:, n:]
+        preferred = _robot_preferred_velocity(world, speed)
+        # Solved on the world itself, so the step's neighbour index serves the robots' search too.
+        return self._orca.solve_robots(world, world.robots.present, preferred, speed, world.dt)
 
 
 class OrcaUnicycleParams(OrcaRobotParams):
@@ -113,7 +103,7 @@ class OrcaUnicycle(Policy[OrcaUnicycleParams]):
         """(E, R, 2) (v m/s, w rad/s) for the robots of ``world``."""
         p = self.params
         if p.safety_margin > 0:
-            world = replace(world, robots=replace(world.robots, radius=world.robots.radius + p.safety_margin))
+            world = world.view(robots=replace(world.robots, radius=world.robots.radius + p.safety_margin))
         velocity = self._holonomic.act(observation, world)  # (E, R, 2) world frame, m/s
         heading = world.robots.heading
         speed = np.linalg.norm(velocity, axis=-1)

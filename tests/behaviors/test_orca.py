@@ -21,10 +21,12 @@ from pedsimkit.behaviors import orca as orca_module
 from pedsimkit.behaviors.orca import Orca, OrcaParams, _build_tree, obstacle_polygons
 from pedsimkit.core.geometry import circle_polygon
 from pedsimkit.core.hookspecs import hookimpl
+from pedsimkit.core.neighbors import NeighborIndex
 from pedsimkit.core.plugins import get_registry, load_registry
 from pedsimkit.core.scene import PedestrianSpec, RobotSpec, Scene
 from pedsimkit.core.world import World, WorldConfig
 from pedsimkit.errors import ConfigError
+from pedsimkit.policies.orca_robot import OrcaRobot
 from pedsimkit.testing import check_behavior
 
 PARAMS = {"neighbor_dist": 10.0, "max_neighbors": 10, "time_horizon": 5.0, "time_horizon_obst": 5.0}
@@ -647,3 +649,59 @@ def test_obstacles_changed_in_place_are_noticed() -> None:
     free, _ = _solve(world)
     assert blocked[0, 0, 1] != 0.0
     np.testing.assert_allclose(free[0, 0], (1.0, 0.0))
+
+
+# --- the shared neighbour index ------------------------------------------------------------------
+
+
+def _layout_scenes(rng: np.random.Generator, mode: str) -> World:
+    """A random scene with obstacles and a 1.5 m lattice (exact distance ties), both with robots."""
+    crowd = _random_scene(rng, 150)
+    others = [(np.array(p.position), p.radius) for p in crowd.pedestrians]
+    spots = [q for q in rng.uniform(-8.5, 8.5, (200, 2)) if crowd.is_free(q, 0.5, others)]
+    crowd.robots = [RobotSpec(tuple(q), (8.0, -8.0)) for q in spots[:3]]
+    lattice = Scene(
+        pedestrians=[
+            PedestrianSpec(position=(1.5 * x, 1.5 * y), goal=(12.0 - 1.5 * x, 1.5 * y), behavior="orca")
+            for x in range(9)
+            for y in range(9)
+        ],
+        robots=[RobotSpec((-5.0, 0.0), (3.0, 20.0)), RobotSpec((-5.0, 5.0), (0.0, 0.0))],
+    )
+    world = _world([crowd, lattice], {**PARAMS, "max_neighbors": 6, "robot_mode": mode})
+    r = world.state.robots
+    # Robots among the pedestrians (placed after the scene checks: overlaps do not matter here).
+    r.position[0, :3] = [(-2.0, 7.0), (0.2, 0.1), (6.0, -5.5)]
+    r.position[1, :2] = [(3.0, 3.75), (6.75, 6.0)]
+    r.velocity[:] = rng.uniform(-0.5, 0.5, r.velocity.shape)
+    p = world.state.pedestrians
+    p.valid[0, ::7] = False  # scheduled pedestrians: in the index (exists), not candidates
+    return world
+
+
+def _one_cell_index(world: World) -> None:
+    """Serve the world a one-cell index: every query visits every member (the all-pairs reference)."""
+    st = world.state
+    p, r = st.pedestrians, st.robots
+    st._neighbors = NeighborIndex.build(
+        p.position, p.exists | p.valid, min_cell=1e6, robot_position=r.position, robot_members=r.present
+    )
+    assert st.neighbor_index().dims.prod(axis=1).max() == 1  # served as it is, not rebuilt
+
+
+@pytest.mark.parametrize("mode", ["reciprocal", "avoid", "ignore"])
+def test_velocities_on_the_shared_index_equal_the_all_pairs_search(mode: str) -> None:
+    """ORCA (pedestrians, and robots solved as agents) on the world's neighbour index equals the
+    same solve on a one-cell index bit for bit: robots, scheduled pedestrians, exact ties cut by
+    max_neighbors (the lattice) and the index's layout change nothing."""
+    world = _layout_scenes(np.random.default_rng(21), mode)
+    assert world.state.neighbor_index().dims.prod(axis=1).min() > 16  # a real grid
+    assert world.state.neighbor_index().robots.members.sum() == 5
+    grid_peds, _ = _solve(world)
+    grid_robots = OrcaRobot({}).act({}, world.state)
+    _one_cell_index(world)
+    all_peds, _ = _solve(world)
+    all_robots = OrcaRobot({}).act({}, world.state)
+    np.testing.assert_array_equal(grid_peds, all_peds)
+    np.testing.assert_array_equal(grid_robots, all_robots)
+    assert np.abs(grid_robots).max() > 0.1 and np.abs(grid_peds).max() > 0.5  # not a standing scene

@@ -3,10 +3,13 @@ counts after a move, and the world's cached index."""
 
 from __future__ import annotations
 
+import dataclasses
+import math
+
 import numpy as np
 import pytest
 
-from pedsimkit.core import PedestrianSpec, Scene, World, WorldConfig
+from pedsimkit.core import PedestrianSpec, RobotSpec, Scene, World, WorldConfig
 from pedsimkit.core.neighbors import NeighborIndex
 
 
@@ -133,3 +136,64 @@ def test_world_overlap_counts_equal_brute_force_while_crowds_cross() -> None:
         assert events.pedestrian_collisions[0] == np.count_nonzero(np.triu((d2 < reach**2) & both, k=1))
         seen += int(events.pedestrian_collisions[0])
     assert seen > 50
+
+
+def _brute_nearest(
+    query: np.ndarray,
+    query_radius: np.ndarray,
+    query_mask: np.ndarray,
+    position: np.ndarray,
+    radius: np.ndarray,
+    valid: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray]:
+    """The loop the index replaces: every valid member of every query, the lowest slot on a tie."""
+    best = np.full(query_mask.shape, np.inf)
+    which = np.full(query_mask.shape, -1)
+    for e, q in zip(*np.nonzero(query_mask), strict=True):
+        for i in np.flatnonzero(valid[e]):
+            dx, dy = query[e, q] - position[e, i]
+            gap = math.sqrt(dx * dx + dy * dy) - query_radius[e, q] - radius[e, i]
+            if gap < best[e, q]:
+                best[e, q], which[e, q] = gap, i
+    return best, which
+
+
+def test_nearest_after_a_move_equals_brute_force() -> None:
+    rng = np.random.default_rng(7)
+    pos, members = _crowd(rng, envs=3, count=1500)
+    pos[:, 10] = pos[:, 11]  # two members on one spot: a tie, the lower slot wins
+    index = NeighborIndex.build(pos, members)
+    moved = pos + rng.uniform(-0.4, 0.4, pos.shape) * (rng.random(pos.shape[:2]) < 0.3)[..., None]
+    radius = rng.uniform(0.2, 0.4, members.shape)
+    valid = members & (rng.random(members.shape) < 0.95)
+    # Queries inside the crowd, in the sparse field, far outside the grid, on the tied pair.
+    query = np.concatenate(
+        [rng.normal(0.0, 4.0, (3, 6, 2)), rng.uniform(-70, 70, (3, 6, 2)), np.broadcast_to([[5e3, -5e3]], (3, 1, 2))],
+        axis=1,
+    )
+    query[:, 0] = moved[:, 10] + 1e-3
+    query_radius = rng.uniform(0.1, 0.5, query.shape[:2])
+    query_mask = rng.random(query.shape[:2]) < 0.9
+    got = index.nearest(query, query_radius, query_mask, moved, radius, valid)
+    expected = _brute_nearest(query, query_radius, query_mask, moved, radius, valid)
+    np.testing.assert_array_equal(got[0], expected[0])  # the same floats, not merely close
+    np.testing.assert_array_equal(got[1], expected[1])
+    assert np.isinf(got[0][-1]).all() and (got[1][-1] == -1).all()  # the empty environment
+    assert np.isfinite(got[0][:2][query_mask[:2]]).all()
+
+
+def test_world_index_covers_the_robots_present_and_follows_them() -> None:
+    peds = [PedestrianSpec((float(x), 0.0), (float(x), 9.0), "orca") for x in range(-5, 6)]
+    robots = [RobotSpec((-3.0, 5.0), (3.0, 5.0)), RobotSpec((3.0, 5.0), (-3.0, 5.0))]
+    world = World([Scene(pedestrians=peds, robots=robots)], WorldConfig(dt=0.1, kinematics="holonomic"), seed=0)
+    st = world.state
+    index = st.neighbor_index()
+    assert np.array_equal(index.robots.members, st.robots.present)
+    assert np.array_equal(index.robots.within(0, np.array([-3.0, 5.5]), 1.0), [0])
+    world.step(np.array([[[0.5, 0.0], [0.0, 0.0]]]))
+    moved = st.neighbor_index()
+    assert moved is not index and np.array_equal(moved.robots.position, st.robots.position)
+    world.park_robots(np.array([[False, True]]))
+    assert np.array_equal(st.neighbor_index().robots.members, [[True, False]])  # parked: not in the index
+    view = st.view(robots=dataclasses.replace(st.robots, radius=st.robots.radius + 0.1))
+    assert view.neighbor_index() is st.neighbor_index()  # a view with other radii shares the index
