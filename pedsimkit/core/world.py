@@ -11,9 +11,9 @@ One :meth:`World.step`:
 5. collisions are detected and classified (robot-pedestrian, robot-robot, robot-obstacle;
    pedestrian-pedestrian overlaps are counted).
 
-The step builds one neighbour index over the pedestrians at its start
-(:meth:`WorldState.neighbor_index`); the strategies read it, and the overlap count after the
-integration reuses it (see :mod:`pedsimkit.core.neighbors`).
+The step builds one neighbour index over the pedestrians and the robots at its start
+(:meth:`WorldState.neighbor_index`); the strategies read it, and the checks after the integration
+(pedestrian overlaps, each robot's nearest pedestrian) reuse it (see :mod:`pedsimkit.core.neighbors`).
 
 The world owns the state; plug-ins only read it.
 """
@@ -28,7 +28,6 @@ import numpy as np
 from numpy.typing import NDArray
 from pydantic import BaseModel, ConfigDict, Field
 
-from pedsimkit.core._kernels import nearest_pedestrians
 from pedsimkit.core.behavior import Behavior, StepContext
 from pedsimkit.core.geometry import cross2, point_segment_distance, wrap_angle
 from pedsimkit.core.neighbors import NeighborIndex
@@ -578,15 +577,9 @@ class World:
         p, r = st.pedestrians, st.robots
         present = r.present
         e_count, r_count = present.shape
-        # Robot-pedestrian: the nearest pedestrian of each robot by surface distance (O(R N), no temporaries).
-        nearest, nearest_index = nearest_pedestrians(
-            np.ascontiguousarray(r.position, dtype=np.float64),
-            np.ascontiguousarray(r.radius, dtype=np.float64),
-            np.ascontiguousarray(present),
-            np.ascontiguousarray(p.position, dtype=np.float64),
-            np.ascontiguousarray(p.radius, dtype=np.float64),
-            np.ascontiguousarray(p.valid),
-        )
+        # Robot-pedestrian: the nearest pedestrian of each robot by surface distance, searched on the
+        # step's index (built before the move: the search widens by the farthest anyone walked).
+        nearest, nearest_index = index.nearest(r.position, r.radius, present, p.position, p.radius, p.valid)
         robot_ped = nearest < 0.0
         collided_index = np.where(robot_ped, nearest_index, -1)
         # Robot-robot.

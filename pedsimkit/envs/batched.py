@@ -249,15 +249,15 @@ class CrowdNavVecEnv:
         rng = self.scene_rngs[e]
         radius = float(st.robots.radius[e, r])
         clearance = self.config.spawn_clearance
-        others = [
-            (st.pedestrians.position[e, i], float(st.pedestrians.radius[e, i]))
-            for i in np.nonzero(st.pedestrians.valid[e])[0]
-        ]
-        others += [
+        robots = [
             (st.robots.position[e, j], float(st.robots.radius[e, j]))
             for j in np.nonzero(st.robots.present[e])[0]
             if j != r
         ]
+        p = st.pedestrians
+        index = st.neighbor_index()
+        # Only pedestrians within reach of the disc can make a start unfree: ask the index for those.
+        reach = radius + clearance + (float(p.radius[e][p.valid[e]].max()) if p.valid[e].any() else 0.0) + 1e-6
         x0, y0, x1, y1 = scene.region()
         for _ in range(100):
             if scene.start_circle is not None:
@@ -270,6 +270,8 @@ class CrowdNavVecEnv:
                 goal = np.array([rng.uniform(x0, x1), rng.uniform(y0, y1)])
                 if np.linalg.norm(goal - start) < scene.min_goal_distance:
                     continue
+            near = index.within(e, start, reach, mask=p.valid[e])
+            others = [(p.position[e, i], float(p.radius[e, i])) for i in near] + robots
             if scene.is_free(start, radius + clearance, others) and not scene.obstacle_overlap(goal, radius):
                 heading = float(np.arctan2(*(goal - start)[::-1]))
                 world.place_robot(e, r, start, rng.uniform(-np.pi, np.pi), goal, heading)
@@ -427,13 +429,14 @@ class CrowdNavVecEnv:
         self.episode_return[finished] = 0.0
 
     def _nearest_centre_distance(self) -> FloatArray:
+        """(A,) m: each agent's distance to the nearest valid pedestrian's centre (inf: none), from the
+        neighbour index (a surface distance with both radii zero)."""
         st = self.world.state
         r, p = st.robots, st.pedestrians
-        pos = r.position[self.agent_env, self.agent_robot]
-        peds = p.position[self.agent_env]
-        d = np.linalg.norm(peds - pos[:, None, :], axis=-1)
-        d = np.where(p.valid[self.agent_env], d, np.inf)
-        nearest: FloatArray = d.min(axis=1) if d.shape[1] else np.full(len(pos), np.inf)
+        distance, _ = st.neighbor_index().nearest(
+            r.position, np.zeros(r.radius.shape), r.valid, p.position, np.zeros(p.radius.shape), p.valid
+        )
+        nearest: FloatArray = distance[self.agent_env, self.agent_robot]
         return nearest
 
     def observe(self) -> dict[str, NDArray[np.float32]]:

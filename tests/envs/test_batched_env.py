@@ -94,3 +94,21 @@ def test_bad_config_names_the_field():
         EnvConfig.model_validate({"groups": [{"scenario": "random", "count": 0}]})
     with pytest.raises(ConfigError, match="unknown scenario 'randum'"):
         make(groups=[{"scenario": "randum"}])
+
+
+def test_robot_pedestrian_distances_from_the_index_equal_brute_force():
+    # The nearest pedestrian of every robot (surface and centre distance) comes from the world's
+    # neighbour index; the loop over every pedestrian gives the same floats.
+    env = make(reward={"distance": "center"})
+    rng = np.random.default_rng(3)
+    for _ in range(25):
+        *_, info = env.step(rng.integers(0, 28, env.num_agents))
+        st = env.world.state
+        r, p = st.robots, st.pedestrians
+        pos = r.position[env.agent_env, env.agent_robot]
+        centre = np.linalg.norm(p.position[env.agent_env] - pos[:, None, :], axis=-1)
+        centre = np.where(p.valid[env.agent_env], centre, np.inf)
+        assert np.array_equal(env._nearest_centre_distance(), centre.min(axis=1))
+        gap = centre - p.radius[env.agent_env] - r.radius[env.agent_env, env.agent_robot][:, None]
+        present = r.present[env.agent_env, env.agent_robot] & ~info.done  # not respawned since the step
+        assert np.allclose(info.nearest_pedestrian_distance[present], gap.min(axis=1)[present], rtol=0, atol=1e-12)
