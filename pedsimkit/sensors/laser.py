@@ -3,11 +3,14 @@
 Beams are cast analytically (exact intersections, no raster) by one numba kernel over every
 (robot, beam) of the batch; see :mod:`pedsimkit.sensors._raycast`. Pedestrians appear as two legs
 that swing with a walking gait (:func:`leg_centers`, the model of Guldenring et al. that the paper
-follows; constants in :class:`~pedsimkit.sensors._params.LegParams` and docs/sensors.md).
+follows; constants in :class:`~pedsimkit.sensors._params.LegParams` and docs/sensors.md). Only the
+pedestrians some beam can reach are cast against: the world's neighbour index finds them within the
+cast range (plus a leg's reach) of each sensor, so a scan costs what the crowd near the robots costs.
 """
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Mapping
 from typing import Any
 
@@ -24,6 +27,7 @@ from pedsimkit.sensors._raycast import beam_points, cast_rays
 __all__ = ["Laser", "LaserScanner", "leg_centers"]
 
 FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.int64]
 
 
 def leg_centers(pedestrians: PedestrianState, legs: LegParams) -> FloatArray:
@@ -43,9 +47,15 @@ def leg_centers(pedestrians: PedestrianState, legs: LegParams) -> FloatArray:
         (E, N, 2, 2) float64, m, world frame: ``[..., 0, :]`` the left leg, ``[..., 1, :]`` the right
         leg (left/right of the walking direction). Padding slots hold the slot's position.
     """
-    velocity = pedestrians.velocity
+    return _leg_centers(pedestrians.position, pedestrians.velocity, pedestrians.goal, pedestrians.gait_phase, legs)
+
+
+def _leg_centers(
+    position: FloatArray, velocity: FloatArray, goal: FloatArray, gait_phase: FloatArray, legs: LegParams
+) -> FloatArray:
+    """:func:`leg_centers` of pedestrians given by their arrays (..., 2) m, m/s, m and (...) rad."""
     speed = np.linalg.norm(velocity, axis=-1)
-    to_goal = pedestrians.goal - pedestrians.position
+    to_goal = goal - position
     goal_dist = np.linalg.norm(to_goal, axis=-1)
     facing_goal = np.where(
         (goal_dist > 1e-9)[..., None], to_goal / np.maximum(goal_dist, 1e-9)[..., None], np.array([1.0, 0.0])
@@ -53,9 +63,9 @@ def leg_centers(pedestrians: PedestrianState, legs: LegParams) -> FloatArray:
     moving = speed > legs.standing_speed
     forward = np.where(moving[..., None], velocity / np.maximum(speed, 1e-12)[..., None], facing_goal)
     left = np.stack([-forward[..., 1], forward[..., 0]], axis=-1)
-    swing = np.minimum(legs.gait_gain * speed, legs.max_swing) * np.sin(pedestrians.gait_phase)
+    swing = np.minimum(legs.gait_gain * speed, legs.max_swing) * np.sin(gait_phase)
     offset = 0.5 * legs.spacing * left + swing[..., None] * forward  # (E, N, 2), left leg from the centre
-    centres = pedestrians.position[..., None, :] + np.stack([offset, -offset], axis=-2)
+    centres = position[..., None, :] + np.stack([offset, -offset], axis=-2)
     return np.asarray(centres, dtype=np.float64)
 
 
@@ -94,7 +104,8 @@ class LaserScanner:
         self.last_origins: FloatArray = np.zeros((0, 0, 2))
         self.last_ranges: FloatArray = np.zeros((0, 0, b))
         self.last_cast_range: float = self.max_range
-        self.last_legs: FloatArray = np.zeros((0, 0, 2, 2))
+        self._legs_of: PedestrianState | None = None  # copies of the last scan's pedestrians (legs mode)
+        self._no_legs: FloatArray = np.zeros((0, 0, 2, 2))
         self._last_heading: FloatArray = np.zeros((0, 0))
 
     @property
@@ -102,27 +113,76 @@ class LaserScanner:
         """m."""
         return float(self.params.max_range)
 
-    def _circles(self, world: WorldState) -> tuple[FloatArray, NDArray[np.bool_], NDArray[np.int64]]:
-        """Every disc a beam may hit: obstacle circles, legs (or bodies), other robots."""
+    @property
+    def last_legs(self) -> FloatArray:
+        """(E, N, 2, 2) float64, m, world frame: every pedestrian's legs at the last scan
+        (:func:`leg_centers`; zeros unless ``pedestrians`` is ``"legs"``)."""
+        if self._legs_of is None:
+            return self._no_legs
+        return leg_centers(self._legs_of, self.params.legs)
+
+    def _pedestrians_in_reach(self, world: WorldState, origins: FloatArray, cast_range: float) -> IntArray:
+        """(E, M) int64: per environment, the valid pedestrians (ascending, -1 pads) whose body or
+        legs some present robot's beams can reach, from the neighbour index; the others cannot
+        change a range (the kernel would skip them after a distance test)."""
+        p, r = world.pedestrians, world.robots
+        legs = self.params.legs
+        if self.params.pedestrians == "legs":
+            # A leg stands within sqrt((spacing / 2)² + swing²) <= spacing / 2 + max_swing of the centre.
+            extra = legs.radius + 0.5 * legs.spacing + legs.max_swing
+        else:
+            extra = float(p.radius[p.valid].max()) if p.valid.any() else 0.0
+        near = world.neighbor_index().within_each(origins, cast_range + extra + 1e-6, r.present, p.valid)
+        num_envs, count = p.valid.shape
+        seen = np.zeros((num_envs, count), bool)
+        hit = near >= 0
+        seen[np.nonzero(hit)[0], near[hit]] = True
+        env, slot = np.nonzero(seen)  # by environment, then slot
+        counts = np.count_nonzero(seen, axis=1)
+        out = np.full((num_envs, int(counts.max(initial=0))), -1, np.int64)
+        out[env, np.arange(len(slot)) - np.repeat(np.cumsum(counts) - counts, counts)] = slot
+        return out
+
+    def _circles(
+        self, world: WorldState, origins: FloatArray, cast_range: float
+    ) -> tuple[FloatArray, NDArray[np.bool_], NDArray[np.int64]]:
+        """Every disc a beam may hit: obstacle circles, legs (or bodies) in reach, other robots."""
         o, p, r = world.obstacles, world.pedestrians, world.robots
-        e, n = p.valid.shape
+        e = p.valid.shape[0]
         parts = [o.circles]
         valid = [o.circle_valid]
         owner: list[NDArray[np.int64]] = [np.full(o.circle_valid.shape, -1, np.int64)]
         mode = self.params.pedestrians
-        if mode == "legs":
-            legs = leg_centers(p, self.params.legs)
-            self.last_legs = legs
-            radius = np.full((e, 2 * n, 1), self.params.legs.radius)
-            parts.append(np.concatenate([legs.reshape(e, 2 * n, 2), radius], axis=-1))
-            valid.append(np.repeat(p.valid, 2, axis=1))
-            owner.append(np.full((e, 2 * n), -1, np.int64))
-        else:
-            self.last_legs = np.zeros((e, n, 2, 2))
-            if mode == "disc":
-                parts.append(np.concatenate([p.position, p.radius[..., None]], axis=-1))
-                valid.append(p.valid)
-                owner.append(np.full((e, n), -1, np.int64))
+        self._legs_of = None
+        self._no_legs = np.zeros((*p.valid.shape, 2, 2))
+        if mode in ("legs", "disc"):
+            slots = self._pedestrians_in_reach(world, origins, cast_range)
+            take, near = np.maximum(slots, 0), slots >= 0
+            e_idx = np.arange(e)[:, None]
+            m = take.shape[1]
+            if mode == "legs":
+                self._legs_of = dataclasses.replace(
+                    p,
+                    position=p.position.copy(),
+                    velocity=p.velocity.copy(),
+                    goal=p.goal.copy(),
+                    gait_phase=p.gait_phase.copy(),
+                )
+                legs = _leg_centers(
+                    p.position[e_idx, take],
+                    p.velocity[e_idx, take],
+                    p.goal[e_idx, take],
+                    p.gait_phase[e_idx, take],
+                    self.params.legs,
+                )
+                radius = np.full((e, 2 * m, 1), self.params.legs.radius)
+                parts.append(np.concatenate([legs.reshape(e, 2 * m, 2), radius], axis=-1))
+                valid.append(np.repeat(near, 2, axis=1))
+                owner.append(np.full((e, 2 * m), -1, np.int64))
+            else:
+                parts.append(np.concatenate([p.position[e_idx, take], p.radius[e_idx, take][..., None]], axis=-1))
+                valid.append(near)
+                owner.append(np.full((e, m), -1, np.int64))
         if self.params.see_robots:
             n_robots = r.valid.shape[1]
             parts.append(np.concatenate([r.position, r.radius[..., None]], axis=-1))
@@ -162,7 +222,7 @@ class LaserScanner:
         angle0 = r.heading + self._mount_yaw + self._start
         start, end, seg_valid = world.obstacles.segments()
         segments = np.ascontiguousarray(np.concatenate([start, end], axis=-1), dtype=np.float64)
-        circles, circ_valid, circ_owner = self._circles(world)
+        circles, circ_valid, circ_owner = self._circles(world, origins, cast_range)
         present = r.present
         ranges = self._buffer("_ranges_buf", (e * n_robots, params.beams))
         cast_rays(

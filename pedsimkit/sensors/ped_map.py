@@ -13,6 +13,7 @@ dropped at random, and a limited field of view and range.
 from __future__ import annotations
 
 from collections.abc import Mapping
+from dataclasses import dataclass
 from typing import Any, Literal
 
 import numpy as np
@@ -67,7 +68,7 @@ class PedestrianMap(Sensor[PedestrianMapParams]):
         if scale is None:
             scale = DEFAULT_VELOCITY_SCALE if self.params.velocity == "absolute" else DEFAULT_RELATIVE_VELOCITY_SCALE
         self.velocity_scale = float(scale)
-        self._last_tracks: NDArray[np.float64] = np.zeros((0, 0, 0, 2))
+        self._last_tracks: NDArray[np.float64] | _GroundTruth = np.zeros((0, 0, 0, 2))
         self._last_seen: NDArray[np.bool_] = np.zeros((0, 0, 0), bool)
 
     def spec(self) -> SensorSpec:
@@ -78,20 +79,32 @@ class PedestrianMap(Sensor[PedestrianMapParams]):
         """(E, R, 3, H, W) float32; zeros for padding and parked robots."""
         p, r = world.pedestrians, world.robots
         e, n_robots = r.valid.shape
-        n = p.valid.shape[1]
-        positions = to_robot_frame(p.position[:, None], r.position, r.heading)  # (E, R, N, 2)
-        world_velocity = np.broadcast_to(p.velocity[:, None], (e, n_robots, n, 2))
+        if self.params.tracker.enabled:
+            # The tracker draws noise for every (robot, pedestrian) pair in a fixed order: all of them.
+            slots = np.broadcast_to(np.arange(p.valid.shape[1]), (e, n_robots, p.valid.shape[1]))
+            seen = p.valid[:, None, :] & r.present[:, :, None]
+        else:
+            # Only the pedestrians that can touch the map, from the neighbour index, in slot order
+            # (the painter breaks ties by order): the map is the one every pedestrian would give.
+            slots = world.neighbor_index().within_each(r.position, self._reach(world), r.present, p.valid)
+            seen = slots >= 0
+        take = np.maximum(slots, 0)
+        e_idx = np.arange(e)[:, None, None]
+        n = take.shape[2]
+        positions = to_robot_frame(p.position[e_idx, take], r.position, r.heading)  # (E, R, M, 2)
+        world_velocity = p.velocity[e_idx, take]
         if self.params.velocity == "relative":
             world_velocity = world_velocity - r.velocity[:, :, None, :]
         velocities = rotate_to_robot_frame(world_velocity, r.heading)
-        seen = p.valid[:, None, :] & r.present[:, :, None]
         if self.params.tracker.enabled:
             seen = self._track(positions, velocities, seen, world, ctx)
-        self._last_tracks, self._last_seen = positions, seen
+            self._last_tracks, self._last_seen = positions, seen
+        else:
+            self._last_tracks, self._last_seen = _GroundTruth.of(world), np.zeros((0, 0, 0), bool)
         radius: float | NDArray[np.float64] = (
             self.params.disc_radius
             if self.params.disc_radius is not None
-            else np.broadcast_to(p.radius[:, None], (e, n_robots, n)).reshape(e * n_robots, n)
+            else p.radius[e_idx, take].reshape(e * n_robots, n)
         )
         maps = rasterize_pedestrian_map(
             positions.reshape(e * n_robots, n, 2),
@@ -102,6 +115,16 @@ class PedestrianMap(Sensor[PedestrianMapParams]):
             self.velocity_scale,
         )
         return maps.reshape(e, n_robots, *maps.shape[1:])
+
+    def _reach(self, world: WorldState) -> float:
+        """m from the robot beyond which no disc reaches the map (nor the painter's one-cell margin)."""
+        g = self.geometry
+        p = world.pedestrians
+        largest = self.params.disc_radius
+        if largest is None:
+            largest = float(p.radius[p.valid].max()) if p.valid.any() else 0.0
+        margin = 0.5 * g.extent + largest + g.resolution
+        return float(np.hypot(abs(g.center[0]) + margin, abs(g.center[1]) + margin)) + 1e-6
 
     def _track(
         self,
@@ -143,5 +166,30 @@ class PedestrianMap(Sensor[PedestrianMapParams]):
 
     def debug_info(self) -> dict[str, NDArray[np.float64]]:
         """``"tracks"`` (E, R, N, 2) m, robot frame, of the last call (NaN where not in the map)."""
-        tracks = np.where(self._last_seen[..., None], self._last_tracks, np.nan)
+        if isinstance(self._last_tracks, _GroundTruth):
+            positions, seen = self._last_tracks.tracks()
+        else:
+            positions, seen = self._last_tracks, self._last_seen
+        tracks = np.where(seen[..., None], positions, np.nan)
         return {"tracks": np.asarray(tracks, dtype=np.float64)}
+
+
+@dataclass(frozen=True)
+class _GroundTruth:
+    """What the ground-truth tracks of one call are made of (copies), computed only when asked for."""
+
+    position: NDArray[np.float64]
+    valid: NDArray[np.bool_]
+    robot_position: NDArray[np.float64]
+    robot_heading: NDArray[np.float64]
+    present: NDArray[np.bool_]
+
+    @classmethod
+    def of(cls, world: WorldState) -> _GroundTruth:
+        p, r = world.pedestrians, world.robots
+        return cls(p.position.copy(), p.valid.copy(), r.position.copy(), r.heading.copy(), r.present.copy())
+
+    def tracks(self) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
+        """(E, R, N, 2) m, robot frame, and (E, R, N) bool: every valid pedestrian seen by every robot present."""
+        positions = to_robot_frame(self.position[:, None], self.robot_position, self.robot_heading)
+        return positions, self.valid[:, None, :] & self.present[:, :, None]

@@ -87,16 +87,22 @@ class CrowdState(Sensor[CrowdStateParams]):
         others_ok: NDArray[np.bool_],
         count: int,
     ) -> FloatArray:
-        """(E, R, count, 6): the ``count`` nearest of the others (E, M, ...) seen from every robot."""
+        """(E, R, count, 6): the ``count`` nearest of the others seen from every robot.
+
+        The others are (E, M, ...) arrays, the same for every robot, or (E, R, M, ...) ones, a
+        list per robot; ``others_ok`` is (E, R, M).
+        """
         r = world.robots
         e, n_robots = r.valid.shape
         out = np.zeros((e, n_robots, count, _SLOT))
         out[..., 4] = self.params.max_gap
-        if count == 0 or others_xy.shape[1] == 0:
+        if count == 0 or others_xy.shape[-2] == 0:
             return out
-        rel = to_robot_frame(others_xy[:, None, :, :], r.position, r.heading)  # (E, R, M, 2)
-        vel = rotate_to_robot_frame(others_v[:, None, :, :], r.heading)  # (E, R, M, 2)
-        gap = np.linalg.norm(rel, axis=-1) - others_radius[:, None, :] - r.radius[..., None]
+        if others_xy.ndim == 3:  # one list for every robot
+            others_xy, others_v, others_radius = others_xy[:, None], others_v[:, None], others_radius[:, None]
+        rel = to_robot_frame(others_xy, r.position, r.heading)  # (E, R, M, 2)
+        vel = rotate_to_robot_frame(others_v, r.heading)  # (E, R, M, 2)
+        gap = np.linalg.norm(rel, axis=-1) - others_radius - r.radius[..., None]
         gap = np.where(others_ok, gap, np.inf)
         take = min(count, gap.shape[-1])
         order = np.argsort(gap, axis=-1, kind="stable")[..., :take]  # (E, R, take)
@@ -116,8 +122,19 @@ class CrowdState(Sensor[CrowdStateParams]):
         pose = goal_in_robot_frame(r.position, r.heading, r.goal, r.goal_heading)  # (E, R, 3)
         goal = _goal_features(pose)
         robot = np.stack([r.linear, r.angular], axis=-1)
-        ped_ok = np.broadcast_to(p.valid[:, None, :], (e, n_robots, p.valid.shape[1]))
-        peds = self._nearest(world, p.position, p.velocity, p.radius, ped_ok, self.params.neighbors)
+        # The K nearest pedestrians are among a few the neighbour index finds (in slot order, as the
+        # stable sort over everyone would rank them); the others never reach the vector.
+        take = _candidates(world, self.params.neighbors)  # (E, R, M), -1 pads
+        e_idx = np.arange(e)[:, None, None]
+        slot = np.maximum(take, 0)
+        peds = self._nearest(
+            world,
+            p.position[e_idx, slot],
+            p.velocity[e_idx, slot],
+            p.radius[e_idx, slot],
+            take >= 0,
+            self.params.neighbors,
+        )
         # Another robot, never the robot itself.
         robot_ok = r.present[:, None, :] & ~np.eye(n_robots, dtype=bool)[None]
         nearest_robot = self._nearest(world, r.position, r.velocity, r.radius, robot_ok, 1)
@@ -127,6 +144,32 @@ class CrowdState(Sensor[CrowdStateParams]):
         state = np.concatenate(parts, axis=-1).astype(np.float32)
         state[~r.present] = 0.0
         return state
+
+
+def _candidates(world: WorldState, count: int) -> NDArray[np.int64]:
+    """(E, R, M) int64: pedestrian slots, ascending (-1 pads), that hold each present robot's
+    ``count`` nearest valid pedestrians by surface gap, from the neighbour index.
+
+    The search radius doubles until, within it shrunk by the spread of the radii (and 1 µm for
+    rounding), ``count`` pedestrians are found or all of them: nobody farther can then rank among the
+    ``count`` nearest, whatever its radius.
+    """
+    p, r = world.pedestrians, world.robots
+    index = world.neighbor_index()
+    asked = r.present.copy()
+    if count == 0 or not p.valid.any():
+        return np.full((*asked.shape, 0), -1, np.int64)
+    radii = p.radius[p.valid]
+    spread = float(radii.max() - radii.min()) + 1e-6
+    available = np.minimum(p.valid.sum(axis=1), count)[:, None]  # (E, 1)
+    distance = np.full(asked.shape, 2.0 + spread)
+    while True:
+        sure = index.within_each(r.position, distance - spread, asked, p.valid)
+        done = ~asked | (np.count_nonzero(sure >= 0, axis=-1) >= available)
+        if done.all():
+            break
+        distance = np.where(done, distance, 2.0 * distance)
+    return index.within_each(r.position, distance, asked, p.valid)
 
 
 def _goal_features(pose: NDArray[np.floating[Any]]) -> NDArray[np.floating[Any]]:
