@@ -13,12 +13,16 @@ environment per scene.
 
 Both give, per track, the simulated positions on the world's grid from the track's start, the
 step it arrived at its goal, and the distance to its nearest neighbour at every step.
+
+Several strategies are simulated in one world: each strategy gets its own copy of every
+environment (and the same per-environment generator), so the world's fixed per-step cost is paid
+once for all of them, and a strategy's result equals its run alone (environments never interact).
 """
 
 from __future__ import annotations
 
-from collections.abc import Mapping
-from dataclasses import dataclass
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -192,10 +196,41 @@ def _initial_velocity(scene: SceneTracks, u: IntArray) -> FloatArray:
     return np.nan_to_num(v)
 
 
+Strategies = Mapping[str, Mapping[str, Any]]
+"""Strategy name -> its parameters (on top of its defaults or preset), simulated together."""
+
+
+def _empty_result(tracks: IntArray, dt: float, limit: IntArray, k_max: int) -> SimulatedTracks:
+    return SimulatedTracks(
+        tracks,
+        dt,
+        np.full((tracks.size, k_max + 1, 2), np.nan),
+        limit.copy(),
+        np.full(tracks.size, -1, np.int64),
+        np.full((tracks.size, k_max + 1), np.nan),
+    )
+
+
+def _split(joint: SimulatedTracks, names: Sequence[str]) -> dict[str, SimulatedTracks]:
+    """The per-strategy results of a joint run whose rows are strategy-major (S * J)."""
+    j = joint.track.size // max(len(names), 1)
+    out = {}
+    for s, name in enumerate(names):
+        rows = slice(s * j, (s + 1) * j)
+        out[name] = SimulatedTracks(
+            joint.track[rows],
+            joint.dt,
+            joint.positions[rows],
+            joint.steps[rows],
+            joint.arrived_step[rows],
+            joint.nearest[rows],
+        )
+    return out
+
+
 def simulate_focal(
     scene: SceneTracks,
-    behavior: str,
-    params: Mapping[str, Any],
+    strategies: Strategies,
     tracks: IntArray,
     *,
     dt: float,
@@ -207,32 +242,33 @@ def simulate_focal(
     neighbor_range: float,
     batch_size: int,
     seed: int,
-) -> SimulatedTracks:
-    """Simulate each of ``tracks`` (J,) among the others' recordings (module docstring, mode ``"focal"``).
+) -> dict[str, SimulatedTracks]:
+    """Simulate each of ``tracks`` (J,) among the others' recordings, per strategy (module docstring, ``"focal"``).
 
-    Tracks are grouped into batches of ``batch_size`` environments in order of their time limits,
-    so that short runs do not wait for long ones; each batch is one world.
+    Tracks are grouped into batches of ``batch_size`` tracks in order of their time limits, so that
+    short runs do not wait for long ones; each batch is one world holding ``batch_size`` environments
+    per strategy.
 
     Args:
+        strategies: name -> parameters of every strategy to simulate.
         preferred_speed: max speed of the simulated pedestrians, m/s; None: each track's median
             walking speed.
         neighbor_range: recorded people who never come this close (m) to the track's recorded
             position are left out of its environment (inf: nobody is).
-        seed: seeds every batch's world (``SeedSequence(seed)`` spawned per batch).
+        seed: seeds every batch's environments (``SeedSequence(seed)`` spawned per batch, then per
+            track); a track's environment has the same generator for every strategy.
+
+    Returns:
+        Strategy name -> its simulated tracks, in the order of ``tracks``.
     """
+    names = list(strategies)
     per_frame = _steps_per_frame(scene, dt)
     tracks = np.asarray(tracks, np.int64)
     limit = _time_limit(scene.duration[tracks], time_limit_factor, time_limit_slack, dt)
     order = np.argsort(limit, kind="stable")
     k_max = int(limit.max()) if limit.size else 0
-    out = SimulatedTracks(
-        tracks,
-        dt,
-        np.full((tracks.size, k_max + 1, 2), np.nan),
-        limit.copy(),
-        np.full(tracks.size, -1, np.int64),
-        np.full((tracks.size, k_max + 1), np.nan),
-    )
+    count = len(names)
+    out = _empty_result(np.tile(tracks, count), dt, np.tile(limit, count), k_max)
     registry = _registry()
     seeds = np.random.SeedSequence(seed).spawn(max(1, -(-tracks.size // batch_size)))
     speed = scene.preferred_speed if preferred_speed is None else np.full(scene.ids.size, preferred_speed)
@@ -240,11 +276,11 @@ def simulate_focal(
     for b, start in enumerate(range(0, tracks.size, batch_size)):
         rows = order[start : start + batch_size]
         _run_focal_batch(
-            scene, behavior, params, tracks[rows], limit[rows], rows, out, registry, seeds[b],
+            scene, strategies, tracks[rows], limit[rows], rows, out, registry, seeds[b],
             dt=dt, per_frame=per_frame, radius=radius, speed=speed, peak=peak, goal_tolerance=goal_tolerance,
-            neighbor_range=neighbor_range,
+            neighbor_range=neighbor_range, stride=tracks.size,
         )  # fmt: skip
-    return out
+    return _split(out, names)
 
 
 def _neighbours(scene: SceneTracks, u: int, end_frame: float, reach: float) -> IntArray:
@@ -275,8 +311,7 @@ def _peak_speed(scene: SceneTracks) -> FloatArray:
 
 def _run_focal_batch(
     scene: SceneTracks,
-    behavior: str,
-    params: Mapping[str, Any],
+    strategies: Strategies,
     focal: IntArray,
     limit: IntArray,
     rows: IntArray,
@@ -291,30 +326,35 @@ def _run_focal_batch(
     peak: FloatArray,
     goal_tolerance: float,
     neighbor_range: float,
+    stride: int,
 ) -> None:
+    """One world: the batch's tracks once per strategy (strategy-major); rows of strategy s in ``out``
+    are ``s * stride + rows``."""
     frame_dt = scene.frame_dt
     velocity0 = _initial_velocity(scene, focal)
-    scenes: list[Scene] = []
+    focal_specs: list[PedestrianSpec] = []
+    recorded_specs: list[list[PedestrianSpec]] = []
     slot_tracks: list[IntArray] = []
-    for j, u in enumerate(focal):  # scene set-up, once per track (not per step)
+    for j, u in enumerate(focal):  # scene set-up, once per track (not per step, not per strategy)
         t_first = int(scene.first[u])
         others = _neighbours(scene, int(u), t_first + limit[j] / per_frame, neighbor_range)
         goal = scene.positions[scene.last[u], u]
-        specs = [
+        focal_specs.append(
             PedestrianSpec(
                 tuple(scene.positions[t_first, u]),
                 (float(goal[0]), float(goal[1])),
-                behavior,
+                PLAYBACK,  # replaced by each strategy's name below
                 radius,
                 float(max(speed[u], 0.05)),
                 (float(velocity0[j, 0]), float(velocity0[j, 1])),
                 GoalMode.STOP,
             )
-        ]
+        )
         appear = np.maximum(0, np.ceil((scene.first[others] - t_first) * per_frame - 1e-9)).astype(np.int64)
         start = _interpolate(scene.positions, t_first + appear / per_frame, others)  # on its track at that step
         leave = (scene.last[others] - t_first) * frame_dt + _TIME_EPS
         cap = peak[others] + _PLAYBACK_SPEED_MARGIN
+        specs = []
         for i in range(others.size):
             xy = (float(start[i, 0]), float(start[i, 1]))
             specs.append(
@@ -330,33 +370,53 @@ def _run_focal_batch(
                     leave_time=float(leave[i]),
                 )
             )
-        scenes.append(Scene(pedestrians=specs, name=f"{scene.name}:{scene.ids[u]}"))
+        recorded_specs.append(specs)
         slot_tracks.append(np.concatenate([[-1], others]).astype(np.int64))
+    scenes = [
+        Scene(
+            pedestrians=[replace(focal_specs[j], behavior=name), *recorded_specs[j]],
+            name=f"{scene.name}:{scene.ids[u]}",
+        )
+        for name in strategies
+        for j, u in enumerate(focal)
+    ]
+    children = seed.spawn(focal.size)
     world = World(
         scenes,
         WorldConfig(dt=dt, pedestrian_goal_tolerance=goal_tolerance),
-        rngs=[np.random.default_rng(s) for s in seed.spawn(len(scenes))],
+        rngs=[np.random.default_rng(c) for _ in strategies for c in children],  # the same stream per strategy
         registry=registry,
-        behavior_params={behavior: params},
+        behavior_params={name: params for name, params in strategies.items()},
     )
     n = world.state.pedestrians.valid.shape[1]
-    track_of = np.full((len(scenes), n), -1, np.int64)
+    track_of = np.full((focal.size, n), -1, np.int64)
     for e, ids in enumerate(slot_tracks):
         track_of[e, : ids.size] = ids
     playback = world.behaviors.get(PLAYBACK)
+    count = len(strategies)
     if isinstance(playback, _Playback):
-        playback.attach(scene, track_of, scene.first[focal].astype(np.float64))
-    _step_and_record(world, limit, rows, out)
+        playback.attach(scene, np.tile(track_of, (count, 1)), np.tile(scene.first[focal].astype(np.float64), count))
+    joint_rows = (np.arange(count)[:, None] * stride + rows[None, :]).ravel()
+    _step_and_record(world, np.tile(limit, count), joint_rows, out)
+
+
+def _focal_nearest(world: World) -> FloatArray:
+    """(E,) m: centre distance of each environment's slot-0 pedestrian to the nearest other valid one (inf if none)."""
+    p = world.state.pedestrians
+    gap = np.linalg.norm(p.position - p.position[:, :1], axis=-1)  # (E, N)
+    others = p.valid.copy()
+    others[:, 0] = False
+    nearest: FloatArray = np.min(np.where(others, gap, np.inf), axis=1, initial=np.inf)
+    nearest[~p.valid[:, 0]] = np.inf
+    return nearest
 
 
 def _step_and_record(world: World, limit: IntArray, rows: IntArray, out: SimulatedTracks) -> None:
     """Step until every environment's slot-0 pedestrian arrived or ran out of time; write into ``out``."""
     st = world.state
-    focal = np.zeros(st.pedestrians.valid.shape, bool)
-    focal[:, 0] = True
     running = np.ones(world.num_envs, bool)
     out.positions[rows, 0] = st.pedestrians.position[:, 0]
-    out.nearest[rows, 0] = _nearest_distance(world, focal)[:, 0]
+    out.nearest[rows, 0] = _focal_nearest(world)
     k = 0
     while running.any():
         events = world.step()
@@ -364,7 +424,7 @@ def _step_and_record(world: World, limit: IntArray, rows: IntArray, out: Simulat
         arrived = events.pedestrian_arrived[:, 0] & running
         live = rows[running]
         out.positions[live, k] = st.pedestrians.position[running, 0]
-        out.nearest[live, k] = _nearest_distance(world, focal)[running, 0]
+        out.nearest[live, k] = _focal_nearest(world)[running]
         out.arrived_step[rows[arrived]] = k
         out.steps[rows[arrived]] = k
         running &= ~arrived & (k < limit)
@@ -372,8 +432,7 @@ def _step_and_record(world: World, limit: IntArray, rows: IntArray, out: Simulat
 
 def simulate_all(
     scene: SceneTracks,
-    behavior: str,
-    params: Mapping[str, Any],
+    strategies: Strategies,
     tracks: IntArray,
     *,
     dt: float,
@@ -383,16 +442,23 @@ def simulate_all(
     time_limit_slack: float,
     goal_tolerance: float,
     seed: int,
-) -> SimulatedTracks:
+) -> dict[str, SimulatedTracks]:
     """Simulate every pedestrian of the scene at once from its recorded start (module docstring, mode ``"all"``).
 
-    One environment; a pedestrian enters at its recorded first sample and leaves the scene when it
-    reaches its goal or its time limit. Only ``tracks`` are reported, every track is simulated.
+    One environment per strategy (all in one world, with the same generator,
+    ``SeedSequence(seed).spawn(1)[0]``); a pedestrian enters at its recorded first sample and
+    leaves the scene when it reaches its goal or its time limit. Only ``tracks`` are reported,
+    every track is simulated.
+
+    Returns:
+        Strategy name -> its simulated tracks, in the order of ``tracks``.
     """
     per_frame = _steps_per_frame(scene, dt)
-    everyone = np.arange(scene.ids.size)
+    names = list(strategies)
+    count, u_count = len(names), scene.ids.size
+    everyone = np.arange(u_count)
     limit_all = _time_limit(scene.duration, time_limit_factor, time_limit_slack, dt)
-    speed = scene.preferred_speed if preferred_speed is None else np.full(scene.ids.size, preferred_speed)
+    speed = scene.preferred_speed if preferred_speed is None else np.full(u_count, preferred_speed)
     velocity0 = _initial_velocity(scene, everyone)
     t0 = int(scene.first.min())
     specs = []
@@ -403,7 +469,7 @@ def simulate_all(
             PedestrianSpec(
                 tuple(scene.positions[scene.first[u], u]),
                 (float(goal[0]), float(goal[1])),
-                behavior,
+                PLAYBACK,  # replaced by each strategy's name below
                 radius,
                 float(max(speed[u], 0.05)),
                 (float(velocity0[u, 0]), float(velocity0[u, 1])),
@@ -413,42 +479,42 @@ def simulate_all(
             )
         )
     _separate_starts(specs)
+    child = np.random.SeedSequence(seed).spawn(1)[0]  # as World(seed=seed) seeds a world of one environment
     world = World(
-        [Scene(pedestrians=specs, name=scene.name)],
+        [Scene(pedestrians=[replace(spec, behavior=name) for spec in specs], name=scene.name) for name in names],
         WorldConfig(dt=dt, pedestrian_goal_tolerance=goal_tolerance),
-        seed=seed,
+        rngs=[np.random.default_rng(child) for _ in names],
         registry=_registry(),
-        behavior_params={behavior: params},
+        behavior_params={name: params for name, params in strategies.items()},
     )
     appear_step = ((scene.first - t0) * per_frame).astype(np.int64)
     total = int(np.max(appear_step + limit_all))
     k_max = int(limit_all.max())
-    positions = np.full((scene.ids.size, k_max + 1, 2), np.nan)
-    nearest = np.full((scene.ids.size, k_max + 1), np.nan)
-    arrived_step = np.full(scene.ids.size, -1, np.int64)
-    steps = limit_all.copy()
+    positions = np.full((count, u_count, k_max + 1, 2), np.nan)
+    nearest = np.full((count, u_count, k_max + 1), np.nan)
+    arrived_step = np.full((count, u_count), -1, np.int64)
+    steps = np.tile(limit_all, (count, 1))
     st = world.state
     p = st.pedestrians
-    everyone_mask = np.ones((1, scene.ids.size), bool)
+    everyone_mask = np.ones((count, u_count), bool)
+    arrived = np.zeros((count, u_count), bool)
     for k in range(total + 1):
         local = k - appear_step  # (U,) each pedestrian's own step
         if k:
             events = world.step()
-            arrived = events.pedestrian_arrived[0] & (local >= 1) & (local <= steps) & (arrived_step < 0)
-            arrived_step[arrived] = local[arrived]
-            steps[arrived] = local[arrived]
-        live = np.flatnonzero((local >= 0) & (local <= steps))
-        positions[live, local[live]] = p.position[0, live]
-        nearest[live, local[live]] = _nearest_distance(world, everyone_mask)[0, live]
-        if k:
-            gone = arrived
-            p.leave_time[0, gone] = st.time[0]  # leaves at its goal: nobody waits behind it
-            p.valid[0, gone] = False
-    return SimulatedTracks(
-        np.asarray(tracks, np.int64),
-        dt,
-        positions[tracks],
-        steps[tracks],
-        arrived_step[tracks],
-        nearest[tracks],
-    )
+            arrived = events.pedestrian_arrived & (local >= 1) & (local <= steps) & (arrived_step < 0)
+            arrived_step[arrived] = np.broadcast_to(local, arrived.shape)[arrived]
+            steps[arrived] = arrived_step[arrived]
+        s_idx, live = np.nonzero((local >= 0) & (local <= steps))
+        positions[s_idx, live, local[live]] = p.position[s_idx, live]
+        nearest[s_idx, live, local[live]] = _nearest_distance(world, everyone_mask)[s_idx, live]
+        if k:  # leaves at its goal: nobody waits behind it
+            p.leave_time[arrived] = np.broadcast_to(st.time[:, None], arrived.shape)[arrived]
+            p.valid[arrived] = False
+    picked = np.asarray(tracks, np.int64)
+    return {
+        name: SimulatedTracks(
+            picked, dt, positions[s, picked], steps[s, picked], arrived_step[s, picked], nearest[s, picked]
+        )
+        for s, name in enumerate(names)
+    }

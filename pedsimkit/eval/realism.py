@@ -38,7 +38,6 @@ from typing import Any, Literal
 import numpy as np
 from numpy.typing import NDArray
 from pydantic import BaseModel, ConfigDict, Field
-from scipy.stats import wasserstein_distance
 
 from pedsimkit._atomic import atomic_write
 from pedsimkit.errors import ConfigError
@@ -58,6 +57,7 @@ __all__ = [
     "realism",
     "record_rrd",
     "score_behavior",
+    "score_behaviors",
     "terminal_table",
     "to_json_text",
 ]
@@ -138,7 +138,7 @@ class BehaviorScore:
         params: parameters given on top of its defaults / preset.
         scene: the scene's short name.
         metrics: metric key -> value.
-        seconds: wall time of its simulations, s.
+        seconds: wall time of its simulations, s (its share of joint runs with other strategies).
         tracks: (J,) int64 indices of the scored tracks in the scene (not for pooled scores).
         simulated: the simulated paths (not for pooled scores).
     """
@@ -274,10 +274,39 @@ def _path_length(path: FloatArray) -> FloatArray:
     return length
 
 
+@dataclass(frozen=True)
+class RecordedTracks:
+    """What the metrics need of the recording of a set of tracks, computed once per scene (not per strategy).
+
+    Attributes:
+        tracks: (J,) int64 track indices in the scene.
+        path: (J, A, 2) m, recorded positions at the annotation offsets, NaN after a track's end.
+        count: (J,) int64 annotations per track.
+        speed: (J, A - 1) m/s over each annotation interval.
+        nearest: (J,) m, each track's minimum centre distance to anyone else.
+    """
+
+    tracks: IntArray
+    path: FloatArray
+    count: IntArray
+    speed: FloatArray
+    nearest: FloatArray
+
+    @classmethod
+    def of(cls, scene: SceneTracks, tracks: IntArray) -> RecordedTracks:
+        """The recording of ``tracks`` (J,) of ``scene``."""
+        path, count = _recorded_paths(scene, tracks)
+        return cls(tracks, path, count, _speeds(path, scene.frame_dt), _recorded_nearest(scene, tracks))
+
+
 def per_track_metrics(
-    scene: SceneTracks, sim: SimulatedTracks, config: RealismConfig
+    scene: SceneTracks, sim: SimulatedTracks, config: RealismConfig, recorded: RecordedTracks | None = None
 ) -> tuple[dict[str, FloatArray], dict[str, FloatArray]]:
     """Per-track values of every metric (NaN where a track does not count).
+
+    Args:
+        recorded: the recording of ``sim.track`` (:meth:`RecordedTracks.of`), shared by the
+            strategies of one scene; computed here when None.
 
     Returns:
         (per-track metrics, samples): ``samples`` holds the pooled distributions: ``speed_sim`` /
@@ -285,7 +314,9 @@ def per_track_metrics(
     """
     tracks = sim.track
     per_frame = round(scene.frame_dt / sim.dt)
-    rec, count = _recorded_paths(scene, tracks)  # (J, A, 2)
+    if recorded is None or not np.array_equal(recorded.tracks, tracks):
+        recorded = RecordedTracks.of(scene, tracks)
+    rec, count = recorded.path, recorded.count  # (J, A, 2), (J,)
     a_max = rec.shape[1]
     k = np.minimum(np.arange(a_max) * per_frame, sim.positions.shape[1] - 1)
     sim_at = sim.positions[:, k]  # (J, A, 2) on the annotation times
@@ -313,26 +344,54 @@ def per_track_metrics(
     walking_until = np.where(arrived, sim.arrived_step, sim.steps)
     sim_speed = _speeds(sim_at, scene.frame_dt)
     sim_speed[(index[:, 1:] * per_frame) > walking_until[:, None]] = np.nan
-    rec_speed = _speeds(rec, scene.frame_dt)
+    rec_speed = recorded.speed
     min_sim = np.nanmin(np.where(np.isnan(sim.nearest), np.inf, sim.nearest), axis=1)
-    min_rec = _recorded_nearest(scene, tracks)
+    min_rec = recorded.nearest
     out["overlap"] = (min_sim < 2.0 * config.radius).astype(np.float64)
     out["path_ratio"] = _path_length(sim.positions) / np.maximum(_path_length(rec), 1e-9)
     samples = {"speed_sim": sim_speed, "speed_rec": rec_speed, "min_dist_sim": min_sim, "min_dist_rec": min_rec}
     return out, samples
 
 
-def _w1(sim: FloatArray, rec: FloatArray, weights: FloatArray | None = None) -> float:
-    """Wasserstein-1 distance between the finite values of two (J, ...) sample arrays, tracks weighted."""
-    sim2 = sim.reshape(sim.shape[0], -1)
-    rec2 = rec.reshape(rec.shape[0], -1)
-    w = np.ones(sim2.shape[0]) if weights is None else weights
-    ws = np.broadcast_to(w[:, None], sim2.shape)
-    wr = np.broadcast_to(w[:, None], rec2.shape)
-    fs, fr = np.isfinite(sim2) & (ws > 0), np.isfinite(rec2) & (wr > 0)
-    if not fs.any() or not fr.any():
-        return math.nan
-    return float(wasserstein_distance(sim2[fs], rec2[fr], ws[fs], wr[fr]))
+_W1_CHUNK = 8  # resamples per vectorised block: (chunk, samples) temporaries of a few MB
+
+
+def _w1(sim: FloatArray, rec: FloatArray, weights: FloatArray | None = None) -> FloatArray:
+    """Wasserstein-1 distances between the finite values of two (J, ...) sample arrays, tracks weighted.
+
+    Args:
+        weights: (B, J) track weights, one row per distance (bootstrap counts); None: one row of ones.
+
+    Returns:
+        (B,) float64: the area between the two weighted empirical CDFs (as
+        ``scipy.stats.wasserstein_distance``), NaN where a side has no weight. Both samples are
+        sorted once; every row is a cumulative sum over that one order.
+    """
+    j = sim.shape[0]
+    sim2, rec2 = sim.reshape(j, -1), rec.reshape(j, -1)
+    w_all = np.ones((1, j)) if weights is None else np.asarray(weights, np.float64).reshape(-1, j)
+    t_sim, c_sim = np.nonzero(np.isfinite(sim2))
+    t_rec, c_rec = np.nonzero(np.isfinite(rec2))
+    values = np.concatenate([sim2[t_sim, c_sim], rec2[t_rec, c_rec]])
+    track = np.concatenate([t_sim, t_rec])
+    from_sim = np.arange(values.size) < t_sim.size
+    order = np.argsort(values, kind="stable")
+    track, from_sim = track[order], from_sim[order]
+    gaps = np.diff(values[order])  # (M - 1,)
+    out = np.full(w_all.shape[0], np.nan)
+    if t_sim.size == 0 or t_rec.size == 0:
+        return out
+    for lo in range(0, w_all.shape[0], _W1_CHUNK):
+        w = w_all[lo : lo + _W1_CHUNK][:, track]  # (b, M) each sample weighted by its track
+        w_sim = np.where(from_sim, w, 0.0)
+        w_rec = w - w_sim
+        total_sim, total_rec = w_sim.sum(axis=1), w_rec.sum(axis=1)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            cdf_gap = np.cumsum(w_sim / total_sim[:, None] - w_rec / total_rec[:, None], axis=1)[:, :-1]
+            dist = np.abs(cdf_gap) @ gaps
+        dist[(total_sim <= 0) | (total_rec <= 0)] = np.nan
+        out[lo : lo + _W1_CHUNK] = dist
+    return out
 
 
 def _summarise(
@@ -357,9 +416,9 @@ def _summarise(
         if key in ("speed_w1", "min_dist_w1"):
             name = "speed" if key == "speed_w1" else "min_dist"
             sim, rec = samples[f"{name}_sim"], samples[f"{name}_rec"]
-            value = _w1(sim, rec)
+            value = float(_w1(sim, rec)[0]) if n else math.nan
             used = int(np.sum(np.isfinite(sim.reshape(n, -1)).any(axis=1))) if n else 0
-            draws = np.array([_w1(sim, rec, c) for c in counts[:200]]) if counts is not None else np.zeros(0)
+            draws = _w1(sim, rec, counts[:200]) if counts is not None and len(counts) else np.zeros(0)
             lo, hi = interval(draws)
             out[key] = MetricValue(value, lo, hi, used)
             continue
@@ -402,7 +461,9 @@ def _recorded_summary(min_rec: FloatArray, config: RealismConfig) -> dict[str, M
 # --- runs -------------------------------------------------------------------------------------
 
 
-def _simulate(scene: SceneTracks, behavior: str, params: Mapping[str, Any], config: RealismConfig) -> SimulatedTracks:
+def _simulate(
+    scene: SceneTracks, strategies: Mapping[str, Mapping[str, Any]], config: RealismConfig
+) -> dict[str, SimulatedTracks]:
     tracks = scored_tracks(scene, config)
     common: dict[str, Any] = {
         "dt": config.dt,
@@ -414,27 +475,48 @@ def _simulate(scene: SceneTracks, behavior: str, params: Mapping[str, Any], conf
         "seed": config.seed,
     }
     if config.mode == "all":
-        return simulate_all(scene, behavior, params, tracks, **common)
+        return simulate_all(scene, strategies, tracks, **common)
     return simulate_focal(
-        scene, behavior, params, tracks, neighbor_range=config.neighbor_range, batch_size=config.batch_size, **common
+        scene, strategies, tracks, neighbor_range=config.neighbor_range, batch_size=config.batch_size, **common
     )
+
+
+def score_behaviors(
+    scene: SceneTracks, strategies: Mapping[str, Mapping[str, Any] | None], config: RealismConfig
+) -> dict[str, tuple[BehaviorScore, dict[str, FloatArray]]]:
+    """Simulate several strategies together on one scene and score each (name -> score, pooled samples).
+
+    The strategies share the worlds (:mod:`pedsimkit.eval._realism_sim`) and the recording's side
+    of the metrics; each result equals the strategy's run alone. A score's ``seconds`` is its
+    share of the joint run (its wall time over the number of strategies).
+    """
+    t0 = time.perf_counter()
+    given = {name: dict(params or {}) for name, params in strategies.items()}
+    tracks = scored_tracks(scene, config)
+    if tracks.size == 0:
+        raise ConfigError(
+            f"{scene.name}: no track moves at least {config.min_displacement} m in at least {config.min_duration} s"
+        )
+    simulated = _simulate(scene, given, config)
+    recorded = RecordedTracks.of(scene, tracks)
+    out: dict[str, tuple[BehaviorScore, dict[str, FloatArray]]] = {}
+    for name, sim in simulated.items():
+        values, samples = per_track_metrics(scene, sim, config, recorded)
+        metrics = _summarise(values, samples, config)
+        score = BehaviorScore(name, given[name], scene.name, metrics, 0.0)
+        score.tracks, score.simulated, score.per_track = sim.track, sim, values
+        out[name] = (score, {**values, **samples})
+    share = (time.perf_counter() - t0) / max(len(out), 1)
+    for score, _ in out.values():
+        score.seconds = share
+    return out
 
 
 def score_behavior(
     scene: SceneTracks, behavior: str, config: RealismConfig, params: Mapping[str, Any] | None = None
 ) -> tuple[BehaviorScore, dict[str, FloatArray]]:
     """Simulate and score one strategy on one scene; returns the score and its pooled samples."""
-    t0 = time.perf_counter()
-    sim = _simulate(scene, behavior, dict(params or {}), config)
-    if sim.track.size == 0:
-        raise ConfigError(
-            f"{scene.name}: no track moves at least {config.min_displacement} m in at least {config.min_duration} s"
-        )
-    values, samples = per_track_metrics(scene, sim, config)
-    metrics = _summarise(values, samples, config)
-    score = BehaviorScore(behavior, dict(params or {}), scene.name, metrics, time.perf_counter() - t0)
-    score.tracks, score.simulated, score.per_track = sim.track, sim, values
-    return score, {**values, **samples}
+    return score_behaviors(scene, {behavior: params}, config)[behavior]
 
 
 def _pool(parts: Sequence[dict[str, FloatArray]]) -> dict[str, FloatArray]:
@@ -465,7 +547,8 @@ def realism(
         behaviors: strategy names (registered plug-ins, presets such as ``sfm@eth-ucy``).
         params: per strategy name, parameters on top of its defaults.
         references: add the :data:`REFERENCES` strategies that are not in ``behaviors``.
-        progress: called as ``progress(scene, behavior, seconds)`` after each simulation.
+        progress: called as ``progress(scene, behavior, seconds)`` for each strategy once a scene's
+            joint simulation is scored (``seconds``: its share of that run).
     """
     config = config or RealismConfig()
     params = params or {}
@@ -476,8 +559,9 @@ def realism(
     recorded: dict[str, dict[str, MetricValue]] = {}
     recorded_parts: list[FloatArray] = []
     for scene in scenes.values():
+        joint = score_behaviors(scene, {name: params.get(name) for name in names}, config)
         for name in names:
-            score, samples = score_behavior(scene, name, config, params.get(name))
+            score, samples = joint[name]
             scores.append(score)
             pooled[name].append(samples)
             if progress is not None:

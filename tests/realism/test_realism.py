@@ -8,10 +8,21 @@ import math
 import numpy as np
 import pytest
 from realism_synthetic import ANNOTATION_DT, HEAD_ON, SEPARATED, Walker, write_obsmat
+from scipy.stats import wasserstein_distance
 
+from pedsimkit.core.plugins import get_registry
 from pedsimkit.errors import ConfigError
 from pedsimkit.eval._realism_tracks import load_scene
-from pedsimkit.eval.realism import METRICS, RealismConfig, load_scenes, realism, score_behavior, scored_tracks
+from pedsimkit.eval.realism import (
+    METRICS,
+    RealismConfig,
+    _w1,
+    load_scenes,
+    realism,
+    score_behavior,
+    score_behaviors,
+    scored_tracks,
+)
 
 FAST = RealismConfig(bootstrap=50)
 
@@ -85,6 +96,42 @@ def test_a_batch_equals_its_tracks_one_at_a_time(tmp_path):
     np.testing.assert_array_equal(together.simulated.positions, again.simulated.positions)
 
 
+def test_strategies_run_together_equal_their_runs_alone(tmp_path):
+    walkers = [*HEAD_ON, Walker(5, 2, (1.0, -3.0), (0.3, 0.9), 15), Walker(6, 1, (6.0, 3.0), (-0.8, -0.8), 12)]
+    scene = load_scene("mixed", write_obsmat(tmp_path / "obsmat.txt", walkers))
+    names = ["sfm", "orca", "constant-velocity", "static"]
+    if "distracted" in get_registry().names("behavior"):
+        names.append("distracted")  # draws from its environment's generator: the same stream jointly
+    for mode in ("focal", "all"):
+        config = FAST.model_copy(update={"mode": mode})
+        joint = score_behaviors(scene, dict.fromkeys(names), config)
+        for name in names:
+            alone, _ = score_behavior(scene, name, config)
+            together = joint[name][0]
+            assert together.simulated is not None and alone.simulated is not None
+            np.testing.assert_array_equal(together.simulated.positions, alone.simulated.positions, err_msg=name)
+            np.testing.assert_array_equal(together.simulated.nearest, alone.simulated.nearest, err_msg=name)
+            assert together.metrics == alone.metrics, name
+    # The walkers do interact: the strategies differ, so equality above is not trivial.
+    assert joint["sfm"][0].metrics["ade"] != joint["constant-velocity"][0].metrics["ade"]
+
+
+def test_bootstrap_w1_equals_scipy_per_resample():
+    rng = np.random.default_rng(3)
+    sim = rng.normal(1.0, 0.3, (12, 7))
+    rec = rng.normal(1.2, 0.2, (12, 7))
+    sim[rng.random(sim.shape) < 0.2] = np.nan  # tracks of different lengths
+    rec[:, 5:] = np.nan
+    weights = rng.multinomial(12, np.full(12, 1 / 12), size=30).astype(float)
+    got = _w1(sim, rec, weights)
+    for row, w in zip(got, weights, strict=True):
+        ws, wr = np.broadcast_to(w[:, None], sim.shape), np.broadcast_to(w[:, None], rec.shape)
+        fs, fr = np.isfinite(sim) & (ws > 0), np.isfinite(rec) & (wr > 0)
+        assert row == pytest.approx(wasserstein_distance(sim[fs], rec[fr], ws[fs], wr[fr]), rel=1e-12, abs=1e-12)
+    assert _w1(sim, rec)[0] == pytest.approx(wasserstein_distance(sim[np.isfinite(sim)], rec[np.isfinite(rec)]))
+    assert np.isnan(_w1(sim, np.full_like(rec, np.nan))).all()
+
+
 def test_everyone_simulated_mode(separated):
     config = FAST.model_copy(update={"mode": "all"})
     score, _ = score_behavior(separated, "constant-velocity", config)
@@ -147,8 +194,6 @@ def test_cli_errors_are_one_line(cli, separated):
 
 
 def test_a_third_party_plugin_is_scored(separated):
-    from pedsimkit.core.plugins import get_registry
-
     if "distracted" not in get_registry().names("behavior"):
         pytest.skip("the example plug-in pedsimkit-distracted is not installed")
     score, _ = score_behavior(separated, "distracted", FAST)
@@ -164,6 +209,38 @@ def test_eth_ucy_scene_when_present(shared_data):
     assert sfm.metrics["ade"].count == 8
     assert sfm.metrics["ade_4.8"].value < static.metrics["ade_4.8"].value
     assert sfm.metrics["arrival"].value > 0.5
+
+
+def test_everyone_simulated_on_a_real_scene(shared_data):
+    """``--mode all`` on zara01's first 30 s: the crowd's own interactions are scored."""
+    scene = load_scenes(["zara01"], shared_data / "opentraj")["zara01"]
+    t0 = int(scene.first.min())
+    early = scene.subset(scene.first < t0 + round(30.0 / scene.frame_dt))  # those who enter in the first 30 s
+    config = RealismConfig(mode="all", bootstrap=50)
+    names = ["sfm", "orca", "constant-velocity", "static"]
+    everyone = score_behaviors(early, dict.fromkeys(names), config)
+    focal = score_behaviors(
+        early, dict.fromkeys(["sfm", "constant-velocity"]), config.model_copy(update={"mode": "focal"})
+    )
+    tracks = scored_tracks(early, config)
+    assert tracks.size >= 10
+    # Ignoring everyone, constant-velocity walks the same path whoever the others are (those entering
+    # at t0 may start one step late: separated from a recorded partner they overlap).
+    later = early.first[tracks] > t0
+    np.testing.assert_allclose(
+        everyone["constant-velocity"][0].per_track["ade"][later], focal["constant-velocity"][0].per_track["ade"][later],
+        atol=1e-9,
+    )  # fmt: skip
+    # Standing still, every pedestrian's final error is its recorded displacement.
+    np.testing.assert_allclose(everyone["static"][0].per_track["fde"], early.displacement[tracks], atol=1e-9)
+    # With simulated neighbours SFM walks other paths than among the recordings ...
+    assert not np.allclose(everyone["sfm"][0].per_track["ade"], focal["sfm"][0].per_track["ade"])
+    for name in ("sfm", "orca"):
+        m = everyone[name][0].metrics
+        assert m["arrival"].value >= 0.9, name
+        # ... and the avoiding strategies overlap each other less often than walkers who ignore everyone.
+        assert m["overlap"].value < everyone["constant-velocity"][0].metrics["overlap"].value, name
+        assert m["ade"].value < everyone["static"][0].metrics["ade"].value, name
 
 
 def test_an_imported_dataset_is_scored_like_a_text_file(tmp_path):
