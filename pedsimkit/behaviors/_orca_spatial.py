@@ -177,13 +177,17 @@ def agent_neighbors(self_k, px, py, range_sq, k_max, pos, grid, robot_grid, out_
     count = 0
     if k_max <= 0:
         return 0
+    # The pedestrians: the hot path, written out in one loop (no helper calls per cell or candidate).
     x0, y0, cell = grid.origin[0], grid.origin[1], grid.cell
     nx, ny = grid.dims[0], grid.dims[1]
+    cell_start, cell_items, use = grid.cell_start, grid.cell_items, grid.use
     cx = min(max(int((px - x0) / cell), 0), nx - 1)
     cy = min(max(int((py - y0) / cell), 0), ny - 1)
     for ring in range(max(nx, ny)):
-        if ring >= 1 and _beyond(((ring - 1) * cell) ** 2, count, k_max, range_sq):
-            break
+        if ring >= 1:
+            gap = ((ring - 1) * cell) ** 2
+            if gap > range_sq or (gap == range_sq and count < k_max):  # _beyond
+                break
         for gy in range(cy - ring, cy + ring + 1):
             if gy < 0 or gy >= ny:
                 continue
@@ -192,11 +196,33 @@ def agent_neighbors(self_k, px, py, range_sq, k_max, pos, grid, robot_grid, out_
             for gx in range(cx - ring, cx + ring + 1, max(step, 1)):
                 if gx < 0 or gx >= nx:
                     continue
-                if _beyond(_box_gap_sq(grid, gx, gy, px, py), count, k_max, range_sq):
+                bx0, by0 = x0 + gx * cell, y0 + gy * cell
+                ddx = max(0.0, bx0 - px, px - bx0 - cell)
+                ddy = max(0.0, by0 - py, py - by0 - cell)
+                box = ddx * ddx + ddy * ddy
+                if box > range_sq or (box == range_sq and count < k_max):  # _beyond
                     continue
-                count, range_sq = _visit_cell(
-                    gy * nx + gx, 0, self_k, px, py, k_max, pos, grid, count, range_sq, out_idx, out_dist
-                )
+                c = gy * nx + gx
+                for slot in range(cell_start[c], cell_start[c + 1]):
+                    j = cell_items[slot]
+                    if j == self_k or not use[j]:
+                        continue
+                    d = (pos[j, 0] - px) ** 2 + (pos[j, 1] - py) ** 2
+                    if count < k_max:  # _admits, then _insert_neighbor
+                        if d >= range_sq:
+                            continue
+                        count += 1
+                    elif d > range_sq or (d == range_sq and j > out_idx[k_max - 1]):
+                        continue
+                    k = count - 1
+                    while k > 0 and (d < out_dist[k - 1] or (d == out_dist[k - 1] and j < out_idx[k - 1])):
+                        out_dist[k] = out_dist[k - 1]
+                        out_idx[k] = out_idx[k - 1]
+                        k -= 1
+                    out_dist[k] = d
+                    out_idx[k] = j
+                    if count == k_max:
+                        range_sq = out_dist[k_max - 1]
     # Robots: few, so only the cells of their grid that the range's box covers.
     rx0, ry0, rcell = robot_grid.origin[0], robot_grid.origin[1], robot_grid.cell
     rnx, rny = robot_grid.dims[0], robot_grid.dims[1]
