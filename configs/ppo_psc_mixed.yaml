@@ -2,6 +2,8 @@
 # the paper's training mixture {random, circular} x {ORCA, SFM}.
 # Same training procedure, budget and seed as configs/ppo_psd_mixed.yaml (unicycle-ORCA cloning,
 # 2 DAgger rounds, 600 PPO updates at the paper's learning rates); only the line(s) named differ.
+# Measured full run (the policy shipped as pedsimkit/data/ppo_psc_mixed.pt): 78 min of pretraining + 152 min of PPO = 3.8 h
+# wall on this project's 2-core VM while a second training shared it (one core each, other work beside).
 name: ppo_psc_mixed
 seed: 0
 device: cpu
