@@ -2,14 +2,18 @@
 
 One call of :func:`sfm_step` computes, for every controlled pedestrian of every environment and
 from the pre-step state, libpedsim's four forces (desired, Moussaïd social force summed over the
-neighbours, nearest obstacle, look-ahead) and the new velocity. Everything runs in one compiled
-call because at the sizes of training (E = 64, N = 10) the Python overhead of a few numpy calls
-would cost more than the forces.
+neighbours, nearest obstacle, look-ahead) and the new velocity. Everything runs in compiled code
+because at the sizes of training (E = 64, N = 10) the Python overhead of a few numpy calls would
+cost more than the forces.
 
-Loops run over environments, then pedestrians, then neighbours in slot order, so the floating-
-point sums of one environment do not depend on the other environments of the batch (padding
-slots are skipped, never added as zeros): a batch equals its environments run one at a time, bit
-for bit. fastmath is off for the same reason.
+Each pedestrian (a "walker") is decided on its own from the pre-step state and writes only its own
+rows, so walkers can run on numba's thread pool in blocks. A walker finds its neighbours in the
+step's grid (``WorldState.neighbor_index()``): the social pass visits the cells within the social
+cut-off (8 m), the look-ahead vote only the cells that meet its narrow sector (0.3 rad either side
+of the desired direction, 20 m long) instead of the whole 20 m disc. A walker sums its social
+terms in neighbour slot order (pedestrians, then robots), so the sums are those of the all-pairs
+loop and do not depend on the other environments of the batch, the grid or the thread count, bit
+for bit (padding slots are skipped, never added as zeros). fastmath is off for the same reason.
 """
 
 from __future__ import annotations
@@ -23,7 +27,7 @@ from numpy.typing import NDArray
 
 from pedsimkit.core.neighbors import cell_span
 
-__all__ = ["Settings", "sfm_step"]
+__all__ = ["Settings", "look_ahead_votes", "sfm_step"]
 
 FloatArray = NDArray[np.float64]
 
@@ -35,6 +39,11 @@ COS_OPPOSITE = math.cos(2.5)
 """libpedsim's look-ahead: a neighbour walks "opposite" when its heading differs by more than 2.5 rad."""
 COS_AHEAD = math.cos(0.3)
 """... and it is "ahead" when it sits within 0.3 rad of the desired direction."""
+TAN_AHEAD = math.tan(0.3)
+"""Half-width over length of the triangle that holds the look-ahead sector."""
+SECTOR_PAD = 1e-6
+"""m: the sector's cells are found for a triangle this much wider, so that rounding (about 1e-14 m
+here) never drops a voter."""
 
 
 class Settings(NamedTuple):
@@ -220,16 +229,213 @@ def _nearest_obstacle(
 
 
 @numba.njit(cache=True)
-def interaction_forces(
+def _edge_span(
+    x1: float, y1: float, x2: float, y2: float, lo: float, hi: float, xmin: float, xmax: float
+) -> tuple[float, float]:
+    """Widen (xmin, xmax) by where edge (x1, y1)-(x2, y2) crosses the lines y = lo and y = hi."""
+    for line in (lo, hi):
+        if math.isfinite(line) and (y1 - line) * (y2 - line) < 0.0:
+            x = x1 + (line - y1) * (x2 - x1) / (y2 - y1)
+            xmin, xmax = min(xmin, x), max(xmax, x)
+    return xmin, xmax
+
+
+@numba.njit(cache=True)
+def _triangle_strip_span(
+    ax: float, ay: float, bx: float, by: float, cx: float, cy: float, lo: float, hi: float
+) -> tuple[float, float]:
+    """x range of triangle abc within the strip lo <= y <= hi (either bound may be infinite).
+
+    The triangle is convex, so its part in the strip spans from the leftmost to the rightmost of
+    its corners inside the strip and its edges' crossings of the strip's lines; min > max: empty.
+    """
+    xmin, xmax = math.inf, -math.inf
+    if lo <= ay <= hi:
+        xmin, xmax = min(xmin, ax), max(xmax, ax)
+    if lo <= by <= hi:
+        xmin, xmax = min(xmin, bx), max(xmax, bx)
+    if lo <= cy <= hi:
+        xmin, xmax = min(xmin, cx), max(xmax, cx)
+    xmin, xmax = _edge_span(ax, ay, bx, by, lo, hi, xmin, xmax)
+    xmin, xmax = _edge_span(bx, by, cx, cy, lo, hi, xmin, xmax)
+    return _edge_span(cx, cy, ax, ay, lo, hi, xmin, xmax)
+
+
+@numba.njit(cache=True)
+def _pedestrian_votes(
+    e: int,
+    i: int,
+    ex: float,
+    ey: float,
+    position: NDArray[np.float64],
+    velocity: NDArray[np.float64],
+    speed: NDArray[np.float64],
+    valid: NDArray[np.bool_],
+    look_range: float,
+    grid_origin: NDArray[np.float64],
+    grid_cell: NDArray[np.float64],
+    grid_dims: NDArray[np.int64],
+    grid_start: NDArray[np.int64],
+    grid_items: NDArray[np.int64],
+    sector: bool,
+) -> int:
+    """Sum of the look-ahead votes of the valid pedestrians j != i on pedestrian i (direction e).
+
+    ``sector``: visit only the grid cells that meet the triangle p, p + range (e ± tan(0.3) n)
+    (n the normal of e), which holds every point within 0.3 rad of e and closer than the range
+    (its projection on e is below the range, its side offset below tan(0.3) times that); else every
+    cell of the disc of that radius. The vote is an integer sum, so both give the same count.
+    """
+    if look_range <= 0.0 or (ex == 0.0 and ey == 0.0):
+        return 0
+    px, py = position[e, i, 0], position[e, i, 1]
+    look_sq = look_range * look_range
+    x0, y0, size = grid_origin[e, 0], grid_origin[e, 1], grid_cell[e]
+    nx, ny = grid_dims[e, 0], grid_dims[e, 1]
+    if sector:
+        half = look_range * TAN_AHEAD
+        bx, by = px + look_range * ex - half * ey, py + look_range * ey + half * ex
+        cx, cy = px + look_range * ex + half * ey, py + look_range * ey - half * ex
+        gy0 = min(max(math.floor((min(py, by, cy) - SECTOR_PAD - y0) / size), 0), ny - 1)
+        gy1 = min(max(math.floor((max(py, by, cy) + SECTOR_PAD - y0) / size), 0), ny - 1)
+    else:
+        gx0, gx1, gy0, gy1 = cell_span(px, py, look_range, x0, y0, size, nx, ny)
+    votes = 0
+    for gy in range(gy0, gy1 + 1):
+        if sector:
+            # The row's strip, padded against rounding; border rows also hold what lies beyond.
+            lo = -math.inf if gy == 0 else y0 + gy * size - SECTOR_PAD
+            hi = math.inf if gy == ny - 1 else y0 + (gy + 1) * size + SECTOR_PAD
+            xlo, xhi = _triangle_strip_span(px, py, bx, by, cx, cy, lo, hi)
+            if xlo > xhi:
+                continue
+            gx0 = min(max(math.floor((xlo - SECTOR_PAD - x0) / size), 0), nx - 1)
+            gx1 = min(max(math.floor((xhi + SECTOR_PAD - x0) / size), 0), nx - 1)
+        for c in range(gy * nx + gx0, gy * nx + gx1 + 1):
+            for slot in range(grid_start[e, c], grid_start[e, c + 1]):
+                j = grid_items[e, slot]
+                if j == i or not valid[e, j]:
+                    continue
+                dx, dy = position[e, j, 0] - px, position[e, j, 1] - py
+                dist_sq = dx * dx + dy * dy
+                if dist_sq < look_sq:
+                    ovx, ovy = velocity[e, j, 0], velocity[e, j, 1]
+                    votes += _look_ahead_vote(dx, dy, dist_sq, ex, ey, ovx, ovy, speed[e, j])
+    return votes
+
+
+@numba.njit(cache=True)
+def _upper_neighbours(
+    e: int,
+    i: int,
+    position: NDArray[np.float64],
+    valid: NDArray[np.bool_],
+    controlled: NDArray[np.bool_],
+    cutoff: float,
+    grid_origin: NDArray[np.float64],
+    grid_cell: NDArray[np.float64],
+    grid_dims: NDArray[np.int64],
+    grid_start: NDArray[np.int64],
+    grid_items: NDArray[np.int64],
+    near: NDArray[np.int64],
+) -> int:
+    """Writes to ``near`` (unsorted) and counts the slots j > i of the valid pedestrians within the
+    social cut-off of pedestrian i, where i or j is controlled: the pairs of row i."""
+    cut_sq = cutoff * cutoff
+    ci = controlled[e, i]
+    px, py = position[e, i, 0], position[e, i, 1]
+    x0, y0, size = grid_origin[e, 0], grid_origin[e, 1], grid_cell[e]
+    nx, ny = grid_dims[e, 0], grid_dims[e, 1]
+    gx0, gx1, gy0, gy1 = cell_span(px, py, cutoff, x0, y0, size, nx, ny)
+    found = 0
+    for gy in range(gy0, gy1 + 1):
+        for c in range(gy * nx + gx0, gy * nx + gx1 + 1):
+            for slot in range(grid_start[e, c], grid_start[e, c + 1]):
+                j = grid_items[e, slot]
+                if j <= i or not valid[e, j] or not (ci or controlled[e, j]):
+                    continue
+                dx, dy = position[e, j, 0] - px, position[e, j, 1] - py
+                if dx * dx + dy * dy <= cut_sq:
+                    near[found] = j
+                    found += 1
+    return found
+
+
+@numba.njit(cache=True)
+def _row_pairs(
+    e: int,
+    i: int,
     position: NDArray[np.float64],
     velocity: NDArray[np.float64],
     valid: NDArray[np.bool_],
-    radius: NDArray[np.float64],
-    direction: NDArray[np.float64],
     controlled: NDArray[np.bool_],
+    settings: Settings,
+    grid_origin: NDArray[np.float64],
+    grid_cell: NDArray[np.float64],
+    grid_dims: NDArray[np.int64],
+    grid_start: NDArray[np.int64],
+    grid_items: NDArray[np.int64],
+    near: NDArray[np.int64],
+    pair_j: NDArray[np.int64],
+    pair_force: NDArray[np.float64],
+) -> int:
+    """Row i of the social pairs: its partners j > i ascending in ``pair_j`` and the unscaled force
+    f_ij on i in ``pair_force`` (K, 2); returns K. ``near`` (N,) is scratch."""
+    found = _upper_neighbours(
+        e, i, position, valid, controlled, settings.social_cutoff,
+        grid_origin, grid_cell, grid_dims, grid_start, grid_items, near,
+    )  # fmt: skip
+    pair_j[:found] = np.sort(near[:found])
+    lam, gamma, n, n_prime = settings.lambda_importance, settings.gamma, settings.n, settings.n_prime
+    px, py = position[e, i, 0], position[e, i, 1]
+    vx, vy = velocity[e, i, 0], velocity[e, i, 1]
+    for k in range(found):
+        j = pair_j[k]
+        dx, dy = position[e, j, 0] - px, position[e, j, 1] - py
+        dvx, dvy = vx - velocity[e, j, 0], vy - velocity[e, j, 1]
+        fx, fy = _social_pair(dx, dy, dx * dx + dy * dy, dvx, dvy, 1.0, lam, gamma, n, n_prime)
+        pair_force[k, 0], pair_force[k, 1] = fx, fy
+    return found
+
+
+@numba.njit(cache=True)
+def _add_row(
+    e: int,
+    i: int,
+    count: int,
+    pair_j: NDArray[np.int64],
+    pair_force: NDArray[np.float64],
+    controlled: NDArray[np.bool_],
+    social: NDArray[np.float64],
+) -> None:
+    """Adds row i's pairs: f_ij to i, f_ji = -f_ij to j (bit for bit: D_ji = -D_ij, the same B and
+    theta). Rows added in ascending i give every pedestrian its terms in slot order."""
+    ci = controlled[e, i]
+    for k in range(count):
+        j = pair_j[k]
+        if ci:
+            social[e, i, 0] += pair_force[k, 0]
+            social[e, i, 1] += pair_force[k, 1]
+        if controlled[e, j]:
+            social[e, j, 0] -= pair_force[k, 0]
+            social[e, j, 1] -= pair_force[k, 1]
+
+
+@numba.njit(cache=True)
+def _decide(
+    e: int,
+    i: int,
+    position: NDArray[np.float64],
+    velocity: NDArray[np.float64],
+    goal: NDArray[np.float64],
+    radius: NDArray[np.float64],
+    max_speed: NDArray[np.float64],
+    valid: NDArray[np.bool_],
+    speed: NDArray[np.float64],
     robot_position: NDArray[np.float64],
     robot_velocity: NDArray[np.float64],
-    robot_present: NDArray[np.bool_],
+    robot_speed: NDArray[np.float64],
+    robot_on: NDArray[np.bool_],
     grid_origin: NDArray[np.float64],
     grid_cell: NDArray[np.float64],
     grid_dims: NDArray[np.int64],
@@ -242,234 +448,301 @@ def interaction_forces(
     circles: NDArray[np.float64],
     circle_valid: NDArray[np.bool_],
     settings: Settings,
-) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
-    """Social, obstacle and look-ahead forces (unscaled, m/s^2) of the controlled pedestrians.
+    social: NDArray[np.float64],
+    out: NDArray[np.float64],
+) -> None:
+    """Pedestrian i's forces and new velocity, written to ``out[:, e, i]`` (new velocity, desired,
+    social, obstacle, look-ahead), given ``social`` (E, N, 2), the pedestrians' summed social
+    terms. Reads only the pre-step state, so walkers can run in any order."""
+    px, py = position[e, i, 0], position[e, i, 1]
+    vx, vy = velocity[e, i, 0], velocity[e, i, 1]
+    gx, gy = goal[e, i, 0] - px, goal[e, i, 1] - py
+    dist = math.sqrt(gx * gx + gy * gy)
+    ex, ey = (gx / dist, gy / dist) if dist > EPSILON else (0.0, 0.0)
+    # v0 = min(v_max, |g - p| / t_slow): a damped stop at the goal.
+    v0 = min(max_speed[e, i], dist / settings.slowdown_time)
+    desired_x, desired_y = v0 * ex, v0 * ey
 
-    Args:
-        position, velocity: (E, N, 2) m, m/s, world frame, pedestrians; valid: (E, N) bool.
-        radius: (E, N) m.
-        direction: (E, N, 2) unit desired direction e (zero at the goal).
-        controlled: (E, N) bool, pedestrians to compute.
-        robot_position, robot_velocity: (E, R, 2); robot_present: (E, R) bool, the robots that
-            exert a social force (after the pedestrians, as neighbours N..N+R-1).
-        grid_*: the step's neighbour index over the pedestrians at ``position``
-            (:class:`pedsimkit.core.neighbors.NeighborIndex`: origin, cell, dims, cell_start,
-            cell_items); only neighbours within max(social_cutoff, look_ahead_range) are visited.
-        seg_a, seg_b: (E, S, 2) m, wall segments (polygon edges, then room walls).
-        seg_valid: (E, S) bool.
-        seg_group: (E, S) int64, polygon id of the segment, -1 for a room wall.
-        circles: (E, C, 3) (x, y, r) m; circle_valid: (E, C) bool.
-        settings: the scalars (this function reads the social, look-ahead and obstacle ones).
-
-    Returns:
-        social, obstacle, look_ahead: (E, N, 2) each; zero for uncontrolled slots.
-    """
-    lam, gamma, n, n_prime = settings.lambda_importance, settings.gamma, settings.n, settings.n_prime
+    social_x, social_y = social[e, i, 0], social[e, i, 1]
+    votes = _pedestrian_votes(
+        e, i, ex, ey, position, velocity, speed, valid, settings.look_ahead_range,
+        grid_origin, grid_cell, grid_dims, grid_start, grid_items, True,
+    )  # fmt: skip
     social_cut_sq, look_sq = settings.social_cutoff**2, settings.look_ahead_range**2
-    sigma, obstacle_radius = settings.obstacle_sigma, settings.obstacle_radius
-    reach = max(settings.social_cutoff, settings.look_ahead_range)
-    num_envs, num_peds = position.shape[0], position.shape[1]
-    num_robots = robot_position.shape[1]
-    social = np.zeros((num_envs, num_peds, 2))
-    obstacle = np.zeros((num_envs, num_peds, 2))
-    look = np.zeros((num_envs, num_peds, 2))
-    speed = np.sqrt(velocity[..., 0] ** 2 + velocity[..., 1] ** 2)
-    robot_speed = np.sqrt(robot_velocity[..., 0] ** 2 + robot_velocity[..., 1] ** 2)
-    near = np.empty(num_peds, np.int64)
-    for e in range(num_envs):
-        votes = np.zeros(num_peds, dtype=np.int64)
-        x0, y0, size = grid_origin[e, 0], grid_origin[e, 1], grid_cell[e]
-        nx, ny = grid_dims[e, 0], grid_dims[e, 1]
-        # Each pair once: the social force is antisymmetric bit for bit (D_ji = -D_ij, the same B and
-        # theta), so f_ji = -f_ij. Rows run in slot order and each row's neighbours j > i are sorted,
-        # so every pedestrian sums its neighbours in slot order, exactly as the all-pairs loop did.
-        for i in range(num_peds):
-            if not valid[e, i]:
-                continue
-            ci = controlled[e, i]
-            px, py = position[e, i, 0], position[e, i, 1]
-            vx, vy = velocity[e, i, 0], velocity[e, i, 1]
-            found = 0
-            gx0, gx1, gy0, gy1 = cell_span(px, py, reach, x0, y0, size, nx, ny)
-            for gy in range(gy0, gy1 + 1):
-                for gx in range(gx0, gx1 + 1):
-                    c = gy * nx + gx
-                    for slot in range(grid_start[e, c], grid_start[e, c + 1]):
-                        j = grid_items[e, slot]
-                        if j <= i or not valid[e, j]:
-                            continue
-                        cj = controlled[e, j]
-                        if not (ci or cj):
-                            continue
-                        dx, dy = position[e, j, 0] - px, position[e, j, 1] - py
-                        dist_sq = dx * dx + dy * dy
-                        if dist_sq <= social_cut_sq:
-                            near[found] = j
-                            found += 1
-                        if dist_sq < look_sq:  # integer votes: their order does not matter
-                            if ci:
-                                ex, ey = direction[e, i, 0], direction[e, i, 1]
-                                ovx, ovy = velocity[e, j, 0], velocity[e, j, 1]
-                                votes[i] += _look_ahead_vote(dx, dy, dist_sq, ex, ey, ovx, ovy, speed[e, j])
-                            if cj:
-                                votes[j] += _look_ahead_vote(
-                                    -dx, -dy, dist_sq, direction[e, j, 0], direction[e, j, 1], vx, vy, speed[e, i]
-                                )
-            for j in np.sort(near[:found]):
-                dx, dy = position[e, j, 0] - px, position[e, j, 1] - py
-                dvx, dvy = vx - velocity[e, j, 0], vy - velocity[e, j, 1]
-                sx, sy = _social_pair(dx, dy, dx * dx + dy * dy, dvx, dvy, 1.0, lam, gamma, n, n_prime)
-                if ci:
-                    social[e, i, 0] += sx
-                    social[e, i, 1] += sy
-                if controlled[e, j]:
-                    social[e, j, 0] -= sx
-                    social[e, j, 1] -= sy
-            if not ci:
-                continue
-            for k in range(num_robots):  # robots come after every pedestrian, in slot order
-                if not robot_present[e, k]:
-                    continue
-                dx, dy = robot_position[e, k, 0] - px, robot_position[e, k, 1] - py
-                dist_sq = dx * dx + dy * dy
-                ovx, ovy = robot_velocity[e, k, 0], robot_velocity[e, k, 1]
-                if dist_sq <= social_cut_sq:
-                    sx, sy = _social_pair(dx, dy, dist_sq, vx - ovx, vy - ovy, 1.0, lam, gamma, n, n_prime)
-                    social[e, i, 0] += sx
-                    social[e, i, 1] += sy
-                if dist_sq < look_sq:
-                    votes[i] += _look_ahead_vote(
-                        dx, dy, dist_sq, direction[e, i, 0], direction[e, i, 1], ovx, ovy, robot_speed[e, k]
-                    )
-        for i in range(num_peds):
-            if not controlled[e, i]:
-                continue
-            px, py = position[e, i, 0], position[e, i, 1]
-            ex, ey = direction[e, i, 0], direction[e, i, 1]
-            # Look-ahead: step aside, to the right of e when most oncoming walkers are on the left.
-            if votes[i] < 0:
-                look[e, i, 0], look[e, i, 1] = 0.5 * ey, -0.5 * ex
-            elif votes[i] > 0:
-                look[e, i, 0], look[e, i, 1] = -0.5 * ey, 0.5 * ex
-            dist, bx, by, found_obstacle = _nearest_obstacle(
-                px, py, e, seg_a, seg_b, seg_valid, seg_group, circles, circle_valid
-            )
-            if found_obstacle:
-                offset = radius[e, i] if obstacle_radius < 0.0 else obstacle_radius
-                amount = math.exp(min(MAX_EXPONENT, -(dist - offset) / sigma))
-                obstacle[e, i, 0], obstacle[e, i, 1] = amount * bx, amount * by
-    return social, obstacle, look
+    lam, gamma, n, n_prime = settings.lambda_importance, settings.gamma, settings.n, settings.n_prime
+    for k in range(robot_position.shape[1]):  # robots come after every pedestrian, in slot order
+        if not robot_on[e, k]:
+            continue
+        dx, dy = robot_position[e, k, 0] - px, robot_position[e, k, 1] - py
+        dist_sq = dx * dx + dy * dy
+        ovx, ovy = robot_velocity[e, k, 0], robot_velocity[e, k, 1]
+        if dist_sq <= social_cut_sq:
+            sx, sy = _social_pair(dx, dy, dist_sq, vx - ovx, vy - ovy, 1.0, lam, gamma, n, n_prime)
+            social_x += sx
+            social_y += sy
+        if dist_sq < look_sq:
+            votes += _look_ahead_vote(dx, dy, dist_sq, ex, ey, ovx, ovy, robot_speed[e, k])
+    # Look-ahead: step aside, to the right of e when most oncoming walkers are on the left.
+    look_x, look_y = 0.0, 0.0
+    if votes < 0:
+        look_x, look_y = 0.5 * ey, -0.5 * ex
+    elif votes > 0:
+        look_x, look_y = -0.5 * ey, 0.5 * ex
+    obstacle_x, obstacle_y = 0.0, 0.0
+    gap, bx, by, found = _nearest_obstacle(px, py, e, seg_a, seg_b, seg_valid, seg_group, circles, circle_valid)
+    if found:
+        offset = radius[e, i] if settings.obstacle_radius < 0.0 else settings.obstacle_radius
+        amount = math.exp(min(MAX_EXPONENT, -(gap - offset) / settings.obstacle_sigma))
+        obstacle_x, obstacle_y = amount * bx, amount * by
+
+    forces = (
+        (desired_x, social_x, obstacle_x, look_x, vx),
+        (desired_y, social_y, obstacle_y, look_y, vy),
+    )
+    for axis in range(2):
+        desired_k, social_k, obstacle_k, look_k, v_k = forces[axis]
+        social_k *= settings.social_factor
+        obstacle_k *= settings.obstacle_factor
+        look_k *= settings.look_ahead_factor
+        if settings.pedsim_integration:
+            # libpedsim: F_des = v_max e; v' = 0.5 v + h a.
+            desired_k *= settings.desired_factor
+            carried = settings.momentum * v_k
+        else:
+            # Relaxation: F_des = (v0 e - v) / tau; v' = v + h a.
+            desired_k = settings.desired_factor * (desired_k - v_k) / settings.relaxation_time
+            carried = v_k
+        accel = desired_k + social_k + obstacle_k + look_k
+        out[0, e, i, axis] = carried + settings.dt * accel
+        out[1, e, i, axis] = desired_k
+        out[2, e, i, axis] = social_k
+        out[3, e, i, axis] = obstacle_k
+        out[4, e, i, axis] = look_k
+    new_speed = math.sqrt(out[0, e, i, 0] ** 2 + out[0, e, i, 1] ** 2)
+    if new_speed > max_speed[e, i]:
+        out[0, e, i, 0] *= max_speed[e, i] / new_speed
+        out[0, e, i, 1] *= max_speed[e, i] / new_speed
 
 
 @numba.njit(cache=True)
+def _decide_block(
+    first: int,
+    last: int,
+    walker_env: NDArray[np.int64],
+    walker_ped: NDArray[np.int64],
+    arrays: tuple[Any, ...],
+    settings: Settings,
+    social: NDArray[np.float64],
+    out: NDArray[np.float64],
+) -> None:
+    """:func:`_decide` for walkers ``first`` .. ``last - 1`` of the list (walker_env, walker_ped)."""
+    (position, velocity, goal, radius, max_speed, valid, speed, robot_position, robot_velocity, robot_speed,
+     robot_on, grid_origin, grid_cell, grid_dims, grid_start, grid_items, seg_a, seg_b, seg_valid, seg_group,
+     circles, circle_valid) = arrays  # fmt: skip
+    for w in range(first, last):
+        _decide(
+            walker_env[w], walker_ped[w], position, velocity, goal, radius, max_speed, valid, speed,
+            robot_position, robot_velocity, robot_speed, robot_on, grid_origin, grid_cell, grid_dims,
+            grid_start, grid_items, seg_a, seg_b, seg_valid, seg_group, circles, circle_valid, settings, social, out,
+        )  # fmt: skip
+
+
+@numba.njit(cache=True)
+def _speeds(velocity: NDArray[np.float64]) -> NDArray[np.float64]:
+    """|v| of (E, K, 2) velocities: (E, K)."""
+    return np.sqrt(velocity[..., 0] ** 2 + velocity[..., 1] ** 2)
+
+
+@numba.njit(cache=True)
+def _step_serial(
+    walker_env: NDArray[np.int64],
+    walker_ped: NDArray[np.int64],
+    row_ped: NDArray[np.int64],
+    env_rows: NDArray[np.int64],
+    controlled: NDArray[np.bool_],
+    arrays: tuple[Any, ...],
+    settings: tuple[Any, ...],
+    out: NDArray[np.float64],
+) -> None:
+    """Every walker on this thread; ``settings`` is a :class:`Settings` as a plain tuple.
+
+    The social pairs are evaluated once each, row by row (pedestrian ``row_ped[r]``, rows
+    ``env_rows[e]`` .. ``env_rows[e + 1] - 1`` of environment e, ascending), and added at once.
+    """
+    named = Settings(*settings)
+    position, velocity, valid = arrays[0], arrays[1], arrays[5]
+    grid_origin, grid_cell, grid_dims, grid_start, grid_items = arrays[11:16]
+    count = position.shape[1]
+    near, pair_j, pair_force = np.empty(count, np.int64), np.empty(count, np.int64), np.empty((count, 2))
+    social = np.zeros(position.shape)
+    for e in range(env_rows.shape[0] - 1):
+        for r in range(env_rows[e], env_rows[e + 1]):
+            i = row_ped[r]
+            found = _row_pairs(
+                e, i, position, velocity, valid, controlled, named,
+                grid_origin, grid_cell, grid_dims, grid_start, grid_items, near, pair_j, pair_force,
+            )  # fmt: skip
+            _add_row(e, i, found, pair_j, pair_force, controlled, social)
+    _decide_block(0, walker_env.shape[0], walker_env, walker_ped, arrays, named, social, out)
+
+
+@numba.njit(cache=True, parallel=True)
+def _step_parallel(
+    walker_env: NDArray[np.int64],
+    walker_ped: NDArray[np.int64],
+    row_ped: NDArray[np.int64],
+    env_rows: NDArray[np.int64],
+    controlled: NDArray[np.bool_],
+    arrays: tuple[Any, ...],
+    settings: tuple[Any, ...],
+    out: NDArray[np.float64],
+    chunks: int,
+) -> None:
+    """:func:`_step_serial` on numba's thread pool, in ``chunks`` contiguous blocks per pass.
+
+    The pairs (the costly part) are evaluated in parallel into one table, rows in a fixed place;
+    the table is then added environment by environment in the serial order, and the walkers are
+    decided in parallel, each writing its own rows: the result equals the serial one bit for bit.
+    Compiled only when first used (large crowds): parallel compilation is the slow part of the warm-up.
+    """
+    named = Settings(*settings)
+    position, velocity, valid = arrays[0], arrays[1], arrays[5]
+    grid_origin, grid_cell, grid_dims, grid_start, grid_items = arrays[11:16]
+    num_envs, count = position.shape[0], position.shape[1]
+    rows = row_ped.shape[0]
+    row_env = np.empty(rows, np.int64)
+    for e in range(num_envs):
+        row_env[env_rows[e] : env_rows[e + 1]] = e
+    row_chunks = max(1, min(rows, chunks))
+    row_start = np.zeros(rows + 1, np.int64)
+    for c in numba.prange(row_chunks):
+        near = np.empty(count, np.int64)
+        for r in range(c * rows // row_chunks, (c + 1) * rows // row_chunks):
+            row_start[r + 1] = _upper_neighbours(
+                row_env[r], row_ped[r], position, valid, controlled, named.social_cutoff,
+                grid_origin, grid_cell, grid_dims, grid_start, grid_items, near,
+            )  # fmt: skip
+    for r in range(rows):
+        row_start[r + 1] += row_start[r]
+    pair_j = np.empty(row_start[rows], np.int64)
+    pair_force = np.empty((row_start[rows], 2))
+    for c in numba.prange(row_chunks):
+        near = np.empty(count, np.int64)
+        for r in range(c * rows // row_chunks, (c + 1) * rows // row_chunks):
+            a, b = row_start[r], row_start[r + 1]
+            _row_pairs(
+                row_env[r], row_ped[r], position, velocity, valid, controlled, named,
+                grid_origin, grid_cell, grid_dims, grid_start, grid_items, near, pair_j[a:b], pair_force[a:b],
+            )  # fmt: skip
+    social = np.zeros(position.shape)
+    for e in numba.prange(num_envs):
+        for r in range(env_rows[e], env_rows[e + 1]):
+            a, b = row_start[r], row_start[r + 1]
+            _add_row(e, row_ped[r], b - a, pair_j[a:b], pair_force[a:b], controlled, social)
+    walkers = walker_env.shape[0]
+    walker_chunks = max(1, min(walkers, chunks))
+    for c in numba.prange(walker_chunks):
+        first, last = c * walkers // walker_chunks, (c + 1) * walkers // walker_chunks
+        _decide_block(first, last, walker_env, walker_ped, arrays, named, social, out)
+
+
 def sfm_step(
-    position: NDArray[np.float64],
-    velocity: NDArray[np.float64],
-    goal: NDArray[np.float64],
-    radius: NDArray[np.float64],
-    max_speed: NDArray[np.float64],
+    position: FloatArray,
+    velocity: FloatArray,
+    goal: FloatArray,
+    radius: FloatArray,
+    max_speed: FloatArray,
     valid: NDArray[np.bool_],
     controlled: NDArray[np.bool_],
-    robot_position: NDArray[np.float64],
-    robot_velocity: NDArray[np.float64],
+    robot_position: FloatArray,
+    robot_velocity: FloatArray,
     robot_present: NDArray[np.bool_],
-    grid_origin: NDArray[np.float64],
-    grid_cell: NDArray[np.float64],
+    grid_origin: FloatArray,
+    grid_cell: FloatArray,
     grid_dims: NDArray[np.int64],
     grid_start: NDArray[np.int64],
     grid_items: NDArray[np.int64],
-    seg_a: NDArray[np.float64],
-    seg_b: NDArray[np.float64],
+    seg_a: FloatArray,
+    seg_b: FloatArray,
     seg_valid: NDArray[np.bool_],
     seg_group: NDArray[np.int64],
-    circles: NDArray[np.float64],
+    circles: FloatArray,
     circle_valid: NDArray[np.bool_],
-    settings: tuple[Any, ...],
+    settings: Settings,
+    threads: int = 1,
 ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]:
-    """One SFM decision for every controlled pedestrian; the arrays are the fields of ``WorldState``.
+    """One SFM decision for every controlled pedestrian; the arrays are the fields of ``WorldState``
+    (C-contiguous, float64 / bool / int64 as annotated).
 
     Args:
         position, velocity, goal: (E, N, 2) pedestrians, m, m/s, world frame.
         radius, max_speed: (E, N) m, m/s.
         valid, controlled: (E, N) bool; ``controlled`` is a subset of ``valid``.
-        robot_position, robot_velocity: (E, R, 2); robot_present: (E, R) bool.
-        grid_*: the neighbour index over the pedestrians at ``position`` (``WorldState.neighbor_index``).
+        robot_position, robot_velocity: (E, R, 2); robot_present: (E, R) bool, the robots that
+            exert the social and look-ahead terms when ``settings.robots_as_agents``.
+        grid_*: the neighbour index over the pedestrians at ``position``
+            (``WorldState.neighbor_index()``: origin (E, 2), cell (E,), dims (E, 2), cell_start,
+            cell_items); the social pass visits the cells within ``social_cutoff``, the look-ahead
+            vote those meeting its sector (0.3 rad either side of e, ``look_ahead_range`` long).
         seg_a, seg_b, seg_valid: (E, S, 2), (E, S, 2), (E, S): ``ObstacleState.segments()``, the
             polygon edges then the four room walls, m, world frame.
         seg_group: (E, S) polygon id of each edge, -1 for a wall (the nearest point is taken per
             polygon, as libpedsim does per obstacle).
         circles: (E, C, 3); circle_valid: (E, C).
-        settings: a :class:`Settings` passed as ``tuple(settings)`` (numba's dispatcher types a
-            NamedTuple field by field in Python, a plain tuple in C; it is named again here).
+        settings: the scalars.
+        threads: 1 runs on this thread; more runs on numba's thread pool, 4 blocks of walkers per
+            thread (the result is the same bit for bit).
 
     Returns:
         new velocity, desired, social, obstacle, look-ahead force: (E, N, 2) each, m/s and m/s^2,
         the forces already multiplied by their factors; zero for uncontrolled slots.
     """
-    named = Settings(*settings)
-    pedsim = named.pedsim_integration
-    tau, momentum, slowdown, dt = named.relaxation_time, named.momentum, named.slowdown_time, named.dt
-    f_des, f_soc, f_obs = named.desired_factor, named.social_factor, named.obstacle_factor
-    f_look = named.look_ahead_factor
-    num_envs, num_peds = position.shape[0], position.shape[1]
-    direction = np.zeros((num_envs, num_peds, 2))
-    desired = np.zeros((num_envs, num_peds, 2))
-    for e in range(num_envs):
-        for i in range(num_peds):
-            if not controlled[e, i]:
-                continue
-            gx, gy = goal[e, i, 0] - position[e, i, 0], goal[e, i, 1] - position[e, i, 1]
-            dist = math.sqrt(gx * gx + gy * gy)
-            if dist > EPSILON:
-                direction[e, i, 0], direction[e, i, 1] = gx / dist, gy / dist
-            # v0 = min(v_max, |g - p| / t_slow): a damped stop at the goal.
-            v0 = min(max_speed[e, i], dist / slowdown)
-            desired[e, i, 0], desired[e, i, 1] = v0 * direction[e, i, 0], v0 * direction[e, i, 1]
-    robots_as_agents = named.robots_as_agents
-    social, obstacle, look = interaction_forces(
-        position,
-        velocity,
-        valid,
-        radius,
-        direction,
-        controlled,
-        robot_position,
-        robot_velocity,
-        robot_present & robots_as_agents,
-        grid_origin,
-        grid_cell,
-        grid_dims,
-        grid_start,
-        grid_items,
-        seg_a,
-        seg_b,
-        seg_valid,
-        seg_group,
-        circles,
-        circle_valid,
-        named,
-    )
-    new_velocity = np.zeros((num_envs, num_peds, 2))
-    for e in range(num_envs):
-        for i in range(num_peds):
-            if not controlled[e, i]:
-                continue
-            for k in range(2):
-                social[e, i, k] *= f_soc
-                obstacle[e, i, k] *= f_obs
-                look[e, i, k] *= f_look
-                if pedsim:
-                    # libpedsim: F_des = v_max e; v' = 0.5 v + h a.
-                    desired[e, i, k] *= f_des
-                    carried = momentum * velocity[e, i, k]
-                else:
-                    # Relaxation: F_des = (v0 e - v) / tau; v' = v + h a.
-                    desired[e, i, k] = f_des * (desired[e, i, k] - velocity[e, i, k]) / tau
-                    carried = velocity[e, i, k]
-                accel = desired[e, i, k] + social[e, i, k] + obstacle[e, i, k] + look[e, i, k]
-                new_velocity[e, i, k] = carried + dt * accel
-            speed = math.sqrt(new_velocity[e, i, 0] ** 2 + new_velocity[e, i, 1] ** 2)
-            if speed > max_speed[e, i]:
-                new_velocity[e, i, 0] *= max_speed[e, i] / speed
-                new_velocity[e, i, 1] *= max_speed[e, i] / speed
-    return new_velocity, desired, social, obstacle, look
+    walker_env, walker_ped = (np.ascontiguousarray(w, dtype=np.int64) for w in np.nonzero(controlled))
+    # The rows of the social pairs: every valid pedestrian (one that no strategy here drives still
+    # pushes its controlled neighbours), by environment, then slot.
+    row_env, row_ped = (np.ascontiguousarray(w, dtype=np.int64) for w in np.nonzero(valid))
+    env_rows = np.searchsorted(row_env, np.arange(valid.shape[0] + 1)).astype(np.int64)
+    robot_on = np.ascontiguousarray(robot_present & bool(settings.robots_as_agents))
+    arrays = (
+        position, velocity, goal, radius, max_speed, valid, _speeds(velocity),
+        robot_position, robot_velocity, _speeds(robot_velocity), robot_on,
+        grid_origin, grid_cell, grid_dims, grid_start, grid_items,
+        seg_a, seg_b, seg_valid, seg_group, circles, circle_valid,
+    )  # fmt: skip
+    out = np.zeros((5, *position.shape))
+    # numba's dispatcher types a NamedTuple argument field by field in Python, a plain tuple in C.
+    if threads > 1:
+        _step_parallel(walker_env, walker_ped, row_ped, env_rows, controlled, arrays, tuple(settings), out, 4 * threads)
+    else:
+        _step_serial(walker_env, walker_ped, row_ped, env_rows, controlled, arrays, tuple(settings), out)
+    return out[0], out[1], out[2], out[3], out[4]
+
+
+@numba.njit(cache=True)
+def look_ahead_votes(
+    position: NDArray[np.float64],
+    velocity: NDArray[np.float64],
+    valid: NDArray[np.bool_],
+    direction: NDArray[np.float64],
+    controlled: NDArray[np.bool_],
+    grid_origin: NDArray[np.float64],
+    grid_cell: NDArray[np.float64],
+    grid_dims: NDArray[np.int64],
+    grid_start: NDArray[np.int64],
+    grid_items: NDArray[np.int64],
+    look_range: float,
+    sector: bool,
+) -> NDArray[np.int64]:
+    """The pedestrians' look-ahead vote sums (E, N) int64 for the ``controlled`` (E, N), each with
+    its unit direction e (E, N, 2); ``sector`` picks the traversal (the step uses the sector; the
+    full disc is the reference it is tested against). Robots not included."""
+    speed = _speeds(velocity)
+    votes = np.zeros(valid.shape, np.int64)
+    for e in range(valid.shape[0]):
+        for i in range(valid.shape[1]):
+            if controlled[e, i]:
+                votes[e, i] = _pedestrian_votes(
+                    e, i, direction[e, i, 0], direction[e, i, 1], position, velocity, speed, valid, look_range,
+                    grid_origin, grid_cell, grid_dims, grid_start, grid_items, sector,
+                )  # fmt: skip
+    return votes

@@ -26,6 +26,7 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 from typing import Any, Literal
 
+import numba
 import numpy as np
 from numpy.typing import NDArray
 from pydantic import Field
@@ -41,6 +42,12 @@ __all__ = ["SocialForce", "SocialForceParams"]
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
+
+_PARALLEL_MIN_WALKERS = 1024
+"""Below this many walkers (about 1 ms of work) the kernel runs on one thread, as ``orca`` does: waking
+the thread pool costs tens of µs, and a parallel step waits for its slowest thread when other
+processes keep a core busy. ``numba.set_num_threads(1)`` makes it serial always; the result is the
+same bit for bit at any thread count."""
 
 
 class SocialForceParams(PluginParams):
@@ -100,6 +107,9 @@ class SocialForce(Behavior[SocialForceParams]):
         c = np.ascontiguousarray
         f64 = np.float64
         index = world.neighbor_index()  # the step's grid: only neighbours within the cut-offs are visited
+        # Ask numba for its threads only for large crowds (orca's rule and threshold): the query starts
+        # numba's OpenMP layer, which resets the thread count torch shares with it.
+        threads = numba.get_num_threads() if int(np.count_nonzero(mask)) >= _PARALLEL_MIN_WALKERS else 1
         seg_a, seg_b, seg_valid = o.segments()
         walls = np.full((o.polygon_id.shape[0], seg_a.shape[1] - o.polygon_id.shape[1]), -1, np.int64)
         seg_group = np.concatenate([o.polygon_id.astype(np.int64), walls], axis=1)
@@ -125,7 +135,8 @@ class SocialForce(Behavior[SocialForceParams]):
             c(seg_group),
             c(o.circles, f64),
             c(o.circle_valid, np.bool_),
-            tuple(self._kernel_settings(dt)),  # a plain tuple: see sfm_step
+            self._kernel_settings(dt),
+            threads,
         )
         self._debug = {
             "sfm/desired": desired,

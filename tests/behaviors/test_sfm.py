@@ -424,3 +424,60 @@ def test_the_social_cutoff_keeps_trajectories_close_to_no_cutoff() -> None:
     assert np.percentile(gap, 95) < 0.01, np.percentile(gap, 95)
     assert gap.max() < 0.05, gap.max()
     assert gap.max() > 0.0  # the cut-off does drop something
+
+
+# --- the look-ahead sector and the thread pool: the same numbers as the plain loops ------------
+
+
+def test_sector_votes_equal_the_full_disc_votes_on_a_large_random_scene() -> None:
+    # The look-ahead vote visits only the grid cells that meet its sector (0.3 rad either side of
+    # e, look_ahead_range long). On two large random crowds (one with far outliers in the border
+    # cells), directions at random angles and exactly along the axes and diagonals, and grids of
+    # several cell sizes, every count equals the one over the whole disc and the all-pairs one.
+    from pedsimkit.behaviors._sfm_kernel import look_ahead_votes
+    from pedsimkit.core.neighbors import NeighborIndex
+
+    rng = np.random.default_rng(5)
+    n = 3000
+    dense = np.concatenate([rng.uniform(0.0, 40.0, (n - 10, 2)), rng.uniform(-200.0, 200.0, (10, 2))])
+    position = np.stack([rng.uniform(0.0, 150.0, (n, 2)), dense])
+    velocity = rng.normal(0.0, 0.8, (2, n, 2))
+    velocity[:, ::17] = 0.0  # standing: never votes
+    angle = rng.uniform(-np.pi, np.pi, (2, n))
+    direction = np.stack([np.cos(angle), np.sin(angle)], axis=-1)
+    s = math.sqrt(0.5)
+    exact = np.array([(1, 0), (0, 1), (-1, 0), (0, -1), (s, s), (-s, s), (-s, -s), (s, -s)], float)
+    direction[:, ::3] = exact[rng.integers(0, 8, (2, len(range(0, n, 3))))]
+    direction[:, ::29] = 0.0  # at the goal: no vote
+    valid = rng.random((2, n)) < 0.95
+    controlled = valid & (rng.random((2, n)) < 0.7)
+    everyone = NeighborIndex.build(position, valid, min_cell=1e6)
+    for min_cell in (0.0, 3.0, 25.0):
+        index = NeighborIndex.build(position, valid, min_cell=min_cell)
+        for look_range in (20.0, 7.5):
+            votes = {}
+            for name, ix, sector in (("sector", index, True), ("disc", index, False), ("all", everyone, False)):
+                grid = (ix.origin, ix.cell, ix.dims, ix.cell_start, ix.cell_items)
+                votes[name] = look_ahead_votes(
+                    position, velocity, valid, direction, controlled, *grid, look_range, sector
+                )
+            np.testing.assert_array_equal(votes["sector"], votes["disc"])
+            np.testing.assert_array_equal(votes["sector"], votes["all"])
+            assert np.count_nonzero(votes["sector"]) > n // 5  # most controlled walkers see a voter
+
+
+def test_the_result_does_not_depend_on_the_thread_pool(monkeypatch) -> None:
+    # Above 1024 walkers the kernel runs on numba's threads: the pairs in parallel into one table,
+    # added in slot order, each walker decided on its own. Bit for bit the serial result.
+    import pedsimkit.behaviors.sfm as sfm_module
+
+    world = _large_crowd()
+    world.state.robots.velocity[0] = [(0.3, 0.2), (0.0, 0.4)]
+    results = []
+    for threshold in (10**9, 0):  # serial, then always parallel
+        monkeypatch.setattr(sfm_module, "_PARALLEL_MIN_WALKERS", threshold)
+        results.append(_decide(world))
+    np.testing.assert_array_equal(results[0][0], results[1][0])
+    for key in results[0][1]:
+        np.testing.assert_array_equal(results[0][1][key], results[1][1][key])
+    assert np.count_nonzero(results[0][1]["sfm/look_ahead"]) > 0
