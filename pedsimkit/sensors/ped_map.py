@@ -3,7 +3,8 @@
 By default it reads ground truth: every valid pedestrian's position and velocity, expressed in each
 robot's frame. Velocities are the pedestrians' absolute (world-frame) velocities rotated into the
 robot frame; ``velocity: relative`` subtracts the robot's own velocity first. Other robots are
-not pedestrians and never appear here (the laser shows them in the sensor map).
+not pedestrians and appear here only with ``robots: true`` (not the paper's map: by default the
+laser shows them in the sensor map, without a velocity).
 
 An optional tracker model (:class:`~pedsimkit.sensors._params.TrackerParams`, all off by default)
 stands between ground truth and the map: gaussian noise on positions and velocities, tracks
@@ -53,6 +54,11 @@ class PedestrianMapParams(PluginParams):
         None, gt=0.0, description="m/s mapped to 1; None: 0.5 (absolute) or 1.1 (relative)"
     )
     tracker: TrackerParams = Field(default_factory=TrackerParams, description="imperfect tracking (off by default)")
+    robots: bool = Field(
+        False,
+        description="also draw the other robots (occupancy and velocity, ground truth); "
+        "a departure from the paper, whose map shows people only",
+    )
 
 
 class PedestrianMap(Sensor[PedestrianMapParams]):
@@ -106,6 +112,9 @@ class PedestrianMap(Sensor[PedestrianMapParams]):
             if self.params.disc_radius is not None
             else p.radius[e_idx, take].reshape(e * n_robots, n)
         )
+        if self.params.robots:
+            positions, velocities, seen, radius = self._with_other_robots(world, positions, velocities, seen, radius)
+            n = positions.shape[2]
         maps = rasterize_pedestrian_map(
             positions.reshape(e * n_robots, n, 2),
             velocities.reshape(e * n_robots, n, 2),
@@ -115,6 +124,35 @@ class PedestrianMap(Sensor[PedestrianMapParams]):
             self.velocity_scale,
         )
         return maps.reshape(e, n_robots, *maps.shape[1:])
+
+    def _with_other_robots(
+        self,
+        world: WorldState,
+        positions: NDArray[np.float64],
+        velocities: NDArray[np.float64],
+        seen: NDArray[np.bool_],
+        radius: float | NDArray[np.float64],
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.bool_], float | NDArray[np.float64]]:
+        """The (E, R, M, ...) pedestrian tracks with every other present robot appended (E, R, M + R, ...).
+
+        Robots come after the pedestrians, so where discs overlap at equal distance a pedestrian's
+        velocity wins; a robot never sees itself. ``radius`` (a scalar or (E * R, M)) grows likewise,
+        with each robot's body radius unless ``disc_radius`` is set.
+        """
+        r = world.robots
+        e, n_robots = r.valid.shape
+        others = np.broadcast_to(r.position[:, None, :, :], (e, n_robots, n_robots, 2))
+        other_velocity = np.broadcast_to(r.velocity[:, None, :, :], others.shape)
+        if self.params.velocity == "relative":
+            other_velocity = other_velocity - r.velocity[:, :, None, :]
+        other_seen = r.present[:, None, :] & r.present[:, :, None] & ~np.eye(n_robots, dtype=bool)[None]
+        positions = np.concatenate([positions, to_robot_frame(others, r.position, r.heading)], axis=2)
+        velocities = np.concatenate([velocities, rotate_to_robot_frame(other_velocity, r.heading)], axis=2)
+        seen = np.concatenate([seen, other_seen], axis=2)
+        if not isinstance(radius, float):
+            other_radius = np.broadcast_to(r.radius[:, None, :], other_seen.shape).reshape(e * n_robots, n_robots)
+            radius = np.concatenate([radius, other_radius], axis=1)
+        return positions, velocities, seen, radius
 
     def _reach(self, world: WorldState) -> float:
         """m from the robot beyond which no disc reaches the map (nor the painter's one-cell margin)."""

@@ -104,6 +104,29 @@ def test_pedestrian_map_from_ground_truth():
     assert np.allclose(rel[0, 0, 2][covered], -0.3 / 1.1)
 
 
+def test_pedestrian_map_can_draw_the_other_robots():
+    # Robot 0 at (1, 2) facing +y, robot 1 at (2.5, 2) facing +x, no pedestrians.
+    s = scene(robots=[((1.0, 2.0), np.pi / 2), ((2.5, 2.0), 0.0)])
+    w = world(s)
+    w.state.robots.velocity[0, 0] = (0.0, 0.2)  # robot 0 walks world +y: robot 1's left
+    assert not PedestrianMap().observe(w.state, w.context).any()  # the paper's map: people only
+    m = PedestrianMap({"robots": True}).observe(w.state, w.context)
+    centres = MapGeometry().cell_centers()
+    # Robot 1 sees robot 0 1.5 m behind, with its body radius (0.17 m) and velocity (0, 0.2) / 0.5.
+    behind = np.linalg.norm(centres - [-1.5, 0.0], axis=-1) <= 0.17
+    behind[MapGeometry().cell_of(np.array([-1.5, 0.0]))] = True  # the cell holding the centre, always
+    assert np.array_equal(m[0, 1, 0] == 1.0, behind)
+    assert np.allclose(m[0, 1, 1][behind], 0.0, atol=1e-6) and np.allclose(m[0, 1, 2][behind], 0.4)
+    # Robot 0 sees robot 1 1.5 m to its right, standing; never itself.
+    right = np.linalg.norm(centres - [0.0, -1.5], axis=-1) <= 0.17
+    right[MapGeometry().cell_of(np.array([0.0, -1.5]))] = True
+    assert np.array_equal(m[0, 0, 0] == 1.0, right)
+    assert not m[0, 0, 1:].any()
+    # A parked robot is seen by nobody.
+    w.state.robots.active[0, 0] = False
+    assert not PedestrianMap({"robots": True}).observe(w.state, w.context)[0, 1].any()
+
+
 def test_tracker_field_of_view_range_and_drops():
     s = scene(pedestrians=[((2.0, 0.3), (2.0, 5.0)), ((-2.0, 0.0), (-2.0, 5.0)), ((0.4, 2.7), (5.0, 5.0))])
     w = world(s)
