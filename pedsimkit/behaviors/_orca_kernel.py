@@ -556,6 +556,9 @@ def _solve_env(lo, hi, agents, candidates, grid, robot_grid, tree, settings, scr
     dirs, pts = scratch.dirs, scratch.pts
     pos, vel, radius, share = candidates.position, candidates.velocity, candidates.radius, candidates.share
     has_obstacles = tree.node_obstacle[0] >= 0
+    # Robots only where the environment's robot grid has members (most crowds have none or few).
+    has_robots = robot_grid.cell_start[robot_grid.dims[0] * robot_grid.dims[1]] > 0
+    n_ped = grid.use.shape[0]
     for a in range(lo, hi):
         i = agents.slot[a]
         px, py, vx, vy = pos[i, 0], pos[i, 1], vel[i, 0], vel[i, 1]
@@ -571,9 +574,13 @@ def _solve_env(lo, hi, agents, candidates, grid, robot_grid, tree, settings, scr
                 n = _add_obstacle_line(tree, scratch.obstacle_idx[k], px, py, vx, vy, r, 1.0 / tau_obst, dirs, pts, n)
         n_obstacle = n
         # Then one line per agent neighbour, nearest first; each takes its share of the correction.
-        n_an = spatial.agent_neighbors(
-            i, px, py, neighbor_dist_sq, max_neighbors, pos, grid, robot_grid, scratch.agent_idx, scratch.agent_dist
+        n_an, reach_sq = spatial.agent_neighbors(
+            i, px, py, neighbor_dist_sq, max_neighbors, pos, grid, scratch.agent_idx, scratch.agent_dist
         )
+        if has_robots:
+            n_an = spatial.robot_neighbors(
+                i, px, py, reach_sq, max_neighbors, pos, robot_grid, n_ped, n_an, scratch.agent_idx, scratch.agent_dist
+            )
         for k in range(n_an):
             j = scratch.agent_idx[k]
             dx, dy, ux, uy = _agent_line(

@@ -20,7 +20,7 @@ import numpy as np
 
 from pedsimkit.core.neighbors import cell_span
 
-__all__ = ["agent_neighbors", "build_obstacle_tree", "obstacle_neighbors"]
+__all__ = ["agent_neighbors", "build_obstacle_tree", "obstacle_neighbors", "robot_neighbors"]
 
 RVO_EPSILON = 1e-5
 """RVO2's one tolerance: (almost) parallel lines in the programs, side tests in the obstacle tree."""
@@ -164,19 +164,18 @@ def _box_gap_sq(grid, gx, gy, px, py):
 
 
 @numba.njit(cache=True)
-def agent_neighbors(self_k, px, py, range_sq, k_max, pos, grid, robot_grid, out_idx, out_dist):
-    """The k_max nearest candidates closer than sqrt(range_sq), sorted by distance (RVO2's set),
-    ties by candidate slot.
+def agent_neighbors(self_k, px, py, range_sq, k_max, pos, grid, out_idx, out_dist):
+    """The k_max nearest pedestrian candidates closer than sqrt(range_sq), sorted by distance
+    (RVO2's set), ties by candidate slot; returns (count, range_sq), the range shrunk to the k-th
+    distance once the list is full (:func:`robot_neighbors` goes on from there).
 
-    ``pos`` (K, 2) m holds one environment's candidates; ``grid`` and ``robot_grid`` are that
-    environment's :class:`~pedsimkit.behaviors._orca_kernel.Grid` views over the pedestrians (slot
-    i = candidate i) and the robots (slot r = candidate N + r). The pedestrian grid is searched in
-    rings outwards, the robots over the cells their grid has within range; the range shrinks to the
-    k-th distance once the list is full, and a ring stops the search once it lies wholly beyond it.
+    ``pos`` (K, 2) m holds one environment's candidates; ``grid`` is that environment's
+    :class:`~pedsimkit.behaviors._orca_kernel.Grid` view over the pedestrians (slot i = candidate
+    i), searched in rings outwards; a ring stops the search once it lies wholly beyond the range.
     """
     count = 0
     if k_max <= 0:
-        return 0
+        return 0, range_sq
     # The pedestrians: the hot path, written out in one loop (no helper calls per cell or candidate).
     x0, y0, cell = grid.origin[0], grid.origin[1], grid.cell
     nx, ny = grid.dims[0], grid.dims[1]
@@ -223,12 +222,18 @@ def agent_neighbors(self_k, px, py, range_sq, k_max, pos, grid, robot_grid, out_
                     out_idx[k] = j
                     if count == k_max:
                         range_sq = out_dist[k_max - 1]
-    # Robots: few, so only the cells of their grid that the range's box covers.
+    return count, range_sq
+
+
+@numba.njit(cache=True)
+def robot_neighbors(self_k, px, py, range_sq, k_max, pos, robot_grid, offset, count, out_idx, out_dist):
+    """:func:`agent_neighbors` continued over the robots: the list (``count`` entries, range
+    ``range_sq``) takes the robot candidates (grid slot r = candidate ``offset`` + r) that belong in
+    it; returns the new count. Robots are few, so only the cells their grid has within range."""
+    if k_max <= 0:
+        return count
     rx0, ry0, rcell = robot_grid.origin[0], robot_grid.origin[1], robot_grid.cell
     rnx, rny = robot_grid.dims[0], robot_grid.dims[1]
-    if robot_grid.cell_start[rnx * rny] == 0:
-        return count  # no robot in this environment's grid
-    offset = grid.use.shape[0]
     reach = math.sqrt(range_sq)
     gx0, gx1, gy0, gy1 = cell_span(px, py, reach, rx0, ry0, rcell, rnx, rny)
     for gy in range(gy0, gy1 + 1):
