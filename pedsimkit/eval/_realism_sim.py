@@ -400,14 +400,17 @@ def _run_focal_batch(
     _step_and_record(world, np.tile(limit, count), joint_rows, out)
 
 
-def _focal_nearest(world: World) -> FloatArray:
-    """(E,) m: centre distance of each environment's slot-0 pedestrian to the nearest other valid one (inf if none)."""
+def _focal_nearest(world: World, envs: IntArray) -> FloatArray:
+    """(K,) m: centre distance of the slot-0 pedestrian of each of ``envs`` (K,) to the nearest other valid one.
+
+    inf where there is none (or slot 0 is not valid).
+    """
     p = world.state.pedestrians
-    gap = np.linalg.norm(p.position - p.position[:, :1], axis=-1)  # (E, N)
-    others = p.valid.copy()
-    others[:, 0] = False
-    nearest: FloatArray = np.min(np.where(others, gap, np.inf), axis=1, initial=np.inf)
-    nearest[~p.valid[:, 0]] = np.inf
+    position, valid = p.position[envs], p.valid[envs]
+    gap = np.linalg.norm(position - position[:, :1], axis=-1)  # (K, N)
+    valid[:, 0] = False
+    nearest: FloatArray = np.min(np.where(valid, gap, np.inf), axis=1, initial=np.inf)
+    nearest[~p.valid[envs, 0]] = np.inf
     return nearest
 
 
@@ -416,18 +419,23 @@ def _step_and_record(world: World, limit: IntArray, rows: IntArray, out: Simulat
     st = world.state
     running = np.ones(world.num_envs, bool)
     out.positions[rows, 0] = st.pedestrians.position[:, 0]
-    out.nearest[rows, 0] = _focal_nearest(world)
+    out.nearest[rows, 0] = _focal_nearest(world, np.arange(world.num_envs))
     k = 0
     while running.any():
         events = world.step()
         k += 1
         arrived = events.pedestrian_arrived[:, 0] & running
-        live = rows[running]
-        out.positions[live, k] = st.pedestrians.position[running, 0]
-        out.nearest[live, k] = _focal_nearest(world)[running]
+        envs = np.flatnonzero(running)
+        out.positions[rows[envs], k] = st.pedestrians.position[envs, 0]
+        out.nearest[rows[envs], k] = _focal_nearest(world, envs)
         out.arrived_step[rows[arrived]] = k
         out.steps[rows[arrived]] = k
-        running &= ~arrived & (k < limit)
+        done = running & (arrived | (k >= limit))
+        running &= ~done
+        # A finished environment is retired: its people leave, so that the strategies and the
+        # playback skip it while the others of its world run on (environments never interact).
+        st.pedestrians.exists[done] = False
+        st.pedestrians.valid[done] = False
 
 
 def simulate_all(
@@ -501,7 +509,11 @@ def simulate_all(
     for k in range(total + 1):
         local = k - appear_step  # (U,) each pedestrian's own step
         if k:
+            present = p.valid.copy()
             events = world.step()
+            # Who enters now starts with its recorded velocity (the world held it at rest while absent).
+            entering = p.valid & ~present
+            p.velocity[entering] = np.broadcast_to(velocity0, p.velocity.shape)[entering]
             arrived = events.pedestrian_arrived & (local >= 1) & (local <= steps) & (arrived_step < 0)
             arrived_step[arrived] = np.broadcast_to(local, arrived.shape)[arrived]
             steps[arrived] = arrived_step[arrived]

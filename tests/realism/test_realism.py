@@ -137,6 +137,9 @@ def test_everyone_simulated_mode(separated):
     score, _ = score_behavior(separated, "constant-velocity", config)
     assert score.metrics["ade"].value < 0.02
     assert score.metrics["arrival"].value == 1.0
+    # Walker 2 enters 2 s after the start: it too keeps its recorded initial velocity.
+    score, _ = score_behavior(separated, "keep-velocity", config)
+    assert score.metrics["ade"].value < 0.02 and score.metrics["ade"].count == 2
 
 
 def test_pooled_scores_and_references_are_included(separated, head_on):
