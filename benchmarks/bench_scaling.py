@@ -11,8 +11,11 @@ resident memory, belongs to it alone):
 - ``peak MB``: the case's peak resident memory (``VmHWM``), the interpreter and libraries included;
 - ``load s``: reading the scenario file (a YAML file naming a CSV pedestrian table) and building
   the world, numba's compiled code already cached on disk;
+- ``YAML-list load s``: the same scene written as a YAML list of pedestrians (single scenes up to
+  10,000 only), read and built the same way;
 - ``step ms``: the whole ``World.step`` (strategy + integration + goals + collision events), mean
-  over the timed steps after one warm-up step;
+  over the timed steps after one warm-up step; ``step CPU ms`` the same in process CPU time (all
+  threads summed), which a busy machine inflates far less than the wall clock;
 - ``slope``: least-squares slope of log(step time) against log(N) over the single scenes;
 - RVO2 ``do_step`` (C++ alone) and PySocialForce ``step`` where they finish in the time limit:
   PySocialForce holds N x N arrays, so it runs at 1k only.
@@ -53,17 +56,24 @@ CASES = {
 }
 
 
-def _write_scenarios(case: Case, behavior: str, folder: Path) -> list[Path]:
-    """One scenario file (YAML naming a CSV table) per environment of ``case``."""
+def _write_scenarios(case: Case, behavior: str, folder: Path, as_list: bool = False) -> list[Path]:
+    """One scenario file (YAML naming a CSV table, or listing the pedestrians) per environment of ``case``."""
     paths = []
     for e, (starts, goals) in enumerate(layouts(case)):
         peds = [
             PedestrianSpec(tuple(map(float, s)), tuple(map(float, g)), behavior, RADIUS, MAX_SPEED)
             for s, g in zip(starts, goals, strict=True)
         ]
-        write_pedestrian_table(folder / f"crowd{e}.csv", peds)
         path = folder / f"scene{e}.yaml"
-        path.write_text(yaml.safe_dump({"dt": DT, "pedestrians": f"crowd{e}.csv", "behaviors": {"orca": ORCA}}))
+        if as_list:
+            listed = [
+                {"position": list(p.position), "goal": list(p.goal), "behavior": behavior, "radius": RADIUS}
+                for p in peds
+            ]
+            path.write_text(yaml.safe_dump({"dt": DT, "pedestrians": listed, "behaviors": {"orca": ORCA}}))
+        else:
+            write_pedestrian_table(folder / f"crowd{e}.csv", peds)
+            path.write_text(yaml.safe_dump({"dt": DT, "pedestrians": f"crowd{e}.csv", "behaviors": {"orca": ORCA}}))
         paths.append(path)
     return paths
 
@@ -82,12 +92,27 @@ def run_one(label: str, behavior: str, steps: int) -> dict[str, float]:
         scenes: list[Scene] = [load_scenario_file(p)[0] for p in paths]
         world = World(scenes, WorldConfig(dt=DT), seed=0)
         load = time.perf_counter() - start
+        yaml_load = math.nan
+        if case.envs == 1 and case.agents <= 10_000:
+            listed = Path(tmp) / "listed"
+            listed.mkdir()
+            (path,) = _write_scenarios(case, behavior, listed, as_list=True)
+            start = time.perf_counter()
+            World([load_scenario_file(path)[0]], WorldConfig(dt=DT), seed=0)
+            yaml_load = time.perf_counter() - start
     world.step()
-    start = time.perf_counter()
+    start, cpu = time.perf_counter(), time.process_time()
     for _ in range(steps):
         world.step()
     step_ms = 1e3 * (time.perf_counter() - start) / steps
-    return {"load_s": load, "step_ms": step_ms, "peak_mb": _peak_mb()}
+    step_cpu_ms = 1e3 * (time.process_time() - cpu) / steps
+    return {
+        "load_s": load,
+        "yaml_load_s": yaml_load,
+        "step_ms": step_ms,
+        "step_cpu_ms": step_cpu_ms,
+        "peak_mb": _peak_mb(),
+    }
 
 
 def _peak_mb() -> float:
@@ -141,16 +166,21 @@ def main() -> None:
         rvo = time_rvo2(case, steps) if case.agents <= 10_000 else None
         psf = time_pysocialforce(case, steps) if case.agents <= 1_000 else None
         rows.append((label, figures, rvo, psf))
-    print("| case | strategy | load s | step ms | peak MB | RVO2 do_step ms | PySocialForce step ms |")
-    print("|---|---|---:|---:|---:|---:|---:|")
+    columns = ["case", "strategy", "load s", "YAML-list load s", "step ms", "step CPU ms", "peak MB", "RVO2 do_step ms"]
+    print("| " + " | ".join([*columns, "PySocialForce step ms"]) + " |")
+    print("|---|---|---:|---:|---:|---:|---:|---:|---:|")
     for label, figures, rvo, psf in rows:
         for b, f in figures.items():
             ref = (f"{rvo[0]:.1f}" if rvo else "-") if b == "orca" else (f"{psf:.1f}" if psf else "-")
             ref_cols = f"{ref} | -" if b == "orca" else f"- | {ref}"
             if f is None:
-                print(f"| {label} | {b} | did not finish | | | {ref_cols} |")
+                print(f"| {label} | {b} | did not finish | | | | | {ref_cols} |")
             else:
-                print(f"| {label} | {b} | {f['load_s']:.2f} | {f['step_ms']:.1f} | {f['peak_mb']:.0f} | {ref_cols} |")
+                listed = "-" if math.isnan(f["yaml_load_s"]) else f"{f['yaml_load_s']:.2f}"
+                figures_cols = (
+                    f"{f['load_s']:.2f} | {listed} | {f['step_ms']:.1f} | {f['step_cpu_ms']:.1f} | {f['peak_mb']:.0f}"
+                )
+                print(f"| {label} | {b} | {figures_cols} | {ref_cols} |")
     print()
     print(
         "log-log slope of step time over the single scenes: "
