@@ -65,7 +65,7 @@ def realism(
     radius: float = typer.Option(0.25, help="body radius of every pedestrian, m"),
     preferred_speed: float | None = typer.Option(None, help="max speed, m/s (default: each track's median speed)"),
     max_tracks: int | None = typer.Option(None, help="score at most this many tracks per scene"),
-    batch_size: int = typer.Option(64, help="environments per world"),
+    batch_size: int = typer.Option(64, help="tracks per world (each simulated once per strategy)"),
     bootstrap: int = typer.Option(1000, help="bootstrap resamples of the confidence intervals"),
     seed: int = typer.Option(0, help="seed of the worlds and the bootstrap"),
     references: bool = typer.Option(True, help="also score constant-velocity and keep-velocity"),

@@ -109,7 +109,9 @@ class RealismConfig(BaseModel):
     neighbor_range: float = Field(
         12.0, gt=0, description="focal mode: recorded people never this close (m) to the track are left out"
     )
-    batch_size: int = Field(64, gt=0, description="environments per world (tracks sorted by time limit)")
+    batch_size: int = Field(
+        64, gt=0, description="tracks per world, each one environment per strategy (tracks sorted by time limit)"
+    )
     bootstrap: int = Field(1000, ge=0, description="bootstrap resamples of the confidence intervals (0: none)")
     confidence: float = Field(0.95, gt=0, lt=1, description="confidence level of the intervals")
     seed: int = Field(0, description="seeds the worlds and the bootstrap")
