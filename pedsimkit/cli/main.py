@@ -60,9 +60,22 @@ class _Interrupted(BaseException):
         self.signum = signum
 
 
+_signals_received: list[int] = []
+"""Signals the handler saw: a library may catch ``_Interrupted`` and raise its own error instead
+(numba while compiling, for one), and the command must still end as interrupted."""
+
+
 def _on_signal(signum: int, frame: FrameType | None) -> None:
     signal.signal(signum, signal.SIG_IGN)  # a second signal must not cut the clean-up short
+    _signals_received.append(signum)
     raise _Interrupted(signum)
+
+
+def _interrupted(signum: int | None) -> int:
+    """Say the command was interrupted; the exit status of ``signum`` (SIGINT / Ctrl-C when None)."""
+    terminated = signum == signal.SIGTERM
+    typer.echo("error: interrupted (SIGTERM)" if terminated else "error: interrupted", err=True)
+    return 143 if terminated else 130
 
 
 def _install_signal_handlers() -> dict[int, object]:
@@ -79,31 +92,41 @@ def _install_signal_handlers() -> dict[int, object]:
     return previous
 
 
-def main(argv: list[str] | None = None) -> int:
-    """Run the CLI; returns the exit status (0 success, 2 bad input, 130 Ctrl-C, 143 SIGTERM)."""
-    previous = _install_signal_handlers()
-    try:
-        # Outside standalone mode click *returns* the code of a `typer.Exit` instead of raising it.
-        returned = app(args=argv, prog_name="pedsimkit", standalone_mode=False)
-    except PedsimkitError as exc:
+def _report_failure(exc: Exception) -> int:
+    """The exit status of a failed command, after its one-line message; unexpected errors propagate."""
+    if isinstance(exc, PedsimkitError):
         typer.echo(f"error: {exc}", err=True)
         return 2
-    except typer.Exit as exc:
-        return int(exc.exit_code or 0)
-    except (_Interrupted, typer.Abort, KeyboardInterrupt) as exc:
-        terminated = isinstance(exc, _Interrupted) and exc.signum == signal.SIGTERM
-        typer.echo("error: interrupted (SIGTERM)" if terminated else "error: interrupted", err=True)
-        return 143 if terminated else 130
-    except MemoryError:
+    if isinstance(exc, MemoryError):
         typer.echo("error: out of memory (see PEDSIMKIT_MEMORY_BUDGET in docs/robustness.md)", err=True)
         return 2
-    except BrokenPipeError:  # `pedsimkit plugins | head`: the reader left; say nothing more
+    if isinstance(exc, BrokenPipeError):  # `pedsimkit plugins | head`: the reader left; say nothing more
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 141
-    except typer.exceptions.TyperException as exc:  # usage errors (bad option, missing argument)
+    if isinstance(exc, typer.exceptions.TyperException):  # usage errors (bad option, missing argument)
         message = exc.format_message() if hasattr(exc, "format_message") else str(exc)
         typer.echo(f"error: {message}", err=True)
         return 2
+    raise exc
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the CLI; returns the exit status (0 success, 2 bad input, 130 Ctrl-C, 143 SIGTERM)."""
+    previous = _install_signal_handlers()
+    _signals_received.clear()
+    try:
+        # Outside standalone mode click *returns* the code of a `typer.Exit` instead of raising it.
+        returned = app(args=argv, prog_name="pedsimkit", standalone_mode=False)
+    except _Interrupted as exc:
+        return _interrupted(exc.signum)
+    except (typer.Abort, KeyboardInterrupt):
+        return _interrupted(None)
+    except typer.Exit as exc:
+        return int(exc.exit_code or 0)
+    except Exception as exc:
+        if _signals_received:  # the interrupt came back wrapped in a library's own error
+            return _interrupted(_signals_received[0])
+        return _report_failure(exc)
     finally:
         for signum, handler in previous.items():
             signal.signal(signum, handler)  # type: ignore[arg-type]  # a handler signal.signal returned, kept as object

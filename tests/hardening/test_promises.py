@@ -237,7 +237,7 @@ def test_signals_leave_nothing_at_the_final_names(tmp_path, signum, status, mess
     assert process.poll() is None, "the command ended before the signal: nothing was interrupted"
     process.send_signal(signum)
     _, err = process.communicate(timeout=120)
-    assert process.returncode == status
+    assert process.returncode == status, err.decode(errors="replace")[-3000:]  # the cause, when it fails
     assert err.decode().strip().splitlines()[-1] == message
     assert list(tmp_path.iterdir()) == []
 
@@ -463,3 +463,28 @@ def test_message_definition_that_contains_itself(tmp_path, capsys):
     code, line = run(capsys, "import-bag", str(bag), "--out", str(tmp_path / "d.npz"))
     assert code == 2 and "its embedded definition does not parse (ValueError: " in line and "contains itself" in line
     assert not (tmp_path / "d.npz").exists()
+
+
+@pytest.mark.parametrize(("signum", "status"), [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
+def test_an_interrupt_a_library_wraps_still_ends_as_interrupted(monkeypatch, capsys, signum, status):
+    # Some libraries catch whatever interrupts them and raise their own error (numba while compiling
+    # is one): a signal that arrives there must still end the command as interrupted, not exit 1.
+    from pedsimkit.cli import main as cli_main
+    from pedsimkit.cli import plugins_cmd
+
+    def wrapping_library() -> None:
+        try:
+            signal.raise_signal(signum)
+        except BaseException as exc:
+            raise RuntimeError("compilation failed") from exc
+
+    monkeypatch.setattr(plugins_cmd, "get_registry", wrapping_library)
+    previous = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
+    for s in previous:
+        signal.signal(s, signal.SIG_DFL)  # as from a terminal (the suite may run as a background job)
+    try:
+        assert cli_main.main(["plugins"]) == status
+    finally:
+        for s, handler in previous.items():
+            signal.signal(s, handler)
+    assert capsys.readouterr().err.strip().splitlines()[-1].startswith("error: interrupted")
