@@ -7,6 +7,9 @@ A run directory holds::
     policy.pt            the final actor only (small; what `evaluate` and `export` need)
     metrics.csv          one row per iteration: reward, success rate, timings
     tensorboard/         rsl-rl's TensorBoard events
+    pretrain.csv         with ``pretrain.expert``: one row per cloning epoch (round 0 = cloning, then DAgger)
+    pretrained.pt        the networks after pretraining, before the first PPO update
+    pretrain_state.pt    only while pretraining: the weights after each finished phase (``--resume`` continues)
 
 :func:`train` reads top to bottom as the run: check the inputs, write the config, build the
 environments and the runner, choose the starting weights, open the metrics, learn, write the policy.
@@ -30,7 +33,7 @@ import torch
 import yaml
 from tqdm import tqdm
 
-from pedsimkit._atomic import atomic_write_text
+from pedsimkit._atomic import atomic_write, atomic_write_text
 from pedsimkit._inputs import MAX_CONFIG_BYTES, MAX_METRICS_BYTES, load_yaml_file, read_input_text
 from pedsimkit._runlock import run_directory_locked
 from pedsimkit.core.plugins import get_registry
@@ -71,6 +74,8 @@ __all__ = [
 ]
 
 CHECKPOINT_PATTERN = re.compile(r"^model_(\d+)\.pt$")
+PRETRAINED_FILE = "pretrained.pt"
+"""The networks after demonstration pretraining, before the first PPO update."""
 PRIVILEGED_SENSOR = "crowd-state"
 """The sensor whose ``crowd_state`` vector a privileged critic reads."""
 
@@ -160,40 +165,109 @@ def _pretrain_rows(round_index: int, epochs: list[dict[str, float]], success: fl
     ]
 
 
+PRETRAIN_STATE = "pretrain_state.pt"
+"""Progress of an unfinished pretraining, in the run directory: written atomically after the
+cloning and after every DAgger round, removed once ``pretrained.pt`` is written."""
+
+
+def _replay_shuffles(generator: torch.Generator, size: int, epochs: int) -> None:
+    """Advance ``generator`` as ``epochs`` passes of :func:`pretrain` over ``size`` samples do."""
+    for _ in range(epochs):
+        torch.randperm(size, generator=generator)
+
+
+def _read_pretrain_state(path: Path, settings: Any) -> dict[str, Any]:
+    """The saved progress of an interrupted pretraining (see :data:`PRETRAIN_STATE`).
+
+    Raises:
+        DataError: the file cannot be read or does not belong to this config's pretraining.
+    """
+    state = load_checkpoint_dict(path)
+    phases = state.get("phase_actors")
+    if not isinstance(phases, list) or not 1 <= len(phases) <= settings.dagger_rounds + 1:
+        raise DataError(f"{path}: not the pretraining progress of this config (phases done: {phases!r:.40})")
+    return state
+
+
 def _pretrain_from_expert(
-    config: TrainConfig, expert: Any, runner: Any, env_config: Any, run_dir: Path | None, show_progress: bool
-) -> None:
+    config: TrainConfig,
+    expert: Any,
+    runner: Any,
+    env_config: Any,
+    run_dir: Path,
+    is_writer: bool,
+    show_progress: bool,
+    resume: bool,
+) -> float:
     """Behaviour cloning before PPO (:mod:`pedsimkit.policies.pretrain`), then ``dagger_rounds`` DAgger
     rounds on new scenes driven by the greedy student; writes ``pretrain.csv`` and ``pretrained.pt``
-    (the cloned networks, a checkpoint ``evaluate`` reads) into the run directory."""
+    (the cloned networks, a checkpoint ``evaluate`` reads) into the run directory (rank 0).
+
+    After the cloning and after each round the weights are saved to :data:`PRETRAIN_STATE`; a
+    ``resume`` collects the finished phases' demonstrations again (cheap next to the cloning: same
+    scenes, same expert, same students, so the same data) instead of storing gigabytes of them,
+    and continues with the first unfinished phase, ending with the networks an uninterrupted run
+    has. Returns the wall seconds the pretraining took, interrupted attempts included.
+    """
     settings = config.pretrain
+    state_path = run_dir / PRETRAIN_STATE
+    saved = _read_pretrain_state(state_path, settings) if resume and state_path.is_file() else None
+    actors: list[dict[str, torch.Tensor]] = saved["phase_actors"] if saved else []  # actor after each finished phase
+    rows: list[str] = saved["rows"] if saved else ["round,epoch,actor_loss,accuracy,critic_loss,demo_success_rate"]
+    earlier_s = float(saved["wall_s"]) if saved else 0.0
+    started = time.time()
     demo_config = env_config.model_copy(deep=True)
     demo_config.seed = env_config.seed + settings.seed_offset
     discrete = config.policy.variant in ("psd", "sd")
-    started = time.time()
-    demos = _labelled_demonstrations(config, demo_config, expert, settings.transitions)
-    collect_s = time.time() - started
-    generator = torch.Generator().manual_seed(demo_config.seed)
     device = torch.device(runner.device)
     actor, critic = runner.alg.actor, runner.alg.critic
-    label = "clone" if show_progress and config.logging.progress_bar and run_dir is not None else None
-    result = pretrain(actor, critic, demos, settings, discrete, device, generator, progress=label)
-    rows = [
-        "round,epoch,actor_loss,accuracy,critic_loss,demo_success_rate",
-        *_pretrain_rows(0, result.epochs, demos.success_rate),
-    ]
+    label = "clone" if show_progress and config.logging.progress_bar and is_writer else None
+
+    def phase_done(result: Any) -> None:
+        actors.append({k: v.detach().clone() for k, v in actor.state_dict().items()})
+        if is_writer:
+            progress = {
+                "actor_state_dict": actors[-1],  # also a checkpoint `evaluate` reads
+                "critic_state_dict": critic.state_dict(),
+                "phase_actors": actors,
+                "rows": rows,
+                "last_epoch": result.epochs[-1],
+                "clone_s": clone_s,
+                "wall_s": earlier_s + time.time() - started,
+            }
+            atomic_write(state_path, lambda tmp: torch.save(progress, tmp))
+
+    collect_started = time.time()
+    demos = _labelled_demonstrations(config, demo_config, expert, settings.transitions)
+    collect_s = time.time() - collect_started
+    generator = torch.Generator().manual_seed(demo_config.seed)
     expert_success = demos.success_rate
+    clone_s = float(saved["clone_s"]) if saved else 0.0
+    last_epoch: dict[str, float] = saved["last_epoch"] if saved else {}
+    if saved:
+        critic.load_state_dict(saved["critic_state_dict"])  # the collections below do not use the critic
+        _replay_shuffles(generator, len(demos.returns), settings.epochs)
+    else:
+        result = pretrain(actor, critic, demos, settings, discrete, device, generator, progress=label)
+        clone_s, last_epoch = result.seconds, result.epochs[-1]
+        rows += _pretrain_rows(0, result.epochs, demos.success_rate)
+        phase_done(result)
     student_success = math.nan
     for round_index in range(1, settings.dagger_rounds + 1):
-        started = time.time()
+        finished = round_index < len(actors)
+        actor.load_state_dict(actors[round_index - 1])  # the student of this round
+        collect_started = time.time()
         round_config = demo_config.model_copy(deep=True)
         round_config.seed = demo_config.seed + round_index  # new scenes every round
         student = greedy_student(actor, config.observation_groups, device, discrete)
         fresh = _labelled_demonstrations(config, round_config, expert, settings.dagger_transitions, student)
-        collect_s += time.time() - started
+        collect_s += time.time() - collect_started
         student_success = fresh.success_rate
         seen = len(demos.returns)
         demos = merge_demonstrations(demos, fresh)
+        if finished:
+            _replay_shuffles(generator, len(demos.returns), settings.dagger_epochs)
+            continue
         step = pretrain(
             actor,
             critic,
@@ -206,22 +280,28 @@ def _pretrain_from_expert(
             new_from=seen,
             progress=None if label is None else f"DAgger {round_index}/{settings.dagger_rounds}",
         )
-        result.seconds += step.seconds
-        result.epochs = step.epochs
+        clone_s, last_epoch = clone_s + step.seconds, step.epochs[-1]
         rows += _pretrain_rows(round_index, step.epochs, fresh.success_rate)
-    if run_dir is None:
-        return
+        phase_done(step)
+    actor.load_state_dict(actors[-1])  # the last phase's actor, also where that phase was replayed
+    wall_s = earlier_s + time.time() - started
+    if not is_writer:
+        return wall_s
     atomic_write_text(run_dir / "pretrain.csv", "\n".join(rows) + "\n")
-    runner.save(str(run_dir / "pretrained.pt"), {"pretrain": {"expert_success_rate": expert_success}})
-    last = result.epochs[-1]
+    runner.save(
+        str(run_dir / PRETRAINED_FILE),
+        {"pretrain": {"expert_success_rate": expert_success, "wall_s": wall_s}},
+    )
+    state_path.unlink(missing_ok=True)
     message = (
         f"pretrain: {len(demos.returns)} transitions labelled by {settings.expert} (expert success "
         f"{expert_success:.2f}; student success in the last DAgger round {student_success:.2f}) collected in "
-        f"{collect_s:.0f} s, cloned in {result.seconds:.0f} s: accuracy {last['accuracy']:.3f}, "
-        f"critic loss {last['critic_loss']:.3f}"
+        f"{collect_s:.0f} s, cloned in {clone_s:.0f} s: accuracy {last_epoch['accuracy']:.3f}, "
+        f"critic loss {last_epoch['critic_loss']:.3f}"
     )
     if show_progress and config.logging.progress_bar:
         tqdm.write(message)
+    return wall_s
 
 
 def latest_checkpoint(checkpoint_dir: Path) -> Path | None:
@@ -284,15 +364,23 @@ def rank_env_config(env_config: Any, mode: str, ranks: Ranks) -> Any:
 
 
 def _checkpoint_to_resume(run_dir: Path, checkpoint_dir: Path, resume: bool) -> Path | None:
-    """The latest checkpoint when resuming, None for a fresh run.
+    """The latest checkpoint when resuming, None for a fresh run or one resumed in (or right after)
+    its pretraining.
 
     Raises:
-        ConfigError: checkpoints exist but ``resume`` is False, or ``resume`` without a checkpoint.
+        ConfigError: checkpoints or pretraining progress exist but ``resume`` is False, or
+            ``resume`` with nothing to resume from.
     """
     existing = latest_checkpoint(checkpoint_dir)
+    pretrained = [p for p in (run_dir / PRETRAIN_STATE, run_dir / PRETRAINED_FILE) if p.is_file()]
     if existing is not None and not resume:
         raise ConfigError(f"{run_dir}: the run directory already holds checkpoints; pass --resume or another --run-dir")
-    if resume and existing is None:
+    if pretrained and not resume:
+        raise ConfigError(
+            f"{run_dir}: the run directory holds a pretraining ({pretrained[0].name}); "
+            "pass --resume or another --run-dir"
+        )
+    if resume and existing is None and not pretrained:
         raise ConfigError(f"{run_dir}: --resume given but there is no checkpoint in {checkpoint_dir}")
     return existing
 
@@ -349,26 +437,40 @@ def _load_starting_weights(
     config: TrainConfig,
     runner: NavRunner,
     resume_from: Path | None,
+    resume: bool,
     expert: Any,
     env_config: EnvConfig,
-    run_dir: Path | None,
+    run_dir: Path,
+    is_writer: bool,
     show_progress: bool,
-) -> None:
-    """Resume from ``resume_from``, else start from ``runner.init_from``, else clone the expert (if any).
+) -> float:
+    """Resume from ``resume_from``, else start from ``runner.init_from``, else clone the expert (if
+    any), resuming an interrupted pretraining or starting from its finished ``pretrained.pt``.
 
-    ``run_dir`` is None on ranks other than 0 (they write nothing).
+    Returns the wall seconds spent in pretraining before this process started (0 for a fresh run),
+    so that ``metrics.csv``'s wall clock counts them. Only rank 0 (``is_writer``) writes files.
     """
     if resume_from is not None:
         runner.load(str(resume_from))
     elif config.runner.init_from is not None:
         runner.load_networks(config.runner.init_from)
+    elif expert is not None and resume and (run_dir / PRETRAINED_FILE).is_file():
+        # Interrupted between the pretraining and the first PPO checkpoint.
+        path = run_dir / PRETRAINED_FILE
+        runner.load_networks(str(path))
+        return float(load_checkpoint_dict(path).get("infos", {}).get("pretrain", {}).get("wall_s", 0.0))
     elif expert is not None:
         default_threads = torch.get_num_threads()
         torch.set_num_threads(config.runner.learn_threads or default_threads)
+        started = time.time()
         try:
-            _pretrain_from_expert(config, expert, runner, env_config, run_dir, show_progress)
+            wall_s = _pretrain_from_expert(
+                config, expert, runner, env_config, run_dir, is_writer, show_progress, resume
+            )
         finally:
             torch.set_num_threads(default_threads)
+        return wall_s - (time.time() - started)
+    return 0.0
 
 
 class _MetricsFile:
@@ -478,9 +580,10 @@ def train(
 
     # 2. Environments, runner and the starting weights (resumed, init_from, cloned or fresh).
     runner, env_config = _build_runner(config, ranks, device, run_dir, resolved)
-    _load_starting_weights(
-        config, runner, resume_from, expert, env_config, run_dir if is_writer else None, show_progress
+    earlier_s = _load_starting_weights(
+        config, runner, resume_from, resume, expert, env_config, run_dir, is_writer, show_progress
     )
+    run_started -= earlier_s  # an interrupted pretraining's time counts in metrics.csv's wall_s
 
     # 3. PPO, with a metrics row (and the monitor) after every iteration.
     metrics = _MetricsFile(run_dir / "metrics.csv", run_started, resume, runner.next_iteration) if is_writer else None

@@ -13,7 +13,7 @@ from pedsimkit.errors import ConfigError
 from pedsimkit.eval import evaluate, summarize
 from pedsimkit.eval.runner import EVAL_SCENARIOS
 from pedsimkit.policies.config import load_train_config
-from pedsimkit.policies.trainer import train
+from pedsimkit.policies.trainer import latest_checkpoint, train
 
 REPO = Path(__file__).resolve().parents[2]
 SMOKE = REPO / "configs" / "smoke.yaml"
@@ -116,3 +116,90 @@ def test_continuous_variant_clones_the_expert_commands(tmp_path):
     losses = [float(r["actor_loss"]) for r in rows]
     assert all(np.isfinite(losses)) and losses[2] < losses[0]  # squared error of the mean command falls
     assert (run / "pretrained.pt").is_file() and (run / "policy.pt").is_file()
+
+
+RESUMABLE = {
+    "runner.iterations": 2,
+    "runner.save_interval": 1,
+    "runner.transitions_per_update": 128,
+    "algorithm.num_learning_epochs": 1,
+    "logging.progress_bar": False,
+    "logging.tensorboard": False,
+    "pretrain.expert": "straight",
+    "pretrain.transitions": 600,
+    "pretrain.epochs": 2,
+    "pretrain.batch_size": 128,
+    "pretrain.dagger_rounds": 2,
+    "pretrain.dagger_transitions": 300,
+    "pretrain.dagger_epochs": 2,
+    "pretrain.critic_only_iterations": 1,
+}
+
+
+def _networks(path: Path) -> dict[str, torch.Tensor]:
+    saved = torch.load(path, weights_only=True)
+    return {f"{net}.{k}": v for net in ("actor_state_dict", "critic_state_dict") for k, v in saved[net].items()}
+
+
+def _assert_same_networks(first: Path, second: Path) -> None:
+    a, b = _networks(first), _networks(second)
+    assert a.keys() == b.keys()
+    different = [k for k in a if not torch.equal(a[k], b[k])]
+    assert not different, f"{first.name} differs from the uninterrupted run in {different[:3]}"
+
+
+@pytest.fixture(scope="module")
+def uninterrupted(tmp_path_factory) -> Path:
+    run = tmp_path_factory.mktemp("uninterrupted") / "run"
+    train(load_train_config(SMOKE, RESUMABLE), run)
+    return run
+
+
+@pytest.mark.parametrize("interrupted_call", [2, 3])  # in DAgger round 1, in round 2 (the last)
+def test_an_interrupted_pretraining_resumes_to_the_same_networks(
+    tmp_path, monkeypatch, uninterrupted, interrupted_call
+):
+    import pedsimkit.policies.trainer as trainer
+
+    calls = []
+    real_pretrain = trainer.pretrain
+
+    def interrupted(*args, **kwargs):
+        calls.append(1)
+        if len(calls) == interrupted_call:
+            raise KeyboardInterrupt  # Ctrl-C in the middle of this phase's cloning
+        return real_pretrain(*args, **kwargs)
+
+    config = load_train_config(SMOKE, RESUMABLE)
+    run = tmp_path / "run"
+    monkeypatch.setattr(trainer, "pretrain", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        train(config, run)
+    monkeypatch.setattr(trainer, "pretrain", real_pretrain)
+    saved = torch.load(run / trainer.PRETRAIN_STATE, weights_only=True)
+    assert len(saved["phase_actors"]) == interrupted_call - 1  # the phases finished before the interrupt
+    assert not (run / "pretrained.pt").exists() and latest_checkpoint(run / "checkpoints") is None
+    with pytest.raises(ConfigError, match=re.escape("holds a pretraining (pretrain_state.pt); pass --resume")):
+        train(config, run)
+    train(config, run, resume=True)
+    assert not (run / trainer.PRETRAIN_STATE).exists()
+    assert (run / "pretrain.csv").read_text() == (uninterrupted / "pretrain.csv").read_text()
+    _assert_same_networks(run / "pretrained.pt", uninterrupted / "pretrained.pt")
+    _assert_same_networks(run / "checkpoints" / "model_1.pt", uninterrupted / "checkpoints" / "model_1.pt")
+
+
+def test_a_run_interrupted_after_its_pretraining_resumes_from_pretrained_pt(tmp_path, monkeypatch, uninterrupted):
+    from pedsimkit.policies.rsl import NavRunner
+
+    def interrupted(self, *args, **kwargs):
+        raise KeyboardInterrupt  # before the first PPO update
+
+    config = load_train_config(SMOKE, RESUMABLE)
+    run = tmp_path / "run"
+    with monkeypatch.context() as patch:
+        patch.setattr(NavRunner, "learn_with_progress", interrupted)
+        with pytest.raises(KeyboardInterrupt):
+            train(config, run)
+    assert (run / "pretrained.pt").is_file() and latest_checkpoint(run / "checkpoints") is None
+    train(config, run, resume=True)
+    _assert_same_networks(run / "checkpoints" / "model_1.pt", uninterrupted / "checkpoints" / "model_1.pt")
