@@ -133,12 +133,14 @@ def collect_demonstrations(
     gamma: float,
     reward_scale: float,
     student: Callable[[dict[str, NDArray[np.float32]]], NDArray[Any]] | None = None,
+    progress: str | None = None,
 ) -> Demonstrations:
     """Label about ``transitions`` robot steps of ``env`` with ``expert``'s actions.
 
     The expert also drives, unless ``student`` is given (DAgger): then ``student(observation)``,
     (A,) indices or (A, 2) commands, picks the executed actions, and the returns are the student's.
-    ``success_rate`` is that of whoever drove.
+    ``success_rate`` is that of whoever drove. ``progress``: the label of a progress bar over the
+    steps (the driver's success rate so far, ETA), or None for none.
 
     Raises:
         ConfigError: the expert is not a unicycle policy, or returned NaN/inf or a wrong shape.
@@ -154,6 +156,7 @@ def collect_demonstrations(
     present = np.empty((steps, agents), bool)
     successes: list[bool] = []
     per_slot_shape = (env.config.num_envs, env.world.state.robots.count)
+    bar = tqdm(total=steps * agents, desc=progress, unit="step", disable=progress is None)
     for t in range(steps):
         for k in groups:
             stored[k][t] = observation[k]
@@ -178,6 +181,10 @@ def collect_demonstrations(
         rewards[t] = reward * reward_scale
         dones[t] = terminated | truncated
         successes.extend(info.arrived[info.done].tolist())
+        bar.update(agents)
+        if successes and (t % 20 == 0 or t == steps - 1):
+            bar.set_postfix(success=f"{np.mean(successes):.2f}", episodes=len(successes))
+    bar.close()
     # Discounted returns, backwards; a time-out ends the sum (its tail is unknown: the critic is
     # taught the truncated value there, as PPO's bootstrapping would); unfinished tails are NaN.
     returns = np.full((steps, agents), np.nan, np.float32)
@@ -275,9 +282,7 @@ def pretrain(
     actions = torch.from_numpy(demos.actions).to(device)
     returns = torch.from_numpy(demos.returns).to(device)
     history: list[dict[str, float]] = []
-    bar = tqdm(
-        total=epochs * math.ceil(n / config.batch_size), desc=progress, unit="batch", disable=progress is None
-    )
+    bar = tqdm(total=epochs * math.ceil(n / config.batch_size), desc=progress, unit="batch", disable=progress is None)
     for epoch in range(epochs):
         order = torch.randperm(n, generator=generator)
         totals = {"actor_loss": 0.0, "accuracy": 0.0, "critic_loss": 0.0}

@@ -138,6 +138,7 @@ def _labelled_demonstrations(
     expert: Any,
     transitions: int,
     student: Callable[[dict[str, Any]], Any] | None = None,
+    progress: str | None = None,
 ) -> Demonstrations:
     """About ``transitions`` robot steps on ``env_config``'s scenes labelled by ``expert`` (driven by
     ``student`` in DAgger rounds). With ``split`` the ranks share them out; every rank keeps the same
@@ -152,6 +153,7 @@ def _labelled_demonstrations(
         config.algorithm.gamma,
         config.algorithm.reward_scale,
         student=student,
+        progress=progress,
     )
     return truncate_demonstrations(demos, global_min(len(demos.returns)))
 
@@ -238,7 +240,9 @@ def _pretrain_from_expert(
             atomic_write(state_path, lambda tmp: torch.save(progress, tmp))
 
     collect_started = time.time()
-    demos = _labelled_demonstrations(config, demo_config, expert, settings.transitions)
+    demos = _labelled_demonstrations(
+        config, demo_config, expert, settings.transitions, progress=None if label is None else "expert drives"
+    )
     collect_s = time.time() - collect_started
     generator = torch.Generator().manual_seed(demo_config.seed)
     expert_success = demos.success_rate
@@ -260,7 +264,14 @@ def _pretrain_from_expert(
         round_config = demo_config.model_copy(deep=True)
         round_config.seed = demo_config.seed + round_index  # new scenes every round
         student = greedy_student(actor, config.observation_groups, device, discrete)
-        fresh = _labelled_demonstrations(config, round_config, expert, settings.dagger_transitions, student)
+        fresh = _labelled_demonstrations(
+            config,
+            round_config,
+            expert,
+            settings.dagger_transitions,
+            student,
+            progress=None if label is None else f"DAgger {round_index}/{settings.dagger_rounds}: student drives",
+        )
         collect_s += time.time() - collect_started
         student_success = fresh.success_rate
         seen = len(demos.returns)
