@@ -68,6 +68,9 @@ def realism(
     batch_size: int = typer.Option(64, help="tracks per world (each simulated once per strategy)"),
     bootstrap: int = typer.Option(1000, help="bootstrap resamples of the confidence intervals"),
     seed: int = typer.Option(0, help="seed of the worlds and the bootstrap"),
+    jobs: int = typer.Option(
+        0, help="processes to simulate in (0: one per available core); the same results for any value"
+    ),
     references: bool = typer.Option(True, help="also score constant-velocity and keep-velocity"),
     markdown: Path | None = typer.Option(None, help="write the table as Markdown"),
     json_out: Path | None = typer.Option(None, "--json", help="write everything measured as JSON"),
@@ -103,8 +106,8 @@ def realism(
     def progress(scene: str, name: str, seconds: float) -> None:
         typer.echo(f"{scene:>12}  {name:<24} {seconds:6.1f} s", err=True)
 
-    with fields_as_flags({"dt": "--dt"}):
-        result = run_realism(scenes, names, config, per_strategy, references=references, progress=progress)
+    with fields_as_flags({"dt": "--dt", "jobs": "--jobs"}):
+        result = run_realism(scenes, names, config, per_strategy, references=references, progress=progress, jobs=jobs)
     typer.echo(terminal_table(result), nl=False)
     typer.echo(f"{result.seconds:.1f} s for {len(scenes)} scene(s)")
     if markdown is not None:

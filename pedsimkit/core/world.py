@@ -481,6 +481,8 @@ class World:
         commands = np.asarray(commands, dtype=np.float64)
         if commands.shape != (self.num_envs, r.count, 2):
             raise ConfigError(f"robot commands have shape {commands.shape}, expected {(self.num_envs, r.count, 2)}")
+        if r.count == 0:  # no robot slots (pedestrian-only worlds: realism, calibration): nothing to move
+            return
         moving = r.present
         if not np.all(np.isfinite(commands[moving])):
             raise ConfigError("robot commands contain NaN or inf")
@@ -577,6 +579,22 @@ class World:
         p, r = st.pedestrians, st.robots
         present = r.present
         e_count, r_count = present.shape
+        # Pedestrian-pedestrian overlaps, each pair once, from the step's index (built before the move).
+        ped_pairs = index.count_overlaps(p.position, p.radius, p.valid)
+        if r_count == 0:  # no robot slots: every robot event is an empty (E, 0) array
+            none = np.zeros((e_count, 0), bool)
+            no_index = np.zeros((e_count, 0), np.int64)
+            return StepEvents(
+                robot_pedestrian=none,
+                robot_pedestrian_index=no_index,
+                robot_robot=none.copy(),
+                robot_obstacle=none.copy(),
+                robot_arrived=none.copy(),
+                pedestrian_collisions=ped_pairs,
+                pedestrian_arrived=pedestrian_arrived,
+                nearest_pedestrian_distance=np.zeros((e_count, 0)),
+                nearest_pedestrian_index=no_index.copy(),
+            )
         # Robot-pedestrian: the nearest pedestrian of each robot by surface distance, searched on the
         # step's index (built before the move: the search widens by the farthest anyone walked).
         nearest, nearest_index = index.nearest(r.position, r.radius, present, p.position, p.radius, p.valid)
@@ -591,8 +609,6 @@ class World:
         else:
             robot_robot = np.zeros((e_count, r_count), bool)
         robot_obstacle = self._robot_obstacle_overlap() & present
-        # Pedestrian-pedestrian overlaps, each pair once, from the step's index (built before the move).
-        ped_pairs = index.count_overlaps(p.position, p.radius, p.valid)
         arrived = present & (np.linalg.norm(r.goal - r.position, axis=-1) < self.config.robot_goal_tolerance)
         return StepEvents(
             robot_pedestrian=robot_ped & present,

@@ -21,7 +21,7 @@ once for all of them, and a strategy's result equals its run alone (environments
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, replace
 from typing import Any
 
@@ -36,7 +36,17 @@ from pedsimkit.core.world import World, WorldConfig
 from pedsimkit.errors import ConfigError
 from pedsimkit.eval._realism_tracks import SceneTracks
 
-__all__ = ["PLAYBACK", "SimulatedTracks", "simulate_all", "simulate_focal"]
+__all__ = [
+    "PLAYBACK",
+    "Batch",
+    "SceneRun",
+    "SimulatedTracks",
+    "plan_all",
+    "plan_focal",
+    "run_serially",
+    "simulate_all",
+    "simulate_focal",
+]
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -228,7 +238,116 @@ def _split(joint: SimulatedTracks, names: Sequence[str]) -> dict[str, SimulatedT
     return out
 
 
+@dataclass(frozen=True)
+class Batch:
+    """One world of a realism run: everything a worker process needs besides the scene (picklable).
+
+    Attributes:
+        scene: the scene's short name (the worker looks the scene up by it).
+        index: the batch's position in its run (:attr:`SceneRun.batches`).
+        cost: an estimate of its work (steps x pedestrian slots x strategies), to start the
+            largest first when batches are spread over processes.
+        call: a module-level function ``call(scene, **kwargs)``, returning what
+            :meth:`SceneRun.add` takes.
+        kwargs: its arguments.
+    """
+
+    scene: str
+    index: int
+    cost: float
+    call: Callable[..., Any]
+    kwargs: dict[str, Any]
+
+    def run(self, scene: SceneTracks) -> Any:
+        """Simulate this batch on ``scene`` (the scene named :attr:`scene`)."""
+        return self.call(scene, **self.kwargs)
+
+
+class SceneRun:
+    """The simulation of one scene, split into independent :class:`Batch` es.
+
+    Run every batch (in this process or in others, in any order), hand each result to :meth:`add`,
+    then :meth:`result` gives the strategies' simulated tracks, the same bit for bit however the
+    batches were run: each batch is a world of its own with its own generators.
+    """
+
+    def __init__(self, names: Sequence[str], batches: list[Batch]) -> None:
+        self.names = list(names)
+        self.batches = batches
+        self._done: set[int] = set()
+
+    def add(self, index: int, part: Any) -> None:
+        """The result of batch ``index`` (what its :meth:`Batch.run` returned)."""
+        self._done.add(index)
+
+    @property
+    def complete(self) -> bool:
+        """Every batch has its result."""
+        return len(self._done) == len(self.batches)
+
+    def result(self) -> dict[str, SimulatedTracks]:
+        """Strategy name -> its simulated tracks (every batch must have been added)."""
+        raise NotImplementedError
+
+
+class _FocalRun(SceneRun):
+    """A focal run: batches of tracks; each batch's rows are written into one strategy-major result."""
+
+    def __init__(
+        self, names: Sequence[str], batches: list[Batch], out: SimulatedTracks, joint_rows: list[IntArray]
+    ) -> None:
+        super().__init__(names, batches)
+        self._out = out
+        self._joint_rows = joint_rows
+
+    def add(self, index: int, part: Any) -> None:
+        rows = self._joint_rows[index]
+        width = part.positions.shape[1]
+        self._out.positions[rows, :width] = part.positions
+        self._out.nearest[rows, :width] = part.nearest
+        self._out.steps[rows] = part.steps
+        self._out.arrived_step[rows] = part.arrived_step
+        super().add(index, part)
+
+    def result(self) -> dict[str, SimulatedTracks]:
+        assert self.complete, "a batch of the run has no result"
+        return _split(self._out, self.names)
+
+
+class _AllRun(SceneRun):
+    """Mode ``"all"``: one batch, the whole scene."""
+
+    def __init__(self, names: Sequence[str], batches: list[Batch]) -> None:
+        super().__init__(names, batches)
+        self._result: dict[str, SimulatedTracks] = {}
+
+    def add(self, index: int, part: Any) -> None:
+        self._result = part
+        super().add(index, part)
+
+    def result(self) -> dict[str, SimulatedTracks]:
+        assert self.complete, "the run has no result"
+        return self._result
+
+
+def run_serially(run: SceneRun, scene: SceneTracks) -> dict[str, SimulatedTracks]:
+    """Simulate every batch of ``run`` in this process, in order; the strategies' simulated tracks."""
+    for batch in run.batches:
+        run.add(batch.index, batch.run(scene))
+    return run.result()
+
+
 def simulate_focal(
+    scene: SceneTracks, strategies: Strategies, tracks: IntArray, **settings: Any
+) -> dict[str, SimulatedTracks]:
+    """Simulate each of ``tracks`` (J,) among the others' recordings, per strategy, in this process.
+
+    ``settings``: the keyword arguments of :func:`plan_focal`.
+    """
+    return run_serially(plan_focal(scene, strategies, tracks, **settings), scene)
+
+
+def plan_focal(
     scene: SceneTracks,
     strategies: Strategies,
     tracks: IntArray,
@@ -242,8 +361,8 @@ def simulate_focal(
     neighbor_range: float,
     batch_size: int,
     seed: int,
-) -> dict[str, SimulatedTracks]:
-    """Simulate each of ``tracks`` (J,) among the others' recordings, per strategy (module docstring, ``"focal"``).
+) -> SceneRun:
+    """The batches that simulate each of ``tracks`` (J,) among the others' recordings (module docstring, ``"focal"``).
 
     Tracks are grouped into batches of ``batch_size`` tracks in order of their time limits, so that
     short runs do not wait for long ones; each batch is one world holding ``batch_size`` environments
@@ -259,7 +378,7 @@ def simulate_focal(
             track); a track's environment has the same generator for every strategy.
 
     Returns:
-        Strategy name -> its simulated tracks, in the order of ``tracks``.
+        The run; its result is strategy name -> its simulated tracks, in the order of ``tracks``.
     """
     names = list(strategies)
     per_frame = _steps_per_frame(scene, dt)
@@ -269,18 +388,24 @@ def simulate_focal(
     k_max = int(limit.max()) if limit.size else 0
     count = len(names)
     out = _empty_result(np.tile(tracks, count), dt, np.tile(limit, count), k_max)
-    registry = _registry()
     seeds = np.random.SeedSequence(seed).spawn(max(1, -(-tracks.size // batch_size)))
-    speed = scene.preferred_speed if preferred_speed is None else np.full(scene.ids.size, preferred_speed)
-    peak = _peak_speed(scene)
+    # Pedestrian slots of a track's environment: at most everyone present during its run.
+    end_frame = scene.first[tracks] + limit / per_frame
+    overlapping = (scene.first[None, :] <= end_frame[:, None]) & (scene.last[None, :] >= scene.first[tracks][:, None])
+    slots = overlapping.sum(axis=1)
+    batches: list[Batch] = []
+    joint_rows: list[IntArray] = []
     for b, start in enumerate(range(0, tracks.size, batch_size)):
         rows = order[start : start + batch_size]
-        _run_focal_batch(
-            scene, strategies, tracks[rows], limit[rows], rows, out, registry, seeds[b],
-            dt=dt, per_frame=per_frame, radius=radius, speed=speed, peak=peak, goal_tolerance=goal_tolerance,
-            neighbor_range=neighbor_range, stride=tracks.size,
-        )  # fmt: skip
-    return _split(out, names)
+        kwargs = {
+            "strategies": {name: dict(params) for name, params in strategies.items()},
+            "focal": tracks[rows], "limit": limit[rows], "seed": seeds[b], "dt": dt, "radius": radius,
+            "preferred_speed": preferred_speed, "goal_tolerance": goal_tolerance, "neighbor_range": neighbor_range,
+        }  # fmt: skip
+        cost = float(limit[rows].max() * slots[rows].sum() * count)
+        batches.append(Batch(scene.name, b, cost, _run_focal_batch, kwargs))
+        joint_rows.append((np.arange(count)[:, None] * tracks.size + rows[None, :]).ravel())
+    return _FocalRun(names, batches, out, joint_rows)
 
 
 def _neighbours(scene: SceneTracks, u: int, end_frame: float, reach: float) -> IntArray:
@@ -311,25 +436,22 @@ def _peak_speed(scene: SceneTracks) -> FloatArray:
 
 def _run_focal_batch(
     scene: SceneTracks,
+    *,
     strategies: Strategies,
     focal: IntArray,
     limit: IntArray,
-    rows: IntArray,
-    out: SimulatedTracks,
-    registry: PluginRegistry,
     seed: np.random.SeedSequence,
-    *,
     dt: float,
-    per_frame: int,
     radius: float,
-    speed: FloatArray,
-    peak: FloatArray,
+    preferred_speed: float | None,
     goal_tolerance: float,
     neighbor_range: float,
-    stride: int,
-) -> None:
-    """One world: the batch's tracks once per strategy (strategy-major); rows of strategy s in ``out``
-    are ``s * stride + rows``."""
+) -> SimulatedTracks:
+    """One world: the batch's tracks ``focal`` (B,) once per strategy; returns their runs, strategy-major
+    (S * B rows, ``limit.max() + 1`` steps)."""
+    per_frame = _steps_per_frame(scene, dt)
+    speed = scene.preferred_speed if preferred_speed is None else np.full(scene.ids.size, preferred_speed)
+    peak = _peak_speed(scene)
     frame_dt = scene.frame_dt
     velocity0 = _initial_velocity(scene, focal)
     focal_specs: list[PedestrianSpec] = []
@@ -385,7 +507,7 @@ def _run_focal_batch(
         scenes,
         WorldConfig(dt=dt, pedestrian_goal_tolerance=goal_tolerance),
         rngs=[np.random.default_rng(c) for _ in strategies for c in children],  # the same stream per strategy
-        registry=registry,
+        registry=_registry(),
         behavior_params={name: params for name, params in strategies.items()},
     )
     n = world.state.pedestrians.valid.shape[1]
@@ -396,8 +518,10 @@ def _run_focal_batch(
     count = len(strategies)
     if isinstance(playback, _Playback):
         playback.attach(scene, np.tile(track_of, (count, 1)), np.tile(scene.first[focal].astype(np.float64), count))
-    joint_rows = (np.arange(count)[:, None] * stride + rows[None, :]).ravel()
-    _step_and_record(world, np.tile(limit, count), joint_rows, out)
+    joint_limit = np.tile(limit, count)
+    out = _empty_result(np.tile(focal, count), dt, joint_limit, int(limit.max()))
+    _step_and_record(world, joint_limit, np.arange(count * focal.size), out)
+    return out
 
 
 def _focal_nearest(world: World, envs: IntArray) -> FloatArray:
@@ -436,6 +560,14 @@ def _step_and_record(world: World, limit: IntArray, rows: IntArray, out: Simulat
         # playback skip it while the others of its world run on (environments never interact).
         st.pedestrians.exists[done] = False
         st.pedestrians.valid[done] = False
+
+
+def plan_all(scene: SceneTracks, strategies: Strategies, tracks: IntArray, **settings: Any) -> SceneRun:
+    """Mode ``"all"`` as a run of one batch (the whole scene, :func:`simulate_all` with ``settings``)."""
+    names = list(strategies)
+    steps = float(np.max(scene.last - scene.first.min()) + 1) * _steps_per_frame(scene, settings["dt"])
+    kwargs = {"strategies": {name: dict(params) for name, params in strategies.items()}, "tracks": tracks, **settings}
+    return _AllRun(names, [Batch(scene.name, 0, steps * scene.ids.size * len(names), simulate_all, kwargs)])
 
 
 def simulate_all(

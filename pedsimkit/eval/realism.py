@@ -41,7 +41,8 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from pedsimkit._atomic import atomic_write
 from pedsimkit.errors import ConfigError
-from pedsimkit.eval._realism_sim import SimulatedTracks, simulate_all, simulate_focal
+from pedsimkit.eval._realism_jobs import resolve_jobs, run_batches
+from pedsimkit.eval._realism_sim import SceneRun, SimulatedTracks, plan_all, plan_focal, run_serially
 from pedsimkit.eval._realism_tracks import OPENTRAJ_SCENES, SceneTracks, load_scene, resolve_scene_path
 
 __all__ = [
@@ -463,10 +464,13 @@ def _recorded_summary(min_rec: FloatArray, config: RealismConfig) -> dict[str, M
 # --- runs -------------------------------------------------------------------------------------
 
 
-def _simulate(
-    scene: SceneTracks, strategies: Mapping[str, Mapping[str, Any]], config: RealismConfig
-) -> dict[str, SimulatedTracks]:
+def _plan(scene: SceneTracks, strategies: Mapping[str, Mapping[str, Any]], config: RealismConfig) -> SceneRun:
+    """The batches that simulate ``strategies`` on the scored tracks of ``scene``."""
     tracks = scored_tracks(scene, config)
+    if tracks.size == 0:
+        raise ConfigError(
+            f"{scene.name}: no track moves at least {config.min_displacement} m in at least {config.min_duration} s"
+        )
     common: dict[str, Any] = {
         "dt": config.dt,
         "radius": config.radius,
@@ -477,30 +481,22 @@ def _simulate(
         "seed": config.seed,
     }
     if config.mode == "all":
-        return simulate_all(scene, strategies, tracks, **common)
-    return simulate_focal(
+        return plan_all(scene, strategies, tracks, **common)
+    return plan_focal(
         scene, strategies, tracks, neighbor_range=config.neighbor_range, batch_size=config.batch_size, **common
     )
 
 
-def score_behaviors(
-    scene: SceneTracks, strategies: Mapping[str, Mapping[str, Any] | None], config: RealismConfig
+def _score_run(
+    scene: SceneTracks,
+    given: Mapping[str, dict[str, Any]],
+    simulated: Mapping[str, SimulatedTracks],
+    config: RealismConfig,
+    seconds: float,
 ) -> dict[str, tuple[BehaviorScore, dict[str, FloatArray]]]:
-    """Simulate several strategies together on one scene and score each (name -> score, pooled samples).
-
-    The strategies share the worlds (:mod:`pedsimkit.eval._realism_sim`) and the recording's side
-    of the metrics; each result equals the strategy's run alone. A score's ``seconds`` is its
-    share of the joint run (its wall time over the number of strategies).
-    """
+    """Score each strategy's simulated tracks of ``scene``; ``seconds`` (the simulation's) is shared among them."""
     t0 = time.perf_counter()
-    given = {name: dict(params or {}) for name, params in strategies.items()}
-    tracks = scored_tracks(scene, config)
-    if tracks.size == 0:
-        raise ConfigError(
-            f"{scene.name}: no track moves at least {config.min_displacement} m in at least {config.min_duration} s"
-        )
-    simulated = _simulate(scene, given, config)
-    recorded = RecordedTracks.of(scene, tracks)
+    recorded = RecordedTracks.of(scene, scored_tracks(scene, config))
     out: dict[str, tuple[BehaviorScore, dict[str, FloatArray]]] = {}
     for name, sim in simulated.items():
         values, samples = per_track_metrics(scene, sim, config, recorded)
@@ -508,10 +504,25 @@ def score_behaviors(
         score = BehaviorScore(name, given[name], scene.name, metrics, 0.0)
         score.tracks, score.simulated, score.per_track = sim.track, sim, values
         out[name] = (score, {**values, **samples})
-    share = (time.perf_counter() - t0) / max(len(out), 1)
+    share = (seconds + time.perf_counter() - t0) / max(len(out), 1)
     for score, _ in out.values():
         score.seconds = share
     return out
+
+
+def score_behaviors(
+    scene: SceneTracks, strategies: Mapping[str, Mapping[str, Any] | None], config: RealismConfig
+) -> dict[str, tuple[BehaviorScore, dict[str, FloatArray]]]:
+    """Simulate several strategies together on one scene in this process; score each (name -> score, samples).
+
+    The strategies share the worlds (:mod:`pedsimkit.eval._realism_sim`) and the recording's side
+    of the metrics; each result equals the strategy's run alone. A score's ``seconds`` is its
+    share of the joint run (its wall time over the number of strategies).
+    """
+    t0 = time.perf_counter()
+    given = {name: dict(params or {}) for name, params in strategies.items()}
+    simulated = run_serially(_plan(scene, given, config), scene)
+    return _score_run(scene, given, simulated, config, time.perf_counter() - t0)
 
 
 def score_behavior(
@@ -541,6 +552,7 @@ def realism(
     *,
     references: bool = True,
     progress: Any = None,
+    jobs: int = 1,
 ) -> RealismResult:
     """Score every strategy on every scene, then pooled over the scenes.
 
@@ -550,24 +562,42 @@ def realism(
         params: per strategy name, parameters on top of its defaults.
         references: add the :data:`REFERENCES` strategies that are not in ``behaviors``.
         progress: called as ``progress(scene, behavior, seconds)`` for each strategy once a scene's
-            joint simulation is scored (``seconds``: its share of that run).
+            joint simulation is scored (``seconds``: its share of that run's wall time, summed over
+            its batches).
+        jobs: processes to run the batches in (:mod:`pedsimkit.eval._realism_jobs`; 0: one per
+            available core). The result is the same bit for bit for any value; with more than one,
+            the plug-ins come from the installed entry points (a plug-in registered only in this
+            process is unknown to the workers).
+
+    Raises:
+        ConfigError: a scene has no scored track, ``jobs`` is negative, or a worker process died.
     """
     config = config or RealismConfig()
     params = params or {}
     names = list(dict.fromkeys(list(behaviors) + (list(REFERENCES) if references else [])))
+    processes = resolve_jobs(jobs)
     t0 = time.perf_counter()
+    given = {name: dict(params.get(name) or {}) for name in names}
+    runs = {key: (scene, _plan(scene, given, config)) for key, scene in scenes.items()}  # every check before any run
+    joint: dict[str, dict[str, tuple[BehaviorScore, dict[str, FloatArray]]]] = {}
+
+    def score_scene(key: str, seconds: float) -> None:
+        scene, run = runs[key]
+        joint[key] = _score_run(scene, given, run.result(), config, seconds)
+        if progress is not None:
+            for name in names:
+                progress(scene.name, name, joint[key][name][0].seconds)
+
+    run_batches(runs, processes, score_scene)
     scores: list[BehaviorScore] = []
     pooled: dict[str, list[dict[str, FloatArray]]] = {name: [] for name in names}
     recorded: dict[str, dict[str, MetricValue]] = {}
     recorded_parts: list[FloatArray] = []
-    for scene in scenes.values():
-        joint = score_behaviors(scene, {name: params.get(name) for name in names}, config)
+    for key, scene in scenes.items():  # in the order given, however the runs were spread over processes
         for name in names:
-            score, samples = joint[name]
+            score, samples = joint[key][name]
             scores.append(score)
             pooled[name].append(samples)
-            if progress is not None:
-                progress(scene.name, name, score.seconds)
         min_rec = pooled[names[0]][-1]["min_dist_rec"]
         recorded[scene.name] = _recorded_summary(min_rec, config)
         recorded_parts.append(min_rec)
