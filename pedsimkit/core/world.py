@@ -415,7 +415,7 @@ class World:
         previous_position = p.position
         p.velocity = pedestrian_velocity
         p.position = p.position + pedestrian_velocity * st.dt
-        speed = np.linalg.norm(pedestrian_velocity, axis=-1)
+        speed = _length(pedestrian_velocity)
         p.gait_phase = (p.gait_phase + 2.0 * np.pi * speed * st.dt / self.config.gait_stride) % (2.0 * np.pi)
         arrived = self._update_pedestrian_goals(previous_position)
         st.time += st.dt
@@ -458,10 +458,12 @@ class World:
                     distribution=origin,
                 )
             new_velocity[controlled] = chosen
-        # Enforce the speed limit: a plug-in may not make a pedestrian faster than its max speed.
-        speed = np.linalg.norm(new_velocity, axis=-1)
-        scale = np.where(speed > p.max_speed, p.max_speed / np.maximum(speed, 1e-12), 1.0)
-        new_velocity *= scale[..., None]
+        # Enforce the speed limit: a plug-in may not make a pedestrian faster than its max speed
+        # (scaled where too fast only: the others would be multiplied by exactly 1).
+        speed = _length(new_velocity)
+        over = speed > p.max_speed
+        if over.any():
+            new_velocity[over] *= (p.max_speed[over] / np.maximum(speed[over], 1e-12))[:, None]
         new_velocity[~p.valid] = 0.0
         return new_velocity
 
@@ -535,8 +537,8 @@ class World:
         """
         p = self.state.pedestrians
         tolerance = self.config.pedestrian_goal_tolerance
-        dist = np.linalg.norm(p.goal - p.position, axis=-1)
-        before = np.linalg.norm(p.goal - previous_position, axis=-1)
+        dist = _length(p.goal - p.position)
+        before = _length(p.goal - previous_position)
         arrived = p.valid & (dist < tolerance) & (before >= tolerance)
         back = arrived & (p.goal_mode == GoalMode.RETURN)
         if back.any():
@@ -657,6 +659,17 @@ class World:
         )
         hit |= has_b & out
         return hit
+
+
+def _length(vectors: FloatArray) -> FloatArray:
+    """(...,) m: lengths of (..., 2) vectors, the floats ``np.linalg.norm(vectors, axis=-1)`` gives.
+
+    The same ``sqrt(x * x + y * y)`` (two products, one sum), without numpy's reduction over an
+    axis of two, which was a fifth of a pedestrian-only world's step (realism runs, cProfile).
+    """
+    x, y = vectors[..., 0], vectors[..., 1]
+    length: FloatArray = np.sqrt(x * x + y * y)
+    return length
 
 
 def _pad_axis1(array: NDArray[Any], extra: int, fill: float) -> NDArray[Any]:
