@@ -10,10 +10,14 @@ Each pedestrian (a "walker") is decided on its own from the pre-step state and w
 rows, so walkers can run on numba's thread pool in blocks. A walker finds its neighbours in the
 step's grid (``WorldState.neighbor_index()``): the social pass visits the cells within the social
 cut-off (8 m), the look-ahead vote only the cells that meet its narrow sector (0.3 rad either side
-of the desired direction, 20 m long) instead of the whole 20 m disc. A walker sums its social
-terms in neighbour slot order (pedestrians, then robots), so the sums are those of the all-pairs
-loop and do not depend on the other environments of the batch, the grid or the thread count, bit
-for bit (padding slots are skipped, never added as zeros). fastmath is off for the same reason.
+of the desired direction, 20 m long) instead of the whole 20 m disc. Both skip whole cells that
+cannot matter, from each cell's bounding boxes of its members' positions, velocities and headings:
+a cell without a walker that could vote, and (with ``force_tolerance`` > 0) one whose pairs are all
+negligible; the pairs themselves are skipped one by one by the same rule, so the cells change
+nothing but the cost. A walker sums its social terms in neighbour slot order (pedestrians, then
+robots), so the sums are those of the all-pairs loop and do not depend on the other environments
+of the batch, the grid or the thread count, bit for bit (padding slots are skipped, never added as
+zeros). fastmath is off for the same reason.
 """
 
 from __future__ import annotations
@@ -41,6 +45,9 @@ COS_AHEAD = math.cos(0.3)
 """... and it is "ahead" when it sits within 0.3 rad of the desired direction."""
 TAN_AHEAD = math.tan(0.3)
 """Half-width over length of the triangle that holds the look-ahead sector."""
+BOX_MARGIN = 1e-9
+"""Relative margin of the per-cell bounds (social reach, heading), far above their rounding (about
+1e-15), so that a cell is skipped only when every pair in it would be skipped one by one."""
 SECTOR_PAD = 1e-6
 """m: the sector's cells are found for a triangle this much wider, so that rounding (about 1e-14 m
 here) never drops a voter."""
@@ -55,6 +62,8 @@ class Settings(NamedTuple):
     n: float
     n_prime: float
     social_cutoff: float
+    force_reach: float
+    """ln(1 / force_tolerance): a pair with |d| > force_reach * B is negligible; inf: tolerance 0."""
     look_ahead_range: float
     obstacle_sigma: float
     obstacle_radius: float
@@ -117,6 +126,81 @@ def _social_pair(
     angle_amount = -k * math.exp(base - n * n * bt * bt)
     # f = velocity_amount * t + angle_amount * t_perp, t_perp = (-t_y, t_x) the left normal.
     return velocity_amount * tx - angle_amount * ty, velocity_amount * ty + angle_amount * tx
+
+
+@numba.njit(cache=True)
+def _negligible(
+    dx: float, dy: float, dist_sq: float, dvx: float, dvy: float, lam: float, gamma: float, reach: float
+) -> bool:
+    """True when the pair's force bound sqrt(2) exp(-|d| / B) is below force_tolerance times its
+    largest value sqrt(2), i.e. |d| > B ln(1 / force_tolerance) (``reach``); B as in
+    :func:`_social_pair`, computed the same way. Never for coincident walkers."""
+    dist = math.sqrt(dist_sq)
+    if dist < EPSILON:
+        return False
+    inv_dist = 1.0 / dist
+    ix = lam * dvx + dx * inv_dist
+    iy = lam * dvy + dy * inv_dist
+    return dist > gamma * math.sqrt(ix * ix + iy * iy) * reach
+
+
+@numba.njit(cache=True)
+def _cell_boxes(
+    position: NDArray[np.float64],
+    velocity: NDArray[np.float64],
+    speed: NDArray[np.float64],
+    valid: NDArray[np.bool_],
+    grid_start: NDArray[np.int64],
+    grid_items: NDArray[np.int64],
+    env: int,
+    boxes: NDArray[np.float64],
+) -> None:
+    """Bounding boxes of environment ``env``'s grid cells over their valid members, written to
+    ``boxes`` (E, C, 12) as (xmin, xmax, ymin, ymax) of the positions, of the velocities and of
+    the unit headings v/|v| of the moving ones (min > max: none)."""
+    for c in range(grid_start.shape[1] - 1):
+        box = boxes[env, c]
+        for k in range(0, 12, 2):
+            box[k], box[k + 1] = math.inf, -math.inf
+        for slot in range(grid_start[env, c], grid_start[env, c + 1]):
+            j = grid_items[env, slot]
+            if not valid[env, j]:
+                continue
+            values = (position[env, j, 0], position[env, j, 1], velocity[env, j, 0], velocity[env, j, 1])
+            for k in range(4):
+                box[2 * k] = min(box[2 * k], values[k])
+                box[2 * k + 1] = max(box[2 * k + 1], values[k])
+            if speed[env, j] >= EPSILON:
+                ux, uy = velocity[env, j, 0] / speed[env, j], velocity[env, j, 1] / speed[env, j]
+                box[8], box[9] = min(box[8], ux), max(box[9], ux)
+                box[10], box[11] = min(box[10], uy), max(box[11], uy)
+
+
+@numba.njit(cache=True)
+def _cell_out_of_reach(
+    box: NDArray[np.float64], px: float, py: float, vx: float, vy: float, lam: float, gamma: float, reach: float
+) -> bool:
+    """True when every pair of walker i (at p, velocity v) with a member of the cell (``box`` as
+    in :func:`_cell_boxes`) is negligible: the nearest point of the members' box is farther than
+    B's largest value over the cell, gamma (lam max|v - v_j| + 1), times ``reach``."""
+    if box[0] > box[1]:
+        return True
+    gap_x = max(box[0] - px, px - box[1], 0.0)
+    gap_y = max(box[2] - py, py - box[3], 0.0)
+    wx = max(abs(vx - box[4]), abs(vx - box[5]))
+    wy = max(abs(vy - box[6]), abs(vy - box[7]))
+    largest = gamma * (lam * math.sqrt(wx * wx + wy * wy) + 1.0) * reach * (1.0 + BOX_MARGIN)
+    return bool(gap_x * gap_x + gap_y * gap_y > largest * largest)
+
+
+@numba.njit(cache=True)
+def _cell_has_no_voter(box: NDArray[np.float64], ex: float, ey: float) -> bool:
+    """True when no member of the cell can walk against e (heading difference > 2.5 rad): the
+    smallest e . u over the box of the movers' headings u is at least cos(2.5)."""
+    if box[8] > box[9]:
+        return True
+    lowest = min(ex * box[8], ex * box[9]) + min(ey * box[10], ey * box[11])
+    return bool(lowest >= COS_OPPOSITE + BOX_MARGIN)
 
 
 @numba.njit(cache=True)
@@ -277,14 +361,17 @@ def _pedestrian_votes(
     grid_dims: NDArray[np.int64],
     grid_start: NDArray[np.int64],
     grid_items: NDArray[np.int64],
+    boxes: NDArray[np.float64],
     sector: bool,
 ) -> int:
     """Sum of the look-ahead votes of the valid pedestrians j != i on pedestrian i (direction e).
 
     ``sector``: visit only the grid cells that meet the triangle p, p + range (e ± tan(0.3) n)
     (n the normal of e), which holds every point within 0.3 rad of e and closer than the range
-    (its projection on e is below the range, its side offset below tan(0.3) times that); else every
-    cell of the disc of that radius. The vote is an integer sum, so both give the same count.
+    (its projection on e is below the range, its side offset below tan(0.3) times that), and of
+    them only those whose movers' headings (``boxes``, :func:`_cell_boxes`) leave room for one
+    walking against e; else every cell of the disc of that radius. The vote is an integer sum, so
+    both give the same count.
     """
     if look_range <= 0.0 or (ex == 0.0 and ey == 0.0):
         return 0
@@ -312,6 +399,8 @@ def _pedestrian_votes(
             gx0 = min(max(math.floor((xlo - SECTOR_PAD - x0) / size), 0), nx - 1)
             gx1 = min(max(math.floor((xhi + SECTOR_PAD - x0) / size), 0), nx - 1)
         for c in range(gy * nx + gx0, gy * nx + gx1 + 1):
+            if sector and _cell_has_no_voter(boxes[e, c], ex, ey):
+                continue
             for slot in range(grid_start[e, c], grid_start[e, c + 1]):
                 j = grid_items[e, slot]
                 if j == i or not valid[e, j]:
@@ -329,35 +418,50 @@ def _upper_neighbours(
     e: int,
     i: int,
     position: NDArray[np.float64],
+    velocity: NDArray[np.float64],
     valid: NDArray[np.bool_],
     controlled: NDArray[np.bool_],
-    cutoff: float,
+    settings: Settings,
     grid_origin: NDArray[np.float64],
     grid_cell: NDArray[np.float64],
     grid_dims: NDArray[np.int64],
     grid_start: NDArray[np.int64],
     grid_items: NDArray[np.int64],
+    boxes: NDArray[np.float64],
     near: NDArray[np.int64],
 ) -> int:
     """Writes to ``near`` (unsorted) and counts the slots j > i of the valid pedestrians within the
-    social cut-off of pedestrian i, where i or j is controlled: the pairs of row i."""
+    social cut-off of pedestrian i, where i or j is controlled and the pair is not negligible
+    (:func:`_negligible`; whole cells at once when :func:`_cell_out_of_reach`): the pairs of row i."""
+    cutoff, reach = settings.social_cutoff, settings.force_reach
+    lam, gamma = settings.lambda_importance, settings.gamma
+    bounded = reach < math.inf
     cut_sq = cutoff * cutoff
     ci = controlled[e, i]
     px, py = position[e, i, 0], position[e, i, 1]
+    vx, vy = velocity[e, i, 0], velocity[e, i, 1]
     x0, y0, size = grid_origin[e, 0], grid_origin[e, 1], grid_cell[e]
     nx, ny = grid_dims[e, 0], grid_dims[e, 1]
     gx0, gx1, gy0, gy1 = cell_span(px, py, cutoff, x0, y0, size, nx, ny)
     found = 0
     for gy in range(gy0, gy1 + 1):
         for c in range(gy * nx + gx0, gy * nx + gx1 + 1):
+            if bounded and _cell_out_of_reach(boxes[e, c], px, py, vx, vy, lam, gamma, reach):
+                continue
             for slot in range(grid_start[e, c], grid_start[e, c + 1]):
                 j = grid_items[e, slot]
                 if j <= i or not valid[e, j] or not (ci or controlled[e, j]):
                     continue
                 dx, dy = position[e, j, 0] - px, position[e, j, 1] - py
-                if dx * dx + dy * dy <= cut_sq:
-                    near[found] = j
-                    found += 1
+                dist_sq = dx * dx + dy * dy
+                if dist_sq > cut_sq:
+                    continue
+                if bounded and _negligible(
+                    dx, dy, dist_sq, vx - velocity[e, j, 0], vy - velocity[e, j, 1], lam, gamma, reach
+                ):
+                    continue
+                near[found] = j
+                found += 1
     return found
 
 
@@ -375,6 +479,7 @@ def _row_pairs(
     grid_dims: NDArray[np.int64],
     grid_start: NDArray[np.int64],
     grid_items: NDArray[np.int64],
+    boxes: NDArray[np.float64],
     near: NDArray[np.int64],
     pair_j: NDArray[np.int64],
     pair_force: NDArray[np.float64],
@@ -382,8 +487,8 @@ def _row_pairs(
     """Row i of the social pairs: its partners j > i ascending in ``pair_j`` and the unscaled force
     f_ij on i in ``pair_force`` (K, 2); returns K. ``near`` (N,) is scratch."""
     found = _upper_neighbours(
-        e, i, position, valid, controlled, settings.social_cutoff,
-        grid_origin, grid_cell, grid_dims, grid_start, grid_items, near,
+        e, i, position, velocity, valid, controlled, settings,
+        grid_origin, grid_cell, grid_dims, grid_start, grid_items, boxes, near,
     )  # fmt: skip
     pair_j[:found] = np.sort(near[:found])
     lam, gamma, n, n_prime = settings.lambda_importance, settings.gamma, settings.n, settings.n_prime
@@ -448,12 +553,14 @@ def _decide(
     circles: NDArray[np.float64],
     circle_valid: NDArray[np.bool_],
     settings: Settings,
+    boxes: NDArray[np.float64],
     social: NDArray[np.float64],
     out: NDArray[np.float64],
 ) -> None:
     """Pedestrian i's forces and new velocity, written to ``out[:, e, i]`` (new velocity, desired,
     social, obstacle, look-ahead), given ``social`` (E, N, 2), the pedestrians' summed social
-    terms. Reads only the pre-step state, so walkers can run in any order."""
+    terms, and the grid cells' ``boxes`` (:func:`_cell_boxes`). Reads only the pre-step state, so
+    walkers can run in any order."""
     px, py = position[e, i, 0], position[e, i, 1]
     vx, vy = velocity[e, i, 0], velocity[e, i, 1]
     gx, gy = goal[e, i, 0] - px, goal[e, i, 1] - py
@@ -466,17 +573,20 @@ def _decide(
     social_x, social_y = social[e, i, 0], social[e, i, 1]
     votes = _pedestrian_votes(
         e, i, ex, ey, position, velocity, speed, valid, settings.look_ahead_range,
-        grid_origin, grid_cell, grid_dims, grid_start, grid_items, True,
+        grid_origin, grid_cell, grid_dims, grid_start, grid_items, boxes, True,
     )  # fmt: skip
     social_cut_sq, look_sq = settings.social_cutoff**2, settings.look_ahead_range**2
     lam, gamma, n, n_prime = settings.lambda_importance, settings.gamma, settings.n, settings.n_prime
+    reach = settings.force_reach
     for k in range(robot_position.shape[1]):  # robots come after every pedestrian, in slot order
         if not robot_on[e, k]:
             continue
         dx, dy = robot_position[e, k, 0] - px, robot_position[e, k, 1] - py
         dist_sq = dx * dx + dy * dy
         ovx, ovy = robot_velocity[e, k, 0], robot_velocity[e, k, 1]
-        if dist_sq <= social_cut_sq:
+        if dist_sq <= social_cut_sq and not (
+            reach < math.inf and _negligible(dx, dy, dist_sq, vx - ovx, vy - ovy, lam, gamma, reach)
+        ):
             sx, sy = _social_pair(dx, dy, dist_sq, vx - ovx, vy - ovy, 1.0, lam, gamma, n, n_prime)
             social_x += sx
             social_y += sy
@@ -532,6 +642,7 @@ def _decide_block(
     walker_ped: NDArray[np.int64],
     arrays: tuple[Any, ...],
     settings: Settings,
+    boxes: NDArray[np.float64],
     social: NDArray[np.float64],
     out: NDArray[np.float64],
 ) -> None:
@@ -543,7 +654,8 @@ def _decide_block(
         _decide(
             walker_env[w], walker_ped[w], position, velocity, goal, radius, max_speed, valid, speed,
             robot_position, robot_velocity, robot_speed, robot_on, grid_origin, grid_cell, grid_dims,
-            grid_start, grid_items, seg_a, seg_b, seg_valid, seg_group, circles, circle_valid, settings, social, out,
+            grid_start, grid_items, seg_a, seg_b, seg_valid, seg_group, circles, circle_valid, settings, boxes, social,
+            out,
         )  # fmt: skip
 
 
@@ -570,20 +682,22 @@ def _step_serial(
     ``env_rows[e]`` .. ``env_rows[e + 1] - 1`` of environment e, ascending), and added at once.
     """
     named = Settings(*settings)
-    position, velocity, valid = arrays[0], arrays[1], arrays[5]
+    position, velocity, valid, speed = arrays[0], arrays[1], arrays[5], arrays[6]
     grid_origin, grid_cell, grid_dims, grid_start, grid_items = arrays[11:16]
     count = position.shape[1]
     near, pair_j, pair_force = np.empty(count, np.int64), np.empty(count, np.int64), np.empty((count, 2))
+    boxes = np.empty((grid_start.shape[0], grid_start.shape[1] - 1, 12))
     social = np.zeros(position.shape)
     for e in range(env_rows.shape[0] - 1):
+        _cell_boxes(position, velocity, speed, valid, grid_start, grid_items, e, boxes)
         for r in range(env_rows[e], env_rows[e + 1]):
             i = row_ped[r]
             found = _row_pairs(
                 e, i, position, velocity, valid, controlled, named,
-                grid_origin, grid_cell, grid_dims, grid_start, grid_items, near, pair_j, pair_force,
+                grid_origin, grid_cell, grid_dims, grid_start, grid_items, boxes, near, pair_j, pair_force,
             )  # fmt: skip
             _add_row(e, i, found, pair_j, pair_force, controlled, social)
-    _decide_block(0, walker_env.shape[0], walker_env, walker_ped, arrays, named, social, out)
+    _decide_block(0, walker_env.shape[0], walker_env, walker_ped, arrays, named, boxes, social, out)
 
 
 @numba.njit(cache=True, parallel=True)
@@ -606,9 +720,12 @@ def _step_parallel(
     Compiled only when first used (large crowds): parallel compilation is the slow part of the warm-up.
     """
     named = Settings(*settings)
-    position, velocity, valid = arrays[0], arrays[1], arrays[5]
+    position, velocity, valid, speed = arrays[0], arrays[1], arrays[5], arrays[6]
     grid_origin, grid_cell, grid_dims, grid_start, grid_items = arrays[11:16]
     num_envs, count = position.shape[0], position.shape[1]
+    boxes = np.empty((grid_start.shape[0], grid_start.shape[1] - 1, 12))
+    for e in numba.prange(num_envs):
+        _cell_boxes(position, velocity, speed, valid, grid_start, grid_items, e, boxes)
     rows = row_ped.shape[0]
     row_env = np.empty(rows, np.int64)
     for e in range(num_envs):
@@ -619,8 +736,8 @@ def _step_parallel(
         near = np.empty(count, np.int64)
         for r in range(c * rows // row_chunks, (c + 1) * rows // row_chunks):
             row_start[r + 1] = _upper_neighbours(
-                row_env[r], row_ped[r], position, valid, controlled, named.social_cutoff,
-                grid_origin, grid_cell, grid_dims, grid_start, grid_items, near,
+                row_env[r], row_ped[r], position, velocity, valid, controlled, named,
+                grid_origin, grid_cell, grid_dims, grid_start, grid_items, boxes, near,
             )  # fmt: skip
     for r in range(rows):
         row_start[r + 1] += row_start[r]
@@ -632,7 +749,8 @@ def _step_parallel(
             a, b = row_start[r], row_start[r + 1]
             _row_pairs(
                 row_env[r], row_ped[r], position, velocity, valid, controlled, named,
-                grid_origin, grid_cell, grid_dims, grid_start, grid_items, near, pair_j[a:b], pair_force[a:b],
+                grid_origin, grid_cell, grid_dims, grid_start, grid_items, boxes, near, pair_j[a:b],
+                pair_force[a:b],
             )  # fmt: skip
     social = np.zeros(position.shape)
     for e in numba.prange(num_envs):
@@ -643,7 +761,7 @@ def _step_parallel(
     walker_chunks = max(1, min(walkers, chunks))
     for c in numba.prange(walker_chunks):
         first, last = c * walkers // walker_chunks, (c + 1) * walkers // walker_chunks
-        _decide_block(first, last, walker_env, walker_ped, arrays, named, social, out)
+        _decide_block(first, last, walker_env, walker_ped, arrays, named, boxes, social, out)
 
 
 def sfm_step(
@@ -734,15 +852,18 @@ def look_ahead_votes(
     sector: bool,
 ) -> NDArray[np.int64]:
     """The pedestrians' look-ahead vote sums (E, N) int64 for the ``controlled`` (E, N), each with
-    its unit direction e (E, N, 2); ``sector`` picks the traversal (the step uses the sector; the
-    full disc is the reference it is tested against). Robots not included."""
+    its unit direction e (E, N, 2); ``sector`` picks the traversal (the step uses the sector and
+    skips the cells without an oncoming mover; the full disc of every cell is the reference it is
+    tested against). Robots not included."""
     speed = _speeds(velocity)
     votes = np.zeros(valid.shape, np.int64)
+    boxes = np.empty((grid_start.shape[0], grid_start.shape[1] - 1, 12))
     for e in range(valid.shape[0]):
+        _cell_boxes(position, velocity, speed, valid, grid_start, grid_items, e, boxes)
         for i in range(valid.shape[1]):
             if controlled[e, i]:
                 votes[e, i] = _pedestrian_votes(
                     e, i, direction[e, i, 0], direction[e, i, 1], position, velocity, speed, valid, look_range,
-                    grid_origin, grid_cell, grid_dims, grid_start, grid_items, sector,
+                    grid_origin, grid_cell, grid_dims, grid_start, grid_items, boxes, sector,
                 )  # fmt: skip
     return votes

@@ -23,6 +23,7 @@ Velocity update, from the pre-step state (h = dt):
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping, Sequence
 from typing import Any, Literal
 
@@ -80,6 +81,13 @@ class SocialForceParams(PluginParams):
     n: float = Field(2.0, ge=0, description="n, angular decay of the sideways term")
     n_prime: float = Field(3.0, ge=0, description="n', angular decay of the deceleration term")
     social_cutoff: float = Field(8.0, gt=0, description="neighbours farther away exert no social force, m")
+    force_tolerance: float = Field(
+        1e-3,
+        ge=0,
+        lt=1,
+        description="a pair whose social force is bounded below this fraction of the largest a pair can "
+        "exert (|d| > B ln(1/tolerance)) is skipped; 0: every pair within social_cutoff (libpedsim)",
+    )
     look_ahead_range: float = Field(20.0, ge=0, description="oncoming walkers within this range vote, m")
 
 
@@ -149,7 +157,9 @@ class SocialForce(Behavior[SocialForceParams]):
     def _kernel_settings(self, dt: float) -> Settings:
         """The kernel's scalars: the parameters of the same name, and those derived from the options."""
         prm = self.params
+        tolerance = prm.force_tolerance
         derived: dict[str, float | bool] = {
+            "force_reach": math.inf if tolerance == 0.0 else -math.log(tolerance),
             "obstacle_radius": -1.0 if prm.obstacle_radius is None else float(prm.obstacle_radius),
             "pedsim_integration": prm.integration == "pedsim",
             "robots_as_agents": prm.robot_mode == "agent",

@@ -10,8 +10,9 @@ test replays the same scenes with the current code and compares with ``np.array_
 The scenes cover every branch the refactor touched: obstacles (polygons, circles, room walls, a
 scene without any), several environments of different sizes in one batch, robots under each
 ``robot_mode``, the ORCA robot policy (robots solved as agents), dense overlapping crowds (ORCA's
-fallback program) and both SFM integrations. Regenerate the file only when a behaviour change is
-intended, and say so in the commit.
+fallback program) and both SFM integrations. The SFM scenes pin ``force_tolerance=0`` (every pair
+within the cut-off, as recorded): the default since issue 13 skips negligible pairs. Regenerate the
+file only when a behaviour change is intended, and say so in the commit.
 """
 
 from __future__ import annotations
@@ -107,7 +108,12 @@ def _sfm(integration: str) -> Callable[[], dict[str, np.ndarray]]:
     def run() -> dict[str, np.ndarray]:
         rng = np.random.default_rng(163)
         scenes = [_with_robots(_crowd(rng, 16, "sfm", True)), _crowd(rng, 5, "sfm", False)]
-        params = {"integration": integration, "obstacle_radius": 0.2 if integration == "pedsim" else None}
+        # force_tolerance 0: every pair within the cut-off, the kernel's exact path of the recording.
+        params = {
+            "integration": integration,
+            "obstacle_radius": 0.2 if integration == "pedsim" else None,
+            "force_tolerance": 0.0,
+        }
         return _record(_world(scenes, "sfm", params))
 
     return run

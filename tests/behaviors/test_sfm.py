@@ -96,7 +96,16 @@ def oracle_obstacle(p, radius, segments) -> np.ndarray:
     return math.exp(-(math.sqrt(best) - radius) / 0.8) * diff / np.linalg.norm(diff)
 
 
-def test_forces_match_a_scalar_restatement_of_libpedsim() -> None:
+def skipped_pairs_bound(tolerance: float, pairs: int | np.ndarray) -> float | np.ndarray:
+    """docs/behaviors/sfm.md: a pair skipped under ``force_tolerance`` has a force below tolerance
+    times the largest a pair can exert, sqrt(2); times libpedsim's social factor 2.1, m/s^2."""
+    return 2.1 * math.sqrt(2.0) * tolerance * pairs
+
+
+@pytest.mark.parametrize("tolerance", [0.0, 1e-3])
+def test_forces_match_a_scalar_restatement_of_libpedsim(tolerance: float) -> None:
+    # tolerance 0 (every pair within 8 m, libpedsim) to the last digits; the default skips the
+    # negligible pairs and stays within their bound.
     rng = np.random.default_rng(7)
     box = [(4.0, 4.0), (5.0, 4.0), (5.0, 5.5), (4.0, 5.5)]
     peds = [
@@ -110,7 +119,13 @@ def test_forces_match_a_scalar_restatement_of_libpedsim() -> None:
     for p in peds:  # no overlapping starts
         if all(np.hypot(p.position[0] - k.position[0], p.position[1] - k.position[1]) > 0.7 for k in keep):
             keep.append(p)
-    world = _world(keep, robots=[RobotSpec((0.7, 0.7), (9, 9))], polygons=[box], bounds=(0, 0, 10, 10))
+    world = _world(
+        keep,
+        robots=[RobotSpec((0.7, 0.7), (9, 9))],
+        polygons=[box],
+        bounds=(0, 0, 10, 10),
+        params={"force_tolerance": tolerance},
+    )
     world.state.robots.velocity[0, 0] = (0.2, 0.25)
     _, debug = _decide(world)
     st = world.state
@@ -124,7 +139,8 @@ def test_forces_match_a_scalar_restatement_of_libpedsim() -> None:
         to_goal = p.goal[0, i] - p.position[0, i]
         e = to_goal / np.linalg.norm(to_goal)
         social = 2.1 * oracle_social(p.position[0, i], p.velocity[0, i], others)
-        np.testing.assert_allclose(debug["sfm/social"][0, i], social, rtol=1e-12, atol=1e-14)
+        slack = skipped_pairs_bound(tolerance, len(others))
+        np.testing.assert_allclose(debug["sfm/social"][0, i], social, rtol=1e-12, atol=1e-14 + slack)
         look = oracle_look_ahead(p.position[0, i], e, others)
         np.testing.assert_allclose(debug["sfm/look_ahead"][0, i], look, atol=1e-15)
         obstacle = oracle_obstacle(p.position[0, i], 0.3, segments)
@@ -378,10 +394,14 @@ def _large_crowd(count_side: int = 45, seed: int = 11) -> World:
     return World([scene], config=WorldConfig(dt=0.1), seed=0)
 
 
-def test_index_forces_equal_the_all_pairs_loop_on_a_large_crowd() -> None:
+@pytest.mark.parametrize("tolerance", [0.0, 1e-3])
+def test_index_forces_equal_the_all_pairs_loop_on_a_large_crowd(tolerance: float) -> None:
+    # Also with the default force_tolerance, whose whole-cell skips must drop only pairs that the
+    # pair-by-pair rule drops: the grid and the one-cell index agree bit for bit.
     from pedsimkit.core.neighbors import NeighborIndex
 
     world = _large_crowd()
+    world.behaviors["sfm"].params.force_tolerance = tolerance
     st = world.state
     st.robots.velocity[0] = [(0.3, 0.2), (0.0, 0.4)]
     grid_velocity, grid_debug = _decide(world)
@@ -403,27 +423,73 @@ def test_index_forces_equal_the_all_pairs_loop_on_a_large_crowd() -> None:
     for i in sfm_slots[:: len(sfm_slots) // 6]:
         rest = others[:i] + others[i + 1 :]
         social = 2.1 * oracle_social(p.position[0, i], p.velocity[0, i], rest)
-        np.testing.assert_allclose(grid_debug["sfm/social"][0, i], social, rtol=1e-9, atol=1e-12)
+        within = sum(float(np.sum((q - p.position[0, i]) ** 2)) <= 64.0 for q, _ in rest)
+        slack = skipped_pairs_bound(tolerance, within)
+        np.testing.assert_allclose(grid_debug["sfm/social"][0, i], social, rtol=1e-9, atol=1e-12 + slack)
         to_goal = p.goal[0, i] - p.position[0, i]
         look = oracle_look_ahead(p.position[0, i], to_goal / np.linalg.norm(to_goal), rest)
         np.testing.assert_allclose(grid_debug["sfm/look_ahead"][0, i], look, atol=1e-15)
+
+
+def _gaps_after_one_second(*settings: dict[str, float]) -> np.ndarray:
+    """Distances (N,) m between the positions after 1 s of the dense 400-walker crowd under two
+    sets of ``sfm`` parameters."""
+    runs = []
+    for params in settings:
+        world = _large_crowd(count_side=20, seed=12)
+        for key, value in params.items():
+            setattr(world.behaviors["sfm"].params, key, value)
+        for _ in range(10):
+            world.step()
+        runs.append(world.state.pedestrians.position[0].copy())
+    return np.linalg.norm(runs[0] - runs[1], axis=-1)
 
 
 def test_the_social_cutoff_keeps_trajectories_close_to_no_cutoff() -> None:
     # docs/behaviors/sfm.md: at 8 m a pair's force is below 1e-3 of its value at contact for
     # walkers of 0.5 m/s. A dense crowd is chaotic, so the paths are compared over 1 s: most stay
     # within millimetres, all within centimetres.
-    runs = []
-    for cutoff in (8.0, 1000.0):
-        world = _large_crowd(count_side=20, seed=12)
-        world.behaviors["sfm"].params.social_cutoff = cutoff
-        for _ in range(10):
-            world.step()
-        runs.append(world.state.pedestrians.position[0].copy())
-    gap = np.linalg.norm(runs[0] - runs[1], axis=-1)
+    # force_tolerance 0: the cut-off alone.
+    gap = _gaps_after_one_second(
+        {"force_tolerance": 0.0, "social_cutoff": 8.0}, {"force_tolerance": 0.0, "social_cutoff": 1000.0}
+    )
     assert np.percentile(gap, 95) < 0.01, np.percentile(gap, 95)
     assert gap.max() < 0.05, gap.max()
     assert gap.max() > 0.0  # the cut-off does drop something
+
+
+def test_the_force_tolerance_stays_within_its_bound_of_the_exact_forces() -> None:
+    # docs/behaviors/sfm.md, "The force tolerance": on 2,025 walkers with random velocities (and
+    # two robots), each walker's social force differs from the exact one (tolerance 0) by at most
+    # the bound of the pairs it may skip, and no other force changes.
+    world = _large_crowd()
+    st = world.state
+    st.robots.velocity[0] = [(0.3, 0.2), (0.0, 0.4)]
+    results = {}
+    for tolerance in (0.0, 1e-4, 1e-3, 1e-2):
+        world.behaviors["sfm"].params.force_tolerance = tolerance
+        results[tolerance] = _decide(world)[1]
+    position = st.pedestrians.position[0]
+    others = np.concatenate([position, st.robots.position[0]])
+    within = (((position[:, None] - others[None]) ** 2).sum(-1) <= 64.0).sum(1) - 1  # not itself
+    exact = results[0.0]
+    for tolerance in (1e-4, 1e-3, 1e-2):
+        gap = np.linalg.norm(results[tolerance]["sfm/social"][0] - exact["sfm/social"][0], axis=-1)
+        bound = skipped_pairs_bound(tolerance, within)
+        assert np.all(gap <= bound * (1.0 + 1e-9)), (tolerance, np.max(gap / bound))
+        assert gap.max() > 0.0, tolerance  # pairs were skipped
+        for key in ("sfm/desired", "sfm/obstacle", "sfm/look_ahead"):
+            np.testing.assert_array_equal(results[tolerance][key], exact[key])
+
+
+def test_the_force_tolerance_keeps_trajectories_close_to_the_exact_ones() -> None:
+    # The default tolerance (1e-3) against every pair within 8 m, over 1 s of the dense 400-walker
+    # crowd with random velocities (measured: median 0.9 mm, 95 % 2.1 cm, all 4.3 cm): the order of
+    # the 8 m cut-off's own effect (test above); a crowd is chaotic, longer runs drift further.
+    gap = _gaps_after_one_second({"force_tolerance": 1e-3}, {"force_tolerance": 0.0})
+    assert np.percentile(gap, 95) < 0.025, np.percentile(gap, 95)
+    assert gap.max() < 0.05, gap.max()
+    assert gap.max() > 0.0
 
 
 # --- the look-ahead sector and the thread pool: the same numbers as the plain loops ------------
@@ -437,20 +503,24 @@ def test_sector_votes_equal_the_full_disc_votes_on_a_large_random_scene() -> Non
     from pedsimkit.behaviors._sfm_kernel import look_ahead_votes
     from pedsimkit.core.neighbors import NeighborIndex
 
+    # The third crowd walks mostly one way (a tenth against it), so that many cells hold no walker
+    # that could vote and are skipped whole.
     rng = np.random.default_rng(5)
     n = 3000
     dense = np.concatenate([rng.uniform(0.0, 40.0, (n - 10, 2)), rng.uniform(-200.0, 200.0, (10, 2))])
-    position = np.stack([rng.uniform(0.0, 150.0, (n, 2)), dense])
-    velocity = rng.normal(0.0, 0.8, (2, n, 2))
+    position = np.stack([rng.uniform(0.0, 150.0, (n, 2)), dense, rng.uniform(0.0, 60.0, (n, 2))])
+    velocity = rng.normal(0.0, 0.8, (3, n, 2))
+    velocity[2] = rng.normal(0.0, 0.15, (n, 2)) + np.array([0.8, 0.3])
+    velocity[2, ::10] *= -1.0
     velocity[:, ::17] = 0.0  # standing: never votes
-    angle = rng.uniform(-np.pi, np.pi, (2, n))
+    angle = rng.uniform(-np.pi, np.pi, (3, n))
     direction = np.stack([np.cos(angle), np.sin(angle)], axis=-1)
     s = math.sqrt(0.5)
     exact = np.array([(1, 0), (0, 1), (-1, 0), (0, -1), (s, s), (-s, s), (-s, -s), (s, -s)], float)
-    direction[:, ::3] = exact[rng.integers(0, 8, (2, len(range(0, n, 3))))]
+    direction[:, ::3] = exact[rng.integers(0, 8, (3, len(range(0, n, 3))))]
     direction[:, ::29] = 0.0  # at the goal: no vote
-    valid = rng.random((2, n)) < 0.95
-    controlled = valid & (rng.random((2, n)) < 0.7)
+    valid = rng.random((3, n)) < 0.95
+    controlled = valid & (rng.random((3, n)) < 0.7)
     everyone = NeighborIndex.build(position, valid, min_cell=1e6)
     for min_cell in (0.0, 3.0, 25.0):
         index = NeighborIndex.build(position, valid, min_cell=min_cell)
@@ -466,12 +536,14 @@ def test_sector_votes_equal_the_full_disc_votes_on_a_large_random_scene() -> Non
             assert np.count_nonzero(votes["sector"]) > n // 5  # most controlled walkers see a voter
 
 
-def test_the_result_does_not_depend_on_the_thread_pool(monkeypatch) -> None:
+@pytest.mark.parametrize("tolerance", [0.0, 1e-3])
+def test_the_result_does_not_depend_on_the_thread_pool(monkeypatch, tolerance: float) -> None:
     # Above 1024 walkers the kernel runs on numba's threads: the pairs in parallel into one table,
     # added in slot order, each walker decided on its own. Bit for bit the serial result.
     import pedsimkit.behaviors.sfm as sfm_module
 
     world = _large_crowd()
+    world.behaviors["sfm"].params.force_tolerance = tolerance
     world.state.robots.velocity[0] = [(0.3, 0.2), (0.0, 0.4)]
     results = []
     for threshold in (10**9, 0):  # serial, then always parallel
