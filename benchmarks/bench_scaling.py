@@ -21,7 +21,9 @@ resident memory, belongs to it alone):
   PySocialForce holds N x N arrays, so it runs at 1k only.
 
 Run: ``python benchmarks/bench_scaling.py [--steps 5] [--skip-100k]``. Wall-clock figures, on
-whatever else the machine is doing.
+whatever else the machine is doing. On a shared machine, compare the ``step CPU ms`` of single cases
+on one thread: ``NUMBA_NUM_THREADS=1 python benchmarks/bench_scaling.py --one "1 x 10k" sfm --steps 4``
+prints that case's figures as JSON (docs/scenario-format.md, "Large crowds").
 """
 
 from __future__ import annotations
