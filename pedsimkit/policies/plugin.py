@@ -6,6 +6,7 @@ from collections.abc import Sequence
 
 from pedsimkit.core.hookspecs import hookimpl
 from pedsimkit.core.policy import Policy
+from pedsimkit.policies.lookahead import LookaheadUnicycle
 from pedsimkit.policies.ppo_plugin import PPOPolicy
 from pedsimkit.policies.straight import StraightToGoal
 
@@ -15,4 +16,4 @@ def pedsimkit_policies() -> Sequence[type[Policy]]:
     # The ORCA baseline imports the orca behaviour module (numba); loaded here, not at import.
     from pedsimkit.policies.orca_robot import OrcaRobot, OrcaUnicycle
 
-    return [StraightToGoal, PPOPolicy, OrcaRobot, OrcaUnicycle]
+    return [StraightToGoal, PPOPolicy, OrcaRobot, OrcaUnicycle, LookaheadUnicycle]

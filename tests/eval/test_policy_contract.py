@@ -94,7 +94,7 @@ def test_the_default_act_per_agent_names_the_policy() -> None:
         NoBatch().act_per_agent({"goal": np.zeros((2, 3), np.float32)})
 
 
-@pytest.mark.parametrize("name", ["orca", "orca-unicycle", "straight", str(SHIPPED_POLICY)])
+@pytest.mark.parametrize("name", ["orca", "orca-unicycle", "lookahead-unicycle", "straight", str(SHIPPED_POLICY)])
 def test_every_built_in_policys_spec_matches_the_env_it_runs_in(name: str) -> None:
     policy = resolve_policy(name)
     spec = check_policy_spec(policy)
