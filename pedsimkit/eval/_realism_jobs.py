@@ -27,6 +27,8 @@ from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wai
 from concurrent.futures.process import BrokenProcessPool
 from typing import Any
 
+import numba
+
 from pedsimkit.errors import ConfigError
 from pedsimkit.eval._realism_sim import Batch, SceneRun
 from pedsimkit.eval._realism_tracks import SceneTracks
@@ -59,6 +61,9 @@ def resolve_jobs(jobs: int) -> int:
 def _start_worker(scenes: dict[str, SceneTracks]) -> None:
     # The parent handles Ctrl-C (a terminal sends it to every process of the group) and stops us.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    # One worker per core: a worker's kernels on numba's whole thread pool oversubscribe the cores
+    # (the five-scene default table on 2 cores: 209 s of wall with the pool, 150 s with one thread).
+    numba.set_num_threads(1)
     _SCENES.update(scenes)
 
 
