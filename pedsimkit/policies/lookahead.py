@@ -10,15 +10,19 @@ idea (Fox, Burgard and Thrun 1997) on the paper's fixed action set:
 1. every action is held for ``horizon`` seconds, an exact unicycle arc, sampled every
    ``sample_dt`` seconds;
 2. pedestrians and the other robots move on at their current velocity;
-3. at each sample the clearance is the smallest gap (m, between discs, walls and obstacle
-   edges) to anything; a sample below zero is a collision;
-4. each action scores ``progress_weight`` x the approach to the goal (m, up to the sample that
-   reaches it), less ``heading_weight`` x the angle between the final heading and the goal
-   (rad), less ``clearance_weight`` x the summed shortfall of the clearance below
-   ``comfort_distance`` (m), less ``collision_cost`` for a collision (more the sooner it comes);
-   ties go to the lower action index.
+3. at each sample the gaps (m, between discs, walls and obstacle edges) to the movers and to the
+   static world are taken; a sample closer than ``collision_margin`` collides;
+4. an action's cost (s) is its time to the goal — the rollout's own up to the sample that reaches
+   it, else the horizon plus the time to turn toward and drive the shortest free path from the
+   rollout's end at full speed (a Dijkstra field around the obstacles, :mod:`._navigation_field`)
+   — plus ``clearance_weight`` x the summed shortfall of the gaps below ``comfort_distance``
+   (movers) and ``static_comfort`` (obstacles), plus ``collision_cost`` for a collision (up to
+   twice that the sooner it comes); the cheapest action wins, ties going to the lower index.
 
-Everything is batched over environments x robots x actions x samples; no loop per robot.
+The rollouts and their clearances are batched over environments x robots x actions x samples. The
+shortest-path fields are per robot: each is built once per goal and obstacle set (cached), and a
+step looks each robot's up once for its 28 rollout ends (a Python loop over the robots of
+obstacle scenes, a few dozen per batch: cheap next to the rollouts).
 """
 
 from __future__ import annotations
