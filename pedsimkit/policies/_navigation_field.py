@@ -17,7 +17,7 @@ from numpy.typing import NDArray
 
 from pedsimkit.core.geometry import cross2, point_segment_distance
 
-__all__ = ["NavigationField", "blocked_cells", "geodesic_distance"]
+__all__ = ["NavigationField", "geodesic_distance", "obstacle_clearance"]
 
 SQRT2 = float(np.sqrt(2.0))
 
@@ -49,32 +49,39 @@ def geodesic_distance(weight: NDArray[np.float64], goal_row: int, goal_col: int,
     return distance
 
 
-def blocked_cells(
+def obstacle_clearance(
     centres: NDArray[np.float64],
-    radius: float,
     circles: NDArray[np.float64],
     starts: NDArray[np.float64],
     ends: NDArray[np.float64],
     polygon_id: NDArray[np.int64],
-) -> NDArray[np.bool_]:
-    """(H, W) bool: cells whose centre, as a robot of ``radius`` m, overlaps an obstacle.
+    bounds: NDArray[np.float64] | None,
+) -> NDArray[np.float64]:
+    """(H, W) m: distance from each cell centre to the nearest circle, polygon edge or wall; -1
+    inside a polygon. A robot of radius r centred there overlaps an obstacle where it is below r,
+    so one clearance serves every robot radius and margin.
 
     Args:
         centres: (H, W, 2) m, world frame.
         circles: (C, 3) (x, y, radius) m, valid ones only.
         starts, ends: (V, 2) m, the valid polygon edges (counter-clockwise, obstacle on the left).
         polygon_id: (V,) polygon of each edge.
+        bounds: (x_min, y_min, x_max, y_max) m of the walled room, or None without walls.
     """
-    blocked = np.zeros(centres.shape[:2], bool)
+    clearance = np.full(centres.shape[:2], np.inf)
     for x, y, r in circles:
-        blocked |= np.hypot(centres[..., 0] - x, centres[..., 1] - y) < r + radius
+        clearance = np.minimum(clearance, np.hypot(centres[..., 0] - x, centres[..., 1] - y) - r)
     for k in np.unique(polygon_id):
         member = polygon_id == k
-        near = point_segment_distance(centres[:, :, None, :], starts[member], ends[member]).min(axis=-1) < radius
+        edges = point_segment_distance(centres[:, :, None, :], starts[member], ends[member]).min(axis=-1)
         rel = centres[:, :, None, :] - starts[member]
         inside = np.all(cross2(np.broadcast_to(ends[member] - starts[member], rel.shape), rel) >= 0.0, axis=-1)
-        blocked |= near | inside
-    return blocked
+        clearance = np.minimum(clearance, np.where(inside, -1.0, edges))
+    if bounds is not None:
+        x, y = centres[..., 0], centres[..., 1]
+        walls = np.minimum.reduce([x - bounds[0], y - bounds[1], bounds[2] - x, bounds[3] - y])
+        clearance = np.minimum(clearance, walls)
+    return clearance
 
 
 class NavigationField:

@@ -39,7 +39,7 @@ from pedsimkit.core.params import PluginParams
 from pedsimkit.core.policy import ActionSpec, Policy, PolicySpec
 from pedsimkit.core.state import WorldState
 from pedsimkit.envs.actions import DISCRETE_ACTIONS
-from pedsimkit.policies._navigation_field import NavigationField, blocked_cells
+from pedsimkit.policies._navigation_field import NavigationField, obstacle_clearance
 
 __all__ = ["LookaheadParams", "LookaheadUnicycle", "rollout_clearance", "unicycle_arcs"]
 
@@ -266,17 +266,14 @@ class LookaheadUnicycle(Policy[LookaheadParams]):
         centres = np.stack(np.meshgrid(xs, ys, indexing="xy"), axis=-1)  # (H, W, 2)
         starts = o.vertices[env][valid]
         ends = o.vertices[env][o.next_index[env]][valid]
+        clearance = obstacle_clearance(
+            centres, circles, starts, ends, o.polygon_id[env][valid], o.bounds[env] if o.has_bounds[env] else None
+        )  # of the environment, whatever the robot's radius
         fields: dict[int, NavigationField] = {}
         for robot in np.flatnonzero(r.present[env]):
             radius = float(r.radius[env, robot])
-            polygon_id = o.polygon_id[env][valid]
-            hard = blocked_cells(centres, radius, circles, starts, ends, polygon_id)
-            near = blocked_cells(centres, radius + self.params.field_margin, circles, starts, ends, polygon_id)
-            if o.has_bounds[env]:  # the walls
-                for blocked, margin in ((hard, radius), (near, radius + self.params.field_margin)):
-                    blocked |= (centres[..., 0] < low[0] + margin) | (centres[..., 0] > high[0] - margin)
-                    blocked |= (centres[..., 1] < low[1] + margin) | (centres[..., 1] > high[1] - margin)
-            weight = np.where(hard, np.inf, np.where(near, self.params.margin_weight, 1.0))
+            near = np.where(clearance < radius + self.params.field_margin, self.params.margin_weight, 1.0)
+            weight = np.where(clearance < radius, np.inf, near)
             fields[int(robot)] = NavigationField(r.goal[env, robot], np.array([xs[0], ys[0]]), weight, cell)
         self._cache[env] = (key, fields)
         return fields
