@@ -17,6 +17,7 @@ __all__ = [
     "EPSILON",
     "circle_polygon",
     "cross2",
+    "inside_convex_polygons",
     "is_convex_polygon",
     "point_segment_distance",
     "polygon_signed_area",
@@ -69,6 +70,38 @@ def point_segment_distance(points: FloatArray, starts: FloatArray, ends: FloatAr
     closest = starts + t[..., None] * seg
     dist: FloatArray = np.linalg.norm(points - closest, axis=-1)
     return dist
+
+
+def inside_convex_polygons(
+    points: FloatArray,
+    starts: FloatArray,
+    ends: FloatArray,
+    polygon_id: NDArray[np.int64],
+    valid: NDArray[np.bool_],
+) -> NDArray[np.bool_]:
+    """Whether each point lies inside (or on the outline of) any of the convex polygons.
+
+    A point is inside a counter-clockwise convex polygon when it is left of, or on, every edge.
+    Broadcasts over leading axes ``...`` (e.g. environments).
+
+    Args:
+        points: (..., P, 2) m.
+        starts, ends: (..., V, 2) m, the polygons' edges, counter-clockwise.
+        polygon_id: (..., V) int, the polygon of each edge (-1 padding).
+        valid: (..., V) bool, the edges that exist.
+
+    Returns:
+        (..., P) bool.
+    """
+    rel = points[..., :, None, :] - starts[..., None, :, :]  # (..., P, V, 2)
+    edges = np.broadcast_to((ends - starts)[..., None, :, :], rel.shape)
+    outside_edge = (cross2(edges, rel) < 0.0) & valid[..., None, :]  # (..., P, V)
+    inside = np.zeros(points.shape[:-1], bool)
+    polygon_count = int(polygon_id.max()) + 1 if polygon_id.size else 0
+    for k in range(polygon_count):  # a few polygons per scene: the loop is over shapes, not agents
+        member = ((polygon_id == k) & valid)[..., None, :]  # (..., 1, V)
+        inside |= member.any(axis=-1) & ~np.any(outside_edge & member, axis=-1)
+    return inside
 
 
 def polygon_signed_area(vertices: FloatArray) -> float:

@@ -29,7 +29,7 @@ from numpy.typing import NDArray
 from pydantic import BaseModel, ConfigDict, Field
 
 from pedsimkit.core.behavior import Behavior, StepContext
-from pedsimkit.core.geometry import cross2, point_segment_distance, wrap_angle
+from pedsimkit.core.geometry import cross2, inside_convex_polygons, point_segment_distance, wrap_angle
 from pedsimkit.core.neighbors import NeighborIndex
 from pedsimkit.core.plugins import PluginRegistry, get_registry
 from pedsimkit.core.scene import Scene
@@ -635,16 +635,7 @@ class World:
             ends = o.vertices[e_idx, o.next_index]
             dist = point_segment_distance(r.position[:, :, None, :], starts[:, None], ends[:, None])  # (E, R, V)
             near_edge = np.any((dist < r.radius[..., None]) & o.vertex_valid[:, None, :], axis=-1)
-            # Inside a convex CCW polygon: left of (or on) all of its edges.
-            rel = r.position[:, :, None, :] - starts[:, None]
-            side = cross2(np.broadcast_to((ends - starts)[:, None], rel.shape), rel)  # (E, R, V)
-            outside_edge = (side < 0.0) & o.vertex_valid[:, None, :]
-            inside = np.zeros(hit.shape, bool)
-            polygon_count = int(o.polygon_id.max()) + 1 if o.polygon_id.size else 0
-            for k in range(polygon_count):
-                member = (o.polygon_id == k)[:, None, :]  # (E, 1, V)
-                has = member.any(axis=-1)
-                inside |= has & ~np.any(outside_edge & member, axis=-1)
+            inside = inside_convex_polygons(r.position, starts, ends, o.polygon_id, o.vertex_valid)
             hit |= near_edge | inside
         if o.circles.shape[1]:
             d = np.linalg.norm(r.position[:, :, None, :] - o.circles[:, None, :, :2], axis=-1)

@@ -15,7 +15,7 @@ import numba
 import numpy as np
 from numpy.typing import NDArray
 
-from pedsimkit.core.geometry import cross2, point_segment_distance
+from pedsimkit.core.geometry import inside_convex_polygons, point_segment_distance
 
 __all__ = ["NavigationField", "geodesic_distance", "obstacle_clearance"]
 
@@ -71,12 +71,11 @@ def obstacle_clearance(
     clearance = np.full(centres.shape[:2], np.inf)
     for x, y, r in circles:
         clearance = np.minimum(clearance, np.hypot(centres[..., 0] - x, centres[..., 1] - y) - r)
-    for k in np.unique(polygon_id):
-        member = polygon_id == k
-        edges = point_segment_distance(centres[:, :, None, :], starts[member], ends[member]).min(axis=-1)
-        rel = centres[:, :, None, :] - starts[member]
-        inside = np.all(cross2(np.broadcast_to(ends[member] - starts[member], rel.shape), rel) >= 0.0, axis=-1)
-        clearance = np.minimum(clearance, np.where(inside, -1.0, edges))
+    if len(starts):
+        edges = point_segment_distance(centres[:, :, None, :], starts, ends).min(axis=-1)
+        flat = centres.reshape(-1, 2)
+        inside = inside_convex_polygons(flat, starts, ends, polygon_id, np.ones(len(starts), bool))
+        clearance = np.minimum(clearance, np.where(inside.reshape(centres.shape[:2]), -1.0, edges))
     if bounds is not None:
         x, y = centres[..., 0], centres[..., 1]
         walls = np.minimum.reduce([x - bounds[0], y - bounds[1], bounds[2] - x, bounds[3] - y])
