@@ -10,6 +10,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import re
 import stat
 import zipfile
 import zlib
@@ -156,8 +157,15 @@ def load_yaml_text(text: str, source: str, error: ErrorType = ConfigError, max_d
     """``yaml.safe_load`` with nesting at most ``max_depth`` deep and no duplicate keys.
 
     The nesting is measured on libyaml's event stream first (iterative, no recursion), so a
-    crafted file fails with a message rather than a ``RecursionError``.
+    crafted file fails with a message rather than a ``RecursionError``. A document of plain
+    mappings, sequences and scalars is built from that same event stream in one pass
+    (:func:`_build_plain`: the values PyYAML's safe constructor gives, several times faster for a
+    long pedestrian list); anything else, an error included, takes PyYAML's own constructor.
     """
+    try:
+        return _build_plain(text, max_depth)
+    except (_NotPlain, yaml.YAMLError):
+        pass  # PyYAML's constructor below: the same value, or the error with its message
     try:
         depth = 0
         for event in yaml.parse(text, Loader=_BaseLoader):
@@ -182,6 +190,119 @@ def load_yaml_text(text: str, source: str, error: ErrorType = ConfigError, max_d
         except RecursionError:
             pass
     raise _yaml_error(source, problem, error)
+
+
+class _NotPlain(Exception):
+    """The document needs PyYAML's constructor (anchors, tags, merge keys, several documents...)."""
+
+
+_TAG = "tag:yaml.org,2002:"
+_SIMPLE_FLOAT = re.compile(r"[-+]?(?:[0-9]+\.[0-9]*|\.[0-9]+)(?:[eE][-+][0-9]+)?")
+"""Floats that ``SafeConstructor.construct_yaml_float`` reads as ``float(value)`` (no ``_``, ``:``, inf or nan)."""
+_SIMPLE_INT = re.compile(r"[-+]?(?:0|[1-9][0-9]*)")
+"""Decimal integers that ``construct_yaml_int`` reads as ``int(value)`` (no ``_``, base prefix, octal or ``:``)."""
+_SCALAR_TAGS = frozenset(_TAG + t for t in ("null", "bool", "int", "float", "binary", "timestamp", "str"))
+_scalar_constructor: list[Any] = []  # one loader instance, made on first use, for construct_yaml_int & co.
+
+
+def _build_plain(text: str, max_depth: int) -> Any:
+    """What ``yaml.load(text, Loader=_StrictLoader)`` returns, built from the parser's events.
+
+    PyYAML's composer and constructor spend some 20 us of Python per scalar (node objects, the
+    resolver's path bookkeeping, the constructor's generators); here each event is turned into
+    its value directly, with the resolver's own implicit-tag table and the safe constructor's
+    own functions for every scalar but plain decimal floats, ints and strings.
+
+    Raises:
+        _NotPlain: the document has something this builder does not reproduce: an anchor or alias,
+            a tag other than the safe loader's own scalar ones, a merge key, a mapping or sequence
+            used as a key, a duplicate key, nesting deeper than ``max_depth``, several documents,
+            or a scalar whose constructor fails. The caller then uses PyYAML's loader, which
+            gives the same value or the error with its documented message.
+        yaml.YAMLError: the parser's own errors (the caller re-parses for the message).
+    """
+    loader = _StrictLoader
+    resolvers: dict[Any, Any] = loader.yaml_implicit_resolvers
+    constructors: dict[Any, Any] = loader.yaml_constructors
+    if loader.yaml_path_resolvers or not all(
+        constructors.get(tag) is yaml.SafeLoader.yaml_constructors.get(tag)
+        for tag in (*_SCALAR_TAGS, _TAG + "seq", _TAG + "map")
+    ):
+        raise _NotPlain("the loader's tables are not the safe loader's")
+    wildcard = resolvers.get(None, [])
+    str_tag, float_tag, int_tag = _TAG + "str", _TAG + "float", _TAG + "int"
+    tags: dict[str, str] = {}  # plain scalar -> resolved tag (keys and repeated values)
+    no_key = object()
+    stack: list[Any] = []  # the open collections, innermost last: a list or a dict
+    keys: list[Any] = []  # for each, the key waiting for its value (``no_key``: none, or a list)
+    root: Any = None
+    documents = 0
+    events: Any = yaml.parse(text, Loader=_BaseLoader)  # dispatched on type() below, which mypy cannot narrow
+    for event in events:
+        kind = type(event)
+        if kind is yaml.ScalarEvent:
+            if event.anchor is not None or event.tag not in (None, "!"):
+                raise _NotPlain("anchor or tag")
+            value = event.value
+            if event.implicit[0]:
+                tag = tags.get(value)
+                if tag is None:
+                    tag = str_tag
+                    for candidate, regexp in resolvers.get(value[0] if value else "", []) + wildcard:
+                        if regexp.match(value):
+                            tag = candidate
+                            break
+                    tags[value] = tag
+            else:
+                tag = str_tag
+            if tag == str_tag:
+                item: Any = value
+            elif tag == float_tag and _SIMPLE_FLOAT.fullmatch(value):
+                item = float(value)
+            elif tag == int_tag and _SIMPLE_INT.fullmatch(value):
+                item = int(value)
+            elif tag in _SCALAR_TAGS:
+                if not _scalar_constructor:
+                    _scalar_constructor.append(loader(""))
+                try:
+                    item = constructors[tag](_scalar_constructor[0], yaml.ScalarNode(tag, value))
+                except Exception as exc:  # a bad timestamp or binary: PyYAML's loader words it
+                    raise _NotPlain("scalar") from exc
+            else:
+                raise _NotPlain(f"tag {tag}")  # a merge key, '=' or another resolved tag
+        elif kind is yaml.MappingStartEvent or kind is yaml.SequenceStartEvent:
+            if event.anchor is not None or event.tag not in (None, "!"):
+                raise _NotPlain("anchor or tag")
+            if len(stack) >= max_depth:
+                raise _NotPlain("nested too deeply")
+            stack.append({} if kind is yaml.MappingStartEvent else [])
+            keys.append(no_key)
+            continue
+        elif kind is yaml.MappingEndEvent or kind is yaml.SequenceEndEvent:
+            item = stack.pop()
+            keys.pop()
+        elif kind is yaml.DocumentStartEvent:
+            documents += 1
+            if documents > 1:
+                raise _NotPlain("several documents")
+            continue
+        elif kind is yaml.AliasEvent:
+            raise _NotPlain("alias")
+        else:  # stream start and end, document end
+            continue
+        # ``item`` is complete: it goes into the innermost open collection, or is the document.
+        if not stack:
+            root = item
+        elif type(stack[-1]) is list:
+            stack[-1].append(item)
+        elif keys[-1] is no_key:
+            if kind is not yaml.ScalarEvent or item in stack[-1]:
+                raise _NotPlain("a collection or a duplicate as a key")
+            keys[-1] = item
+        else:
+            stack[-1][keys[-1]] = item
+            keys[-1] = no_key
+    return root
 
 
 def load_yaml_file(path: str | Path, what: str, max_bytes: int, error: ErrorType = ConfigError) -> Any:
