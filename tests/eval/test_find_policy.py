@@ -43,3 +43,21 @@ def test_the_report_checks_the_paper_orderings() -> None:
     section = text.split("## The paper's orderings")[1].split("\n## ")[0]
     assert "| random-orca | PPO-PSD > PPO-SD | +0.200 [" in section and "| holds |" in section
     assert "| circular-orca | PPO-PSD > PPO-SD | - | missing |" in section
+
+
+@pytest.mark.parametrize("method", sorted(VARIANT_CONFIGS))
+def test_every_method_ships_the_output_of_its_config(method: str) -> None:
+    """`reproduce` fills every Table 2 / Fig. 5 row without training: each method's policy ships,
+    and it was trained with its config in configs/ (the config saved in the file is that one)."""
+    from pedsimkit.policies.config import load_train_config
+    from pedsimkit.policies.ppo_policy import load_policy
+
+    name = VARIANT_CONFIGS[method]
+    shipped = reproduce.SHIPPED_DIR / f"{name}.pt"
+    assert shipped.is_file(), f"{method}: no {shipped}"
+    loaded = load_policy(shipped)
+    config = load_train_config(Path(__file__).resolve().parents[2] / "configs" / f"{name}.yaml")
+    assert loaded.config.name == config.name == name
+    assert loaded.config.env.groups == config.env.groups  # the strategy mixture of Fig. 5 / Table 2
+    assert loaded.config.policy == config.policy and loaded.config.env.sensors == config.env.sensors
+    assert loaded.iteration == config.runner.iterations - 1  # the finished run, not a checkpoint on the way
