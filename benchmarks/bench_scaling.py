@@ -12,7 +12,7 @@ resident memory, belongs to it alone):
 - ``load s``: reading the scenario file (a YAML file naming a CSV pedestrian table) and building
   the world, numba's compiled code already cached on disk;
 - ``YAML-list load s``: the same scene written as a YAML list of pedestrians (single scenes up to
-  10,000 only), read and built the same way;
+  10,000 only), read and built the same way; ``YAML-list load CPU s`` the same in process CPU time;
 - ``step ms``: the whole ``World.step`` (strategy + integration + goals + collision events), mean
   over the timed steps after one warm-up step; ``step CPU ms`` the same in process CPU time (all
   threads summed), which a busy machine inflates far less than the wall clock;
@@ -94,14 +94,14 @@ def run_one(label: str, behavior: str, steps: int) -> dict[str, float]:
         scenes: list[Scene] = [load_scenario_file(p)[0] for p in paths]
         world = World(scenes, WorldConfig(dt=DT), seed=0)
         load = time.perf_counter() - start
-        yaml_load = math.nan
+        yaml_load = yaml_load_cpu = math.nan
         if case.envs == 1 and case.agents <= 10_000:
             listed = Path(tmp) / "listed"
             listed.mkdir()
             (path,) = _write_scenarios(case, behavior, listed, as_list=True)
-            start = time.perf_counter()
+            start, cpu = time.perf_counter(), time.process_time()
             World([load_scenario_file(path)[0]], WorldConfig(dt=DT), seed=0)
-            yaml_load = time.perf_counter() - start
+            yaml_load, yaml_load_cpu = time.perf_counter() - start, time.process_time() - cpu
     world.step()
     start, cpu = time.perf_counter(), time.process_time()
     for _ in range(steps):
@@ -111,6 +111,7 @@ def run_one(label: str, behavior: str, steps: int) -> dict[str, float]:
     return {
         "load_s": load,
         "yaml_load_s": yaml_load,
+        "yaml_load_cpu_s": yaml_load_cpu,
         "step_ms": step_ms,
         "step_cpu_ms": step_cpu_ms,
         "peak_mb": _peak_mb(),
@@ -168,17 +169,19 @@ def main() -> None:
         rvo = time_rvo2(case, steps) if case.agents <= 10_000 else None
         psf = time_pysocialforce(case, steps) if case.agents <= 1_000 else None
         rows.append((label, figures, rvo, psf))
-    columns = ["case", "strategy", "load s", "YAML-list load s", "step ms", "step CPU ms", "peak MB", "RVO2 do_step ms"]
-    print("| " + " | ".join([*columns, "PySocialForce step ms"]) + " |")
-    print("|---|---|---:|---:|---:|---:|---:|---:|---:|")
+    columns = ["case", "strategy", "load s", "YAML-list load s", "YAML-list load CPU s", "step ms", "step CPU ms"]
+    columns += ["peak MB", "RVO2 do_step ms", "PySocialForce step ms"]
+    print("| " + " | ".join(columns) + " |")
+    print("|---|---|" + "---:|" * (len(columns) - 2))
     for label, figures, rvo, psf in rows:
         for b, f in figures.items():
             ref = (f"{rvo[0]:.1f}" if rvo else "-") if b == "orca" else (f"{psf:.1f}" if psf else "-")
             ref_cols = f"{ref} | -" if b == "orca" else f"- | {ref}"
             if f is None:
-                print(f"| {label} | {b} | did not finish | | | | | {ref_cols} |")
+                print(f"| {label} | {b} | did not finish | | | | | | {ref_cols} |")
             else:
                 listed = "-" if math.isnan(f["yaml_load_s"]) else f"{f['yaml_load_s']:.2f}"
+                listed += " | -" if math.isnan(f["yaml_load_cpu_s"]) else f" | {f['yaml_load_cpu_s']:.2f}"
                 figures_cols = (
                     f"{f['load_s']:.2f} | {listed} | {f['step_ms']:.1f} | {f['step_cpu_ms']:.1f} | {f['peak_mb']:.0f}"
                 )

@@ -14,7 +14,8 @@ of the desired direction, 20 m long) instead of the whole 20 m disc. Both skip w
 cannot matter, from each cell's bounding boxes of its members' positions, velocities and headings:
 a cell without a walker that could vote, and (with ``force_tolerance`` > 0) one whose pairs are all
 negligible; the pairs themselves are skipped one by one by the same rule, so the cells change
-nothing but the cost. A walker sums its social terms in neighbour slot order (pedestrians, then
+nothing but the cost. A social row i (its partners j > i) also passes over the cells whose largest
+member slot is at most i, without their box test. A walker sums its social terms in neighbour slot order (pedestrians, then
 robots), so the sums are those of the all-pairs loop and do not depend on the other environments
 of the batch, the grid or the thread count, bit for bit (padding slots are skipped, never added as
 zeros). fastmath is off for the same reason.
@@ -48,6 +49,10 @@ TAN_AHEAD = math.tan(0.3)
 BOX_MARGIN = 1e-9
 """Relative margin of the per-cell bounds (social reach, heading), far above their rounding (about
 1e-15), so that a cell is skipped only when every pair in it would be skipped one by one."""
+BOX_FIELDS = 13
+"""Numbers per grid cell in the kernels' ``boxes`` (:func:`_cell_boxes`)."""
+SMALL_ROW = 32
+"""Rows of at most this many social partners are sorted in place (insertion sort, no allocation)."""
 SECTOR_PAD = 1e-6
 """m: the sector's cells are found for a triangle this much wider, so that rounding (about 1e-14 m
 here) never drops a voter."""
@@ -156,16 +161,19 @@ def _cell_boxes(
     boxes: NDArray[np.float64],
 ) -> None:
     """Bounding boxes of environment ``env``'s grid cells over their valid members, written to
-    ``boxes`` (E, C, 12) as (xmin, xmax, ymin, ymax) of the positions, of the velocities and of
-    the unit headings v/|v| of the moving ones (min > max: none)."""
+    ``boxes`` (E, C, BOX_FIELDS) as (xmin, xmax, ymin, ymax) of the positions, of the velocities
+    and of the unit headings v/|v| of the moving ones (min > max: none), then the largest member
+    slot (-1: none), which lets a row's search pass over cells that hold no partner j > i."""
     for c in range(grid_start.shape[1] - 1):
         box = boxes[env, c]
         for k in range(0, 12, 2):
             box[k], box[k + 1] = math.inf, -math.inf
+        box[12] = -1.0
         for slot in range(grid_start[env, c], grid_start[env, c + 1]):
             j = grid_items[env, slot]
             if not valid[env, j]:
                 continue
+            box[12] = max(box[12], float(j))
             values = (position[env, j, 0], position[env, j, 1], velocity[env, j, 0], velocity[env, j, 1])
             for k in range(4):
                 box[2 * k] = min(box[2 * k], values[k])
@@ -446,6 +454,8 @@ def _upper_neighbours(
     found = 0
     for gy in range(gy0, gy1 + 1):
         for c in range(gy * nx + gx0, gy * nx + gx1 + 1):
+            if boxes[e, c, 12] <= i:
+                continue  # no valid member j > i: the cell's pairs belong to other rows
             if bounded and _cell_out_of_reach(boxes[e, c], px, py, vx, vy, lam, gamma, reach):
                 continue
             for slot in range(grid_start[e, c], grid_start[e, c + 1]):
@@ -490,7 +500,15 @@ def _row_pairs(
         e, i, position, velocity, valid, controlled, settings,
         grid_origin, grid_cell, grid_dims, grid_start, grid_items, boxes, near,
     )  # fmt: skip
-    pair_j[:found] = np.sort(near[:found])
+    if found <= SMALL_ROW:  # ascending, as np.sort gives it (the slots are distinct), without its copy
+        for k in range(found):
+            j, m = near[k], k
+            while m > 0 and pair_j[m - 1] > j:
+                pair_j[m] = pair_j[m - 1]
+                m -= 1
+            pair_j[m] = j
+    else:
+        pair_j[:found] = np.sort(near[:found])
     lam, gamma, n, n_prime = settings.lambda_importance, settings.gamma, settings.n, settings.n_prime
     px, py = position[e, i, 0], position[e, i, 1]
     vx, vy = velocity[e, i, 0], velocity[e, i, 1]
@@ -686,7 +704,7 @@ def _step_serial(
     grid_origin, grid_cell, grid_dims, grid_start, grid_items = arrays[11:16]
     count = position.shape[1]
     near, pair_j, pair_force = np.empty(count, np.int64), np.empty(count, np.int64), np.empty((count, 2))
-    boxes = np.empty((grid_start.shape[0], grid_start.shape[1] - 1, 12))
+    boxes = np.empty((grid_start.shape[0], grid_start.shape[1] - 1, BOX_FIELDS))
     social = np.zeros(position.shape)
     for e in range(env_rows.shape[0] - 1):
         _cell_boxes(position, velocity, speed, valid, grid_start, grid_items, e, boxes)
@@ -723,7 +741,7 @@ def _step_parallel(
     position, velocity, valid, speed = arrays[0], arrays[1], arrays[5], arrays[6]
     grid_origin, grid_cell, grid_dims, grid_start, grid_items = arrays[11:16]
     num_envs, count = position.shape[0], position.shape[1]
-    boxes = np.empty((grid_start.shape[0], grid_start.shape[1] - 1, 12))
+    boxes = np.empty((grid_start.shape[0], grid_start.shape[1] - 1, BOX_FIELDS))
     for e in numba.prange(num_envs):
         _cell_boxes(position, velocity, speed, valid, grid_start, grid_items, e, boxes)
     rows = row_ped.shape[0]
@@ -857,7 +875,7 @@ def look_ahead_votes(
     tested against). Robots not included."""
     speed = _speeds(velocity)
     votes = np.zeros(valid.shape, np.int64)
-    boxes = np.empty((grid_start.shape[0], grid_start.shape[1] - 1, 12))
+    boxes = np.empty((grid_start.shape[0], grid_start.shape[1] - 1, BOX_FIELDS))
     for e in range(valid.shape[0]):
         _cell_boxes(position, velocity, speed, valid, grid_start, grid_items, e, boxes)
         for i in range(valid.shape[1]):
