@@ -162,9 +162,12 @@ def load_yaml_text(text: str, source: str, error: ErrorType = ConfigError, max_d
     (:func:`_build_plain`: the values PyYAML's safe constructor gives, several times faster for a
     long pedestrian list); anything else, an error included, takes PyYAML's own constructor.
     """
+    where = ""  # the line of a scalar that no constructor reads, found by the one-pass builder
     try:
         return _build_plain(text, max_depth)
-    except (_NotPlain, yaml.YAMLError):
+    except _NotPlain as exc:
+        where = exc.where
+    except yaml.YAMLError:
         pass  # PyYAML's constructor below: the same value, or the error with its message
     try:
         depth = 0
@@ -181,6 +184,8 @@ def load_yaml_text(text: str, source: str, error: ErrorType = ConfigError, max_d
         problem = exc
     except RecursionError:
         raise error(f"{source}: nested too deeply") from None
+    except (ValueError, TypeError, OverflowError) as exc:  # a scalar constructor's own error: 2001-13-45, !!int x
+        raise error(f"{source}: invalid YAML{where}: {(str(exc).splitlines() or [type(exc).__name__])[0]}") from None
     if _BaseLoader is not yaml.SafeLoader:
         # libyaml words its errors differently; PyYAML's parser gives the documented message.
         try:
@@ -194,6 +199,11 @@ def load_yaml_text(text: str, source: str, error: ErrorType = ConfigError, max_d
 
 class _NotPlain(Exception):
     """The document needs PyYAML's constructor (anchors, tags, merge keys, several documents...)."""
+
+    def __init__(self, reason: str, where: str = "") -> None:
+        super().__init__(reason)
+        self.where = where
+        """`` at line N: 'value'`` of a scalar whose constructor failed, else empty."""
 
 
 _TAG = "tag:yaml.org,2002:"
@@ -267,7 +277,8 @@ def _build_plain(text: str, max_depth: int) -> Any:
                 try:
                     item = constructors[tag](_scalar_constructor[0], yaml.ScalarNode(tag, value))
                 except Exception as exc:  # a bad timestamp or binary: PyYAML's loader words it
-                    raise _NotPlain("scalar") from exc
+                    line = f" at line {event.start_mark.line + 1}" if event.start_mark is not None else ""
+                    raise _NotPlain("scalar", f"{line}: {value!r}") from exc
             else:
                 raise _NotPlain(f"tag {tag}")  # a merge key, '=' or another resolved tag
         elif kind is yaml.MappingStartEvent or kind is yaml.SequenceStartEvent:

@@ -84,8 +84,8 @@ def test_anything_else_is_left_to_pyyaml(text):
     except yaml.YAMLError:
         with pytest.raises(ConfigError, match=r"s\.yaml: invalid YAML"):
             load_yaml_text(text, "s.yaml")
-    except ValueError as exc:  # PyYAML's int constructor on '!!int x': passed on as before
-        with pytest.raises(type(exc), match=re.escape(str(exc))):
+    except ValueError as exc:  # PyYAML's int constructor on '!!int x': one line, not a traceback
+        with pytest.raises(ConfigError, match=re.escape(f"s.yaml: invalid YAML: {exc}")):
             load_yaml_text(text, "s.yaml")
     else:
         assert same(load_yaml_text(text, "s.yaml"), expected)
@@ -106,6 +106,8 @@ def test_anything_else_is_left_to_pyyaml(text):
         ("a: " + "[" * 65 + "]" * 65 + "\n", "s.yaml: nested deeper than 64 levels at line 1"),
         ("a: [1, 2\n", "s.yaml: invalid YAML at line 2: expected ',' or ']', but got '<stream end>'"),
         ("a: b: c\n", "s.yaml: invalid YAML at line 1: mapping values are not allowed here"),
+        ("a: 1\ndt: 2001-13-45\n", "s.yaml: invalid YAML at line 2: '2001-13-45': month must be in 1..12"),
+        ("dt: !!float x\n", "s.yaml: invalid YAML: could not convert string to float: 'x'"),
     ],
 )
 def test_errors_keep_their_messages(text, message):
