@@ -15,10 +15,10 @@ cannot matter, from each cell's bounding boxes of its members' positions, veloci
 a cell without a walker that could vote, and (with ``force_tolerance`` > 0) one whose pairs are all
 negligible; the pairs themselves are skipped one by one by the same rule, so the cells change
 nothing but the cost. A social row i (its partners j > i) also passes over the cells whose largest
-member slot is at most i, without their box test. A walker sums its social terms in neighbour slot order (pedestrians, then
-robots), so the sums are those of the all-pairs loop and do not depend on the other environments
-of the batch, the grid or the thread count, bit for bit (padding slots are skipped, never added as
-zeros). fastmath is off for the same reason.
+member slot is at most i, without their box test. A walker sums its social terms in neighbour
+slot order (pedestrians, then robots), so the sums are those of the all-pairs loop and do not
+depend on the other environments of the batch, the grid or the thread count, bit for bit (padding
+slots are skipped, never added as zeros). fastmath is off for the same reason.
 """
 
 from __future__ import annotations
