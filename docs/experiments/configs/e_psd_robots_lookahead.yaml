@@ -1,10 +1,13 @@
-# Experiment E (docs/training.md, "Experiment E"): experiment D (the whole PPO-PSD recipe with the
+# Experiment E (docs/training.md, "The proximity penalty"): experiment D (the whole PPO-PSD recipe with the
 # other robots drawn in the pedestrian map) cloned from `lookahead-unicycle` instead of
 # `orca-unicycle`. The look-ahead expert picks among the student's own 28 actions (0.86-0.99 greedy
 # success on the four scenarios against orca-unicycle's 0.81 through the nearest action), so the
 # two measured limits of the shipped recipe, robot-robot collisions on the circular scenes and the
 # imitation ceiling, are both addressed. Differences from configs/ppo_psd_mixed.yaml: the lines
 # marked "departure" and the name.
+# Run in session 7 on 2 torchrun ranks: pretraining 27.4 min (expert success 0.85 on the
+# demonstrations, clone accuracy 0.73, DAgger students 0.32 / 0.30), then stopped: its PPO phase is
+# experiment E2 (the same clone through runner.init_from, one process).
 name: exp_e_psd_robots_lookahead
 seed: 0
 device: cpu
