@@ -1,0 +1,47 @@
+# Experiment G (docs/training.md, "The proximity penalty"): the whole recipe of experiment F in one
+# config, so that its output can ship as PPO-PSD: experiment E (lookahead-unicycle cloning, the other
+# robots in the pedestrian map) with the proximity penalty's d_min between centres from the start
+# (F started from E's clone through runner.init_from, E's critic pretrained on surface-gap
+# returns). F reached 0.474 / 0.660 / 0.592 / 0.756 (500 episodes). Differences from
+# configs/ppo_psd_mixed.yaml: the lines marked "departure" and the name.
+# Started at the end of session 7 on 2 torchrun ranks (runs/exp_g.cmd); continue with --resume.
+name: exp_g_psd_lookahead_center_full
+seed: 0
+device: cpu
+env:
+  groups:
+    - {scenario: random, behavior: orca, count: 4}
+    - {scenario: random, behavior: sfm, count: 4}
+    - {scenario: circular, behavior: orca, count: 4}
+    - {scenario: circular, behavior: sfm, count: 4}
+  action: discrete
+  sensors:                        # departure: the other robots are drawn in the pedestrian map too
+    sensor-map: {}
+    ped-map: {robots: true}
+    goal: {}
+  max_episode_steps: 200          # paper, Table I
+  reward: {arrival: 500, collision: -500, eps1: 50, eps2: 200, step: -5, distance: center}   # paper, Sec. IV-A; departure: d_min between centres (the default measures surfaces)
+policy:
+  variant: psd
+  network: {channels: [16, 32, 32], kernel_sizes: [3, 3, 3], strides: [2, 1, 1], feature_dim: 512, hidden_dims: [512, 512]}
+algorithm:
+  learning_rate: 5.0e-5           # paper, Table I (fine-tuning the cloned policy)
+  critic_learning_rate: 1.0e-3    # paper, Table I (value)
+  gamma: 0.99                     # paper, Table I
+  lam: 0.95
+  num_learning_epochs: 4
+  num_mini_batches: 4
+  entropy_coef: 0.005
+runner:
+  iterations: 600
+  transitions_per_update: 2048    # paper, Table I: buffer size
+  save_interval: 10
+  learn_threads: 1                # 2-core machine shared with other work: one thread each is faster
+pretrain:
+  expert: lookahead-unicycle      # departure: picks among the 28 actions by a 3 s rollout of each (docs/training.md)
+  transitions: 100000
+  epochs: 10
+  dagger_rounds: 2                # then the student drives and the expert labels, twice
+  dagger_transitions: 50000
+  dagger_epochs: 4
+  critic_only_iterations: 10
