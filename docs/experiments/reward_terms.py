@@ -6,8 +6,8 @@
 POLICY is a plug-in name (``orca-unicycle``, ``lookahead-unicycle``) or a policy file. The episodes
 are the evaluation's (``pedsimkit.eval.runner.evaluate``, greedy, scene seeds from ``--seed``).
 Printed per episode: the paper's four terms with d_min on surface gaps (the environment's
-default), the safety term again with d_min between centres (``reward.distance: center``; the gap
-plus the robot's and the pedestrian's radii), the two returns, and the fraction of robot steps with
+default), the safety term again with d_min between centres (``reward.distance: center``, the
+environment's own centre distance), the two returns, and the fraction of robot steps with
 a pedestrian closer than 1 m (gap).
 """
 
@@ -17,7 +17,7 @@ import argparse
 
 import numpy as np
 
-from pedsimkit.envs.reward import RewardConfig
+from pedsimkit.envs.reward import RewardConfig, compute_reward
 from pedsimkit.eval.runner import evaluate, resolve_policy, resolve_scenario
 
 
@@ -37,13 +37,13 @@ def main() -> None:
         for key, values in info.reward_terms.items():
             sums[key] += float(values[active].sum())
         gap = info.nearest_pedestrian_distance[active]
-        robot_radius = env.world.state.robots.radius[env.agent_env, env.agent_robot][active]
-        centre = gap + robot_radius + 0.3  # the scenarios' pedestrian radius
-        proximity = np.where(
-            centre < reward.safety_distance, -reward.eps1 * (reward.safety_distance - np.minimum(centre, 1.0)), 0.0
-        )
+        # The safety term as `reward.distance: center` computes it: the environment's own centre
+        # distance (after the step, like the reward's) through the reward function itself.
+        centre = env._nearest_centre_distance()[active]
         collided = (info.collision_pedestrian | info.collision_robot | info.collision_obstacle)[active]
-        sums["safe_center"] += float(np.where(collided, reward.collision, proximity).sum())
+        unused = np.zeros(centre.shape)
+        _, terms = compute_reward(reward, unused, unused, np.zeros(centre.shape, bool), collided, centre)
+        sums["safe_center"] += float(terms["safe"].sum())
         steps["near"] += int((gap < reward.safety_distance).sum())
         steps["all"] += int(active.sum())
 
