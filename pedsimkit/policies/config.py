@@ -18,7 +18,7 @@ from pedsimkit.core.plugins import format_validation_error
 from pedsimkit.envs.config import EnvConfig
 from pedsimkit.errors import ConfigError
 from pedsimkit.policies.network import NetworkConfig
-from pedsimkit.policies.pretrain import PretrainConfig
+from pedsimkit.policies.pretrain import PretrainConfig, mirror_check
 
 __all__ = [
     "VARIANTS",
@@ -179,6 +179,15 @@ class TrainConfig(BaseModel):
     def _one_starting_point(self) -> TrainConfig:
         if self.runner.init_from is not None and self.pretrain.expert is not None:
             raise ValueError("runner.init_from and pretrain.expert both set the starting networks: keep one")
+        return self
+
+    @model_validator(mode="after")
+    def _mirror_possible(self) -> TrainConfig:
+        if self.pretrain.mirror:
+            try:
+                mirror_check(self.env.sensors, self.training_groups)
+            except ConfigError as exc:
+                raise ValueError(str(exc)) from None
         return self
 
     @model_validator(mode="after")

@@ -23,6 +23,7 @@ __all__ = [
     "barrier",
     "global_min",
     "global_sum",
+    "global_sums",
     "init_process_group",
     "is_distributed",
     "process_ranks",
@@ -120,6 +121,17 @@ def global_min(value: int) -> int:
 def global_sum(value: int) -> int:
     """The sum of ``value`` over all ranks (the value itself without a process group)."""
     return _reduce_int(value, torch.distributed.ReduceOp.SUM)
+
+
+def global_sums(values: list[float]) -> list[float]:
+    """Each of ``values`` summed over all ranks, in float64 (the values themselves without a process group)."""
+    if not is_distributed():
+        return list(values)
+    tensor = torch.tensor(values, dtype=torch.float64)
+    if torch.distributed.get_backend() == "nccl":
+        tensor = tensor.cuda()
+    torch.distributed.all_reduce(tensor, op=torch.distributed.ReduceOp.SUM)
+    return [float(v) for v in tensor.cpu()]
 
 
 def average_gradients(parameters: Iterable[torch.nn.Parameter]) -> None:

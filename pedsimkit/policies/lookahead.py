@@ -179,6 +179,12 @@ class LookaheadUnicycle(Policy[LookaheadParams]):
 
     def choose(self, world: WorldState) -> NDArray[np.int64]:
         """(E, R) index into ``DISCRETE_ACTIONS`` of the best-scoring action of every robot."""
+        return np.argmin(self.action_costs(world), axis=-1)
+
+    def action_costs(self, world: WorldState) -> NDArray[np.float64]:
+        """(E, R, 28) s: the cost of each of ``DISCRETE_ACTIONS`` for every robot (lower is better):
+        time to the goal plus the clearance and collision penalties (the module docstring's step 4).
+        Rows of robots that are not present hold finite but meaningless values."""
         p = self.params
         r = world.robots
         steps = max(1, round(p.horizon / p.sample_dt))
@@ -206,12 +212,12 @@ class LookaheadUnicycle(Policy[LookaheadParams]):
         shortfall = np.where(counts, shortfall, 0.0).sum(axis=-1)
         hit = first_hit < steps
         soonness = (steps - first_hit) / steps  # 1 for a collision at the first sample, -> 0 at the horizon
-        score = -(
+        cost: NDArray[np.float64] = (
             time_to_goal
             + p.clearance_weight * shortfall * p.sample_dt
             + np.where(hit, p.collision_cost * (1.0 + soonness), 0.0)
         )
-        return np.argmax(score, axis=-1)
+        return cost
 
     def _around_obstacles(
         self,

@@ -32,17 +32,21 @@ from tqdm import tqdm
 
 from pedsimkit.envs.actions import nearest_discrete_action
 from pedsimkit.errors import ConfigError
-from pedsimkit.policies.distributed import average_gradients
+from pedsimkit.policies.distributed import average_gradients, global_sums
 
 if TYPE_CHECKING:
     from pedsimkit.envs.batched import CrowdNavVecEnv
 
 __all__ = [
+    "MIRRORED_SENSORS",
     "Demonstrations",
     "PretrainConfig",
     "collect_demonstrations",
     "greedy_student",
+    "held_out_fit",
     "merge_demonstrations",
+    "mirror_check",
+    "mirror_demonstrations",
     "pretrain",
     "require_unicycle",
     "truncate_demonstrations",
@@ -70,6 +74,83 @@ class PretrainConfig(BaseModel):
         5, ge=0, description="first PPO iterations after cloning that update the critic only"
     )
     seed_offset: int = Field(1_000_003, description="the demonstration scenes use seed + this")
+    validation_transitions: int = Field(
+        0,
+        ge=0,
+        description="robot steps of expert-driven demonstrations on scenes of their own, never learned from: "
+        "pretrain.csv gives the clone's loss and accuracy on them after every epoch (0: none)",
+    )
+    mirror: bool = Field(
+        False,
+        description="also learn every demonstration mirrored left-right (every other epoch): maps flipped "
+        "across the heading, goal y and alpha and the turn rate negated",
+    )
+
+
+MIRRORED_SENSORS = ("sensor-map", "ped-map", "goal")
+"""Sensors whose observation :func:`mirror_demonstrations` knows how to mirror (with a map centred
+across the heading, ``center: [x, 0]``, in the ``forward-up`` orientation, and the laser on the
+robot's axis)."""
+
+_MIRRORED_ACTION = torch.tensor([7 * (i // 7) + 6 - i % 7 for i in range(28)])
+"""Index of the mirrored (v, -w) action of each of the 28 (index = 7 * i_v + i_w, w symmetric)."""
+
+
+def mirror_check(sensors: dict[str, dict[str, Any]], groups: list[str]) -> None:
+    """Raise ConfigError unless left-right mirroring maps these sensors' observations onto the
+    observations of the mirrored world (see :data:`MIRRORED_SENSORS`).
+
+    Args:
+        sensors: ``env.sensors``, name -> params.
+        groups: the observation keys the networks read.
+    """
+    if any(group not in ("sensor_map", "ped_map", "goal") for group in groups):
+        raise ConfigError(f"pretrain.mirror: the networks read {groups}; mirroring knows sensor_map, ped_map and goal")
+    for name, params in sensors.items():
+        if name not in MIRRORED_SENSORS:
+            raise ConfigError(f"pretrain.mirror: env.sensors.{name} cannot be mirrored (only {list(MIRRORED_SENSORS)})")
+        params = params or {}
+        geometry = params.get("map") or {}
+        center = geometry.get("center", (0.0, 0.0))
+        if float(center[1]) != 0.0 or geometry.get("orientation", "forward-up") != "forward-up":
+            raise ConfigError(
+                f"pretrain.mirror: env.sensors.{name}.map must be centred across the heading "
+                f"(center y 0, orientation forward-up) to be mirrored"
+            )
+        mount = (params.get("laser") or {}).get("mount", (0.0, 0.0, 0.0))
+        if float(mount[1]) != 0.0 or float(mount[2]) != 0.0:
+            raise ConfigError(
+                f"pretrain.mirror: env.sensors.{name}.laser.mount must sit on the robot's axis (y 0, yaw 0)"
+            )
+
+
+def mirror_demonstrations(batch: TensorDict, actions: torch.Tensor, rows: torch.Tensor) -> torch.Tensor:
+    """Mirror the observations of ``rows`` left-right in place and return the mirrored actions.
+
+    The world reflected across each robot's heading axis: the maps ((B, C, H, W), columns run
+    left to right) flip their columns and the ped-map's lateral velocity (channel 2) changes sign;
+    the goal (x, y, alpha) becomes (x, -y, -alpha). Actions: (B,) indices -> the (v, -w) index, or
+    (B, 2) (v, w) -> (v, -w).
+
+    Args:
+        batch: observations, keys among sensor_map, ped_map, goal.
+        actions: (B,) int64 or (B, 2) float32 targets.
+        rows: (B,) bool, the samples to mirror.
+    """
+    for key, value in batch.items():  # (a TensorDict iterates over its rows, not its keys)
+        if key == "goal":
+            value[rows, 1:] = -value[rows, 1:]
+        else:
+            flipped = value[rows].flip(-1)
+            if key == "ped_map":
+                flipped[:, 2] = -flipped[:, 2]
+            value[rows] = flipped
+    mirrored = actions.clone()
+    if actions.ndim == 1:
+        mirrored[rows] = _MIRRORED_ACTION.to(actions.device)[actions[rows]]
+    else:
+        mirrored[rows, 1] = -actions[rows, 1]
+    return mirrored
 
 
 @dataclass
@@ -228,6 +309,35 @@ def _head(model: nn.Module, batch: TensorDict) -> torch.Tensor:
     return out
 
 
+def held_out_fit(
+    actor: nn.Module, validation: Demonstrations | None, discrete: bool, device: torch.device
+) -> dict[str, float]:
+    """``val_actor_loss`` (cross-entropy, or squared error of the mean) and ``val_accuracy`` of the
+    actor on ``validation``, in eval mode; NaN for what cannot be measured."""
+    if validation is None:
+        return {"val_actor_loss": math.nan, "val_accuracy": math.nan}
+    was_training = actor.training
+    actor.eval()
+    loss_sum, hits, n = 0.0, 0.0, len(validation.returns)
+    with torch.inference_mode():
+        for rows in np.array_split(np.arange(n), max(1, math.ceil(n / 2048))):
+            observed = validation.observations
+            batch = TensorDict(
+                {k: torch.from_numpy(v[rows].astype(np.float32)).to(device) for k, v in observed.items()},
+                batch_size=[len(rows)],
+            )
+            target = torch.from_numpy(validation.actions[rows]).to(device)
+            out = _head(actor, batch)
+            if discrete:
+                loss_sum += float(nn.functional.cross_entropy(out, target, reduction="sum"))
+                hits += float((out.argmax(-1) == target).sum())
+            else:
+                loss_sum += float(nn.functional.mse_loss(out, target, reduction="sum")) / target.shape[-1]
+    actor.train(was_training)
+    loss_sum, hits, total = global_sums([loss_sum, hits, float(n)])  # data-parallel ranks: over every share
+    return {"val_actor_loss": loss_sum / total, "val_accuracy": hits / total if discrete else math.nan}
+
+
 @dataclass
 class PretrainResult:
     """What cloning achieved: per epoch the actor loss, action accuracy (discrete) and critic loss;
@@ -248,11 +358,14 @@ def pretrain(
     epochs: int | None = None,
     new_from: int = 0,
     progress: str | None = None,
+    validation: Demonstrations | None = None,
 ) -> PretrainResult:
     """Fit ``actor`` (and ``critic``) to ``demos`` in place for ``epochs`` (default
     ``config.epochs``); see the module docstring. The goal normaliser is updated with the
     demonstrations from index ``new_from`` on (the ones it has not seen). ``progress``: the label of
-    a progress bar over the mini-batches (accuracy, ETA), or None for none."""
+    a progress bar over the mini-batches (accuracy, ETA), or None for none. After every epoch the
+    actor's loss and accuracy on ``validation`` (never learned from) join the epoch's record as
+    ``val_actor_loss`` and ``val_accuracy`` (NaN without one; accuracy NaN for continuous)."""
     start = time.time()
     n = len(demos.returns)
     epochs = config.epochs if epochs is None else epochs
@@ -290,6 +403,8 @@ def pretrain(
         for index in order.split(config.batch_size):
             batch = batch_of(index)
             target = actions[index.to(device)]
+            if config.mirror:  # each sample alternates between as recorded and mirrored, epoch by epoch
+                target = mirror_demonstrations(batch, target, ((index + epoch) % 2 == 1).to(device))
             out = _head(actor, batch)
             if discrete:
                 loss = nn.functional.cross_entropy(out, target)
@@ -314,6 +429,7 @@ def pretrain(
             bar.update()
             if batches % 50 == 0:
                 bar.set_postfix(epoch=epoch, accuracy=f"{totals['accuracy'] / batches:.3f}")
-        history.append({"epoch": float(epoch), **{k: v / max(batches, 1) for k, v in totals.items()}})
+        record = {"epoch": float(epoch), **{k: v / max(batches, 1) for k, v in totals.items()}}
+        history.append({**record, **held_out_fit(actor, validation, discrete, device)})
     bar.close()
     return PretrainResult(history, time.time() - start)

@@ -162,10 +162,16 @@ def _pretrain_rows(round_index: int, epochs: list[dict[str, float]], success: fl
     """``pretrain.csv`` rows of one cloning round (one per epoch)."""
     return [
         f"{round_index},{int(e['epoch'])},{e['actor_loss']:.5f},{e['accuracy']:.4f},{e['critic_loss']:.5f},"
-        f"{success:.4f}"
+        f"{success:.4f},{e['val_actor_loss']:.5f},{e['val_accuracy']:.4f}"
         for e in epochs
     ]
 
+
+PRETRAIN_HEADER = "round,epoch,actor_loss,accuracy,critic_loss,demo_success_rate,val_actor_loss,val_accuracy"
+"""Columns of ``pretrain.csv``; the ``val_`` ones are NaN without ``pretrain.validation_transitions``."""
+
+VALIDATION_SEED_OFFSET = 500_009
+"""The held-out demonstrations' scenes use the demonstration seed + this (DAgger rounds use + 1, 2, ...)."""
 
 PRETRAIN_STATE = "pretrain_state.pt"
 """Progress of an unfinished pretraining, in the run directory: written atomically after the
@@ -215,7 +221,7 @@ def _pretrain_from_expert(
     state_path = run_dir / PRETRAIN_STATE
     saved = _read_pretrain_state(state_path, settings) if resume and state_path.is_file() else None
     actors: list[dict[str, torch.Tensor]] = saved["phase_actors"] if saved else []  # actor after each finished phase
-    rows: list[str] = saved["rows"] if saved else ["round,epoch,actor_loss,accuracy,critic_loss,demo_success_rate"]
+    rows: list[str] = saved["rows"] if saved else [PRETRAIN_HEADER]
     earlier_s = float(saved["wall_s"]) if saved else 0.0
     started = time.time()
     demo_config = env_config.model_copy(deep=True)
@@ -243,6 +249,17 @@ def _pretrain_from_expert(
     demos = _labelled_demonstrations(
         config, demo_config, expert, settings.transitions, progress=None if label is None else "expert drives"
     )
+    validation = None
+    if settings.validation_transitions:
+        held_out_config = demo_config.model_copy(deep=True)
+        held_out_config.seed = demo_config.seed + VALIDATION_SEED_OFFSET
+        validation = _labelled_demonstrations(
+            config,
+            held_out_config,
+            expert,
+            settings.validation_transitions,
+            progress=None if label is None else "expert drives (held out)",
+        )
     collect_s = time.time() - collect_started
     generator = torch.Generator().manual_seed(demo_config.seed)
     expert_success = demos.success_rate
@@ -252,7 +269,9 @@ def _pretrain_from_expert(
         critic.load_state_dict(saved["critic_state_dict"])  # the collections below do not use the critic
         _replay_shuffles(generator, len(demos.returns), settings.epochs)
     else:
-        result = pretrain(actor, critic, demos, settings, discrete, device, generator, progress=label)
+        result = pretrain(
+            actor, critic, demos, settings, discrete, device, generator, progress=label, validation=validation
+        )
         clone_s, last_epoch = result.seconds, result.epochs[-1]
         rows += _pretrain_rows(0, result.epochs, demos.success_rate)
         phase_done(result)
@@ -290,6 +309,7 @@ def _pretrain_from_expert(
             epochs=settings.dagger_epochs,
             new_from=seen,
             progress=None if label is None else f"DAgger {round_index}/{settings.dagger_rounds}",
+            validation=validation,
         )
         clone_s, last_epoch = clone_s + step.seconds, step.epochs[-1]
         rows += _pretrain_rows(round_index, step.epochs, fresh.success_rate)
@@ -310,6 +330,9 @@ def _pretrain_from_expert(
         f"{collect_s:.0f} s, cloned in {clone_s:.0f} s: accuracy {last_epoch['accuracy']:.3f}, "
         f"critic loss {last_epoch['critic_loss']:.3f}"
     )
+    if validation is not None:
+        held_out = last_epoch.get("val_accuracy", math.nan), last_epoch.get("val_actor_loss", math.nan)
+        message += f"; held out: accuracy {held_out[0]:.3f}, loss {held_out[1]:.3f}"
     if show_progress and config.logging.progress_bar:
         tqdm.write(message)
     return wall_s

@@ -44,6 +44,7 @@ TINY = {
         "epochs": 1,
         "batch_size": 32,
         "critic_only_iterations": 1,
+        "validation_transitions": 60,
     },
     "logging": {"tensorboard": False, "progress_bar": False},
 }
@@ -75,6 +76,8 @@ def test_two_ranks_keep_identical_parameters_and_resume(tmp_path: Path) -> None:
         rows = list(csv.DictReader(handle))
     assert [r["iteration"] for r in rows] == ["0", "1"]  # rank 0 alone wrote the metrics
     assert (run_dir / "pretrain.csv").is_file() and (run_dir / "policy.pt").is_file()
+    with open(run_dir / "pretrain.csv") as handle:  # held out: both ranks' shares, summed over the group
+        assert 0.0 <= float(next(csv.DictReader(handle))["val_accuracy"]) <= 1.0
 
     resumed = _torchrun(config, run_dir, 3, resume=True)
     assert resumed.returncode == 0, resumed.stderr[-3000:]

@@ -1,0 +1,73 @@
+"""How closely a discrete policy follows the ``lookahead-unicycle`` expert, state by state.
+
+Accuracy (the same action as the expert) undersells a student when several of the 28 actions cost
+about the same, so this also reports the *regret*: the expert's cost of the student's action minus
+the cost of the expert's own, in seconds (``LookaheadUnicycle.action_costs``), and how often the
+student's action is within 0.5 s / 2 s of the best. The scenes are those of the policy's own
+training config on a seed training never uses, driven either by the expert (the states cloning
+learns from) or by the student itself (the states it meets: DAgger's view). Compared with the
+training accuracy in the run's ``pretrain.csv``, the numbers tell underfitting (both low) from a
+failure to generalise (training high, these low).
+
+    python docs/experiments/clone_fit.py runs/RUN/pretrained.pt --transitions 20000 --driver student
+"""
+
+from __future__ import annotations
+
+import argparse
+
+import numpy as np
+
+from pedsimkit.envs.batched import CrowdNavVecEnv
+from pedsimkit.policies.lookahead import LookaheadUnicycle
+from pedsimkit.policies.ppo_policy import load_policy
+from pedsimkit.policies.trainer import env_config_for
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("policy", help="a discrete policy file or checkpoint (pretrained.pt, policy.pt)")
+    parser.add_argument("--transitions", type=int, default=20_000, help="robot steps to score")
+    parser.add_argument("--driver", choices=["expert", "student"], default="expert")
+    parser.add_argument("--seed", type=int, default=777, help="scene seed (training uses 0 and 1,000,003 on)")
+    args = parser.parse_args()
+
+    policy = load_policy(args.policy)
+    if not policy.discrete:
+        raise SystemExit(f"error: {args.policy} is a continuous policy; this measures discrete ones")
+    env_config = env_config_for(policy.config)
+    env_config.seed = args.seed
+    env = CrowdNavVecEnv(env_config)
+    own = policy.config.pretrain.expert == "lookahead-unicycle"
+    expert = LookaheadUnicycle(dict(policy.config.pretrain.expert_params) if own else None)
+    labels = env.group_labels()
+    regrets: list[list[float]] = [[] for _ in labels]
+    agree: list[list[bool]] = [[] for _ in labels]
+    observation = env.observe()
+    steps = -(-args.transitions // env.num_agents)
+    for _ in range(steps):
+        costs = expert.action_costs(env.world.state)[env.agent_env, env.agent_robot]  # (A, 28) s
+        present = env.world.state.robots.present[env.agent_env, env.agent_robot]
+        best = costs.argmin(axis=-1)
+        chosen = policy.actions(observation).astype(np.int64)
+        regret = costs[np.arange(len(chosen)), chosen] - costs[np.arange(len(chosen)), best]
+        for agent in np.flatnonzero(present):
+            group = int(env.agent_group[agent])
+            regrets[group].append(float(regret[agent]))
+            agree[group].append(bool(chosen[agent] == best[agent]))
+        observation, *_ = env.step(best if args.driver == "expert" else chosen)
+
+    print(f"{args.policy}: {args.driver} drives, scene seed {args.seed}")
+    print("| group | states | accuracy | mean regret (s) | median regret (s) | within 0.5 s | within 2 s |")
+    print("|---|---|---|---|---|---|---|")
+    rows = [(label, np.array(r), np.array(a)) for label, r, a in zip(labels, regrets, agree, strict=True)]
+    rows.append(("all", np.concatenate([r for _, r, _ in rows]), np.concatenate([a for _, _, a in rows])))
+    for label, r, a in rows:
+        print(
+            f"| {label} | {len(r)} | {a.mean():.3f} | {r.mean():.2f} | {np.median(r):.2f} | "
+            f"{(r <= 0.5).mean():.3f} | {(r <= 2.0).mean():.3f} |"
+        )
+
+
+if __name__ == "__main__":
+    main()
