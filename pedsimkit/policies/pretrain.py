@@ -20,7 +20,7 @@ import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Protocol, runtime_checkable
 
 import numpy as np
 import torch
@@ -30,7 +30,7 @@ from tensordict import TensorDict
 from torch import nn
 from tqdm import tqdm
 
-from pedsimkit.envs.actions import nearest_discrete_action
+from pedsimkit.envs.actions import DISCRETE_ACTIONS, nearest_discrete_action
 from pedsimkit.errors import ConfigError
 from pedsimkit.policies.distributed import average_gradients, global_sums
 
@@ -41,11 +41,13 @@ __all__ = [
     "MIRRORED_SENSORS",
     "Demonstrations",
     "PretrainConfig",
+    "ScoresDiscreteActions",
     "collect_demonstrations",
     "greedy_student",
     "held_out_fit",
     "merge_demonstrations",
     "mirror_check",
+    "mirror_costs",
     "mirror_demonstrations",
     "pretrain",
     "require_unicycle",
@@ -80,11 +82,28 @@ class PretrainConfig(BaseModel):
         description="robot steps of expert-driven demonstrations on scenes of their own, never learned from: "
         "pretrain.csv gives the clone's loss and accuracy on them after every epoch (0: none)",
     )
+    soft_label_temperature: float = Field(
+        0.0,
+        ge=0,
+        description="s; > 0: the discrete actor learns softmax(-cost / T) over the expert's action costs "
+        "instead of its one best action (needs an expert with action_costs, e.g. lookahead-unicycle)",
+    )
     mirror: bool = Field(
         False,
         description="also learn every demonstration mirrored left-right (every other epoch): maps flipped "
         "across the heading, goal y and alpha and the turn rate negated",
     )
+
+
+@runtime_checkable
+class ScoresDiscreteActions(Protocol):
+    """An expert that scores the 28 discrete actions (``lookahead-unicycle`` does); its ``act`` must
+    command ``DISCRETE_ACTIONS[argmin(costs)]`` for present robots (and zero for absent ones), which
+    is what demonstrations then record without calling ``act``."""
+
+    def action_costs(self, world: Any) -> NDArray[np.float64]:
+        """(E, R, 28) s, lower is better, for every robot slot of every environment."""
+        ...
 
 
 MIRRORED_SENSORS = ("sensor-map", "ped-map", "goal")
@@ -124,6 +143,13 @@ def mirror_check(sensors: dict[str, dict[str, Any]], groups: list[str]) -> None:
             )
 
 
+def mirror_costs(costs: torch.Tensor, rows: torch.Tensor) -> torch.Tensor:
+    """(B, 28) action costs with the rows ``rows`` ((B,) bool) mirrored: the cost of (v, w) moves to (v, -w)."""
+    mirrored = costs.clone()
+    mirrored[rows] = costs[rows][:, _MIRRORED_ACTION.to(costs.device)]
+    return mirrored
+
+
 def mirror_demonstrations(batch: TensorDict, actions: torch.Tensor, rows: torch.Tensor) -> torch.Tensor:
     """Mirror the observations of ``rows`` left-right in place and return the mirrored actions.
 
@@ -137,7 +163,8 @@ def mirror_demonstrations(batch: TensorDict, actions: torch.Tensor, rows: torch.
         actions: (B,) int64 or (B, 2) float32 targets.
         rows: (B,) bool, the samples to mirror.
     """
-    for key, value in batch.items():  # (a TensorDict iterates over its rows, not its keys)
+    for key in list(batch.keys()):  # (a TensorDict iterates over its rows, not its keys)
+        value: torch.Tensor = batch.get(key)
         if key == "goal":
             value[rows, 1:] = -value[rows, 1:]
         else:
@@ -164,6 +191,8 @@ class Demonstrations:
             NaN where the episode had not ended when collection stopped.
         success_rate: share of the finished demonstration episodes that reached the goal.
         episodes: finished demonstration episodes.
+        action_costs: (N, 28) float32 s, the expert's cost of every discrete action in each state
+            (lower is better), when the expert scores them (:class:`ScoresDiscreteActions`); else None.
     """
 
     observations: dict[str, NDArray[np.float16]]
@@ -171,6 +200,7 @@ class Demonstrations:
     returns: NDArray[np.float32]
     success_rate: float
     episodes: int
+    action_costs: NDArray[np.float32] | None = None
 
 
 def merge_demonstrations(first: Demonstrations, second: Demonstrations) -> Demonstrations:
@@ -183,6 +213,9 @@ def merge_demonstrations(first: Demonstrations, second: Demonstrations) -> Demon
         returns=np.concatenate([first.returns, second.returns]),
         success_rate=sum(r * n for r, n in rates) / total if total else math.nan,
         episodes=total,
+        action_costs=None
+        if first.action_costs is None or second.action_costs is None
+        else np.concatenate([first.action_costs, second.action_costs]),
     )
 
 
@@ -196,6 +229,7 @@ def truncate_demonstrations(demos: Demonstrations, count: int) -> Demonstrations
         returns=demos.returns[:count],
         success_rate=demos.success_rate,
         episodes=demos.episodes,
+        action_costs=None if demos.action_costs is None else demos.action_costs[:count],
     )
 
 
@@ -232,6 +266,9 @@ def collect_demonstrations(
     observation = env.observe()
     stored = {k: np.empty((steps, agents, *observation[k].shape[1:]), np.float16) for k in groups}
     actions = np.empty((steps, agents), np.int64) if discrete else np.empty((steps, agents, 2), np.float32)
+    # An expert that scores the 28 actions is asked for the scores, and its choice is their argmin.
+    scored = discrete and isinstance(expert, ScoresDiscreteActions)
+    costs = np.empty((steps, agents, len(DISCRETE_ACTIONS)), np.float32) if scored else None
     rewards = np.empty((steps, agents), np.float32)
     dones = np.empty((steps, agents), bool)
     present = np.empty((steps, agents), bool)
@@ -248,7 +285,18 @@ def collect_demonstrations(
             for k, v in observation.items():
                 per_slot[k] = np.zeros((*per_slot_shape, *v.shape[1:]), np.float32)
                 per_slot[k][env.agent_env, env.agent_robot] = v
-        commands = np.asarray(expert.act(per_slot, env.world.state), dtype=np.float64)
+        if costs is not None:
+            scores = np.asarray(expert.action_costs(env.world.state), dtype=np.float64)
+            if scores.shape != (*per_slot_shape, len(DISCRETE_ACTIONS)) or not np.all(np.isfinite(scores)):
+                raise ConfigError(
+                    f"pretrain.expert {expert.name!r} returned action costs of shape {scores.shape} or a "
+                    f"NaN/inf; expected finite (E, R, 28) = {(*per_slot_shape, len(DISCRETE_ACTIONS))}"
+                )
+            commands = DISCRETE_ACTIONS[scores.argmin(axis=-1)]
+            commands[~env.world.state.robots.present] = 0.0
+            costs[t] = scores[env.agent_env, env.agent_robot]
+        else:
+            commands = np.asarray(expert.act(per_slot, env.world.state), dtype=np.float64)
         if commands.shape != (*per_slot_shape, 2) or not np.all(np.isfinite(commands)):
             raise ConfigError(
                 f"pretrain.expert {expert.name!r} returned shape {commands.shape} or a NaN/inf; "
@@ -281,6 +329,7 @@ def collect_demonstrations(
         returns=returns.reshape(-1)[keep],
         success_rate=float(np.mean(successes)) if successes else math.nan,
         episodes=len(successes),
+        action_costs=None if costs is None else costs.reshape(steps * agents, -1)[keep],
     )
 
 
@@ -312,13 +361,16 @@ def _head(model: nn.Module, batch: TensorDict) -> torch.Tensor:
 def held_out_fit(
     actor: nn.Module, validation: Demonstrations | None, discrete: bool, device: torch.device
 ) -> dict[str, float]:
-    """``val_actor_loss`` (cross-entropy, or squared error of the mean) and ``val_accuracy`` of the
-    actor on ``validation``, in eval mode; NaN for what cannot be measured."""
+    """``val_actor_loss`` (cross-entropy with the expert's best action, or squared error of the
+    mean), ``val_accuracy`` and ``val_regret`` (s: the expert's cost of the actor's most probable
+    action minus that of its own, where the expert scores actions) of the actor on ``validation``,
+    in eval mode; NaN for what cannot be measured."""
     if validation is None:
-        return {"val_actor_loss": math.nan, "val_accuracy": math.nan}
+        return {"val_actor_loss": math.nan, "val_accuracy": math.nan, "val_regret": math.nan}
     was_training = actor.training
     actor.eval()
-    loss_sum, hits, n = 0.0, 0.0, len(validation.returns)
+    loss_sum, hits, regret, n = 0.0, 0.0, 0.0, len(validation.returns)
+    scored = discrete and validation.action_costs is not None
     with torch.inference_mode():
         for rows in np.array_split(np.arange(n), max(1, math.ceil(n / 2048))):
             observed = validation.observations
@@ -331,11 +383,20 @@ def held_out_fit(
             if discrete:
                 loss_sum += float(nn.functional.cross_entropy(out, target, reduction="sum"))
                 hits += float((out.argmax(-1) == target).sum())
+                if scored:
+                    assert validation.action_costs is not None
+                    cost = torch.from_numpy(validation.action_costs[rows]).to(device)
+                    chosen = cost.gather(1, out.argmax(-1, keepdim=True))[:, 0]
+                    regret += float((chosen - cost.min(dim=-1).values).sum())
             else:
                 loss_sum += float(nn.functional.mse_loss(out, target, reduction="sum")) / target.shape[-1]
     actor.train(was_training)
-    loss_sum, hits, total = global_sums([loss_sum, hits, float(n)])  # data-parallel ranks: over every share
-    return {"val_actor_loss": loss_sum / total, "val_accuracy": hits / total if discrete else math.nan}
+    loss_sum, hits, regret, total = global_sums([loss_sum, hits, regret, float(n)])  # over every rank's share
+    return {
+        "val_actor_loss": loss_sum / total,
+        "val_accuracy": hits / total if discrete else math.nan,
+        "val_regret": regret / total if scored else math.nan,
+    }
 
 
 @dataclass
@@ -394,6 +455,13 @@ def pretrain(
     optimizer = torch.optim.Adam(params, lr=config.learning_rate)
     actions = torch.from_numpy(demos.actions).to(device)
     returns = torch.from_numpy(demos.returns).to(device)
+    temperature = config.soft_label_temperature if discrete else 0.0
+    if temperature > 0 and demos.action_costs is None:
+        raise ConfigError(
+            "pretrain.soft_label_temperature needs an expert that scores the 28 actions (action_costs), "
+            f"which {config.expert!r} does not"
+        )
+    costs = torch.from_numpy(demos.action_costs).to(device) if temperature > 0 else None
     history: list[dict[str, float]] = []
     bar = tqdm(total=epochs * math.ceil(n / config.batch_size), desc=progress, unit="batch", disable=progress is None)
     for epoch in range(epochs):
@@ -403,11 +471,17 @@ def pretrain(
         for index in order.split(config.batch_size):
             batch = batch_of(index)
             target = actions[index.to(device)]
+            cost = None if costs is None else costs[index.to(device)]
             if config.mirror:  # each sample alternates between as recorded and mirrored, epoch by epoch
-                target = mirror_demonstrations(batch, target, ((index + epoch) % 2 == 1).to(device))
+                flip = ((index + epoch) % 2 == 1).to(device)
+                target = mirror_demonstrations(batch, target, flip)
+                cost = None if cost is None else mirror_costs(cost, flip)
             out = _head(actor, batch)
             if discrete:
-                loss = nn.functional.cross_entropy(out, target)
+                if cost is None:
+                    loss = nn.functional.cross_entropy(out, target)
+                else:  # the expert's preference over all 28 actions, not only its best one
+                    loss = nn.functional.cross_entropy(out, torch.softmax(-cost / temperature, dim=-1))
                 totals["accuracy"] += float((out.argmax(-1) == target).float().mean())
             else:
                 loss = nn.functional.mse_loss(out, target)

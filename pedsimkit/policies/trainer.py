@@ -162,12 +162,14 @@ def _pretrain_rows(round_index: int, epochs: list[dict[str, float]], success: fl
     """``pretrain.csv`` rows of one cloning round (one per epoch)."""
     return [
         f"{round_index},{int(e['epoch'])},{e['actor_loss']:.5f},{e['accuracy']:.4f},{e['critic_loss']:.5f},"
-        f"{success:.4f},{e['val_actor_loss']:.5f},{e['val_accuracy']:.4f}"
+        f"{success:.4f},{e['val_actor_loss']:.5f},{e['val_accuracy']:.4f},{e['val_regret']:.4f}"
         for e in epochs
     ]
 
 
-PRETRAIN_HEADER = "round,epoch,actor_loss,accuracy,critic_loss,demo_success_rate,val_actor_loss,val_accuracy"
+PRETRAIN_HEADER = (
+    "round,epoch,actor_loss,accuracy,critic_loss,demo_success_rate,val_actor_loss,val_accuracy,val_regret"
+)
 """Columns of ``pretrain.csv``; the ``val_`` ones are NaN without ``pretrain.validation_transitions``."""
 
 VALIDATION_SEED_OFFSET = 500_009
@@ -331,8 +333,8 @@ def _pretrain_from_expert(
         f"critic loss {last_epoch['critic_loss']:.3f}"
     )
     if validation is not None:
-        held_out = last_epoch.get("val_accuracy", math.nan), last_epoch.get("val_actor_loss", math.nan)
-        message += f"; held out: accuracy {held_out[0]:.3f}, loss {held_out[1]:.3f}"
+        held_out = [last_epoch.get(f"val_{k}", math.nan) for k in ("accuracy", "actor_loss", "regret")]
+        message += f"; held out: accuracy {held_out[0]:.3f}, loss {held_out[1]:.3f}, regret {held_out[2]:.2f} s"
     if show_progress and config.logging.progress_bar:
         tqdm.write(message)
     return wall_s

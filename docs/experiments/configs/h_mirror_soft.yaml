@@ -1,10 +1,12 @@
-# Experiment H (docs/training.md, "Held-out fit of the clone"): experiment G's recipe plus left-right
-# mirrored demonstrations. Held-out scoring of E's clone (docs/experiments/clone_fit.py, 20,000
+# Experiment H (docs/training.md, "Held-out fit of the clone"): experiment G's recipe plus mirrored
+# demonstrations and soft labels. Held-out scoring of E's clone (docs/experiments/clone_fit.py, 20,000
 # expert-driven states on scene seed 777) gave accuracy 0.414 against 0.73-0.78 on its training data:
-# the clone fails to generalise, so H doubles the demonstrations by symmetry (pretrain.mirror) and
-# scores the clone on 20,000 held-out expert steps after every epoch (pretrain.validation_transitions,
-# a measurement only: never learned from). Differences from G: the lines marked "H".
-name: exp_h_mirror
+# the clone fails to generalise. H doubles the demonstrations by symmetry (pretrain.mirror), learns
+# the expert's preference over all 28 actions instead of its one best (soft_label_temperature 0.5 s:
+# the best action then carries 0.61 of the target on average, measured on 3,000 states), and scores
+# the clone on 20,000 held-out expert steps after every epoch (validation_transitions: a measurement,
+# never learned from). Differences from G: the lines marked "H".
+name: exp_h_mirror_soft
 seed: 0
 device: cpu
 env:
@@ -44,5 +46,6 @@ pretrain:
   dagger_transitions: 50000
   dagger_epochs: 4
   critic_only_iterations: 10
+  soft_label_temperature: 0.5     # H; departure: softmax(-cost / 0.5 s) over the expert's action costs
   mirror: true                    # H; departure: each demonstration is also learned mirrored across the heading
   validation_transitions: 20000   # H: held-out expert steps, scored after every epoch (pretrain.csv val_ columns)
