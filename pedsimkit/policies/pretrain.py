@@ -425,8 +425,11 @@ def pretrain(
     ``config.epochs``); see the module docstring. The goal normaliser is updated with the
     demonstrations from index ``new_from`` on (the ones it has not seen). ``progress``: the label of
     a progress bar over the mini-batches (accuracy, ETA), or None for none. After every epoch the
-    actor's loss and accuracy on ``validation`` (never learned from) join the epoch's record as
-    ``val_actor_loss`` and ``val_accuracy`` (NaN without one; accuracy NaN for continuous)."""
+    actor's fit to ``validation`` (never learned from) joins the epoch's record: ``val_actor_loss``,
+    ``val_accuracy`` and ``val_regret`` of :func:`held_out_fit`.
+
+    Raises:
+        ConfigError: ``soft_label_temperature`` is set but ``demos`` hold no action costs."""
     start = time.time()
     n = len(demos.returns)
     epochs = config.epochs if epochs is None else epochs

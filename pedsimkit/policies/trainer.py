@@ -55,6 +55,7 @@ from pedsimkit.policies.distributed import (
 from pedsimkit.policies.ppo_policy import write_policy_file
 from pedsimkit.policies.pretrain import (
     Demonstrations,
+    ScoresDiscreteActions,
     collect_demonstrations,
     greedy_student,
     merge_demonstrations,
@@ -129,6 +130,14 @@ def _expert_policy(config: TrainConfig) -> Any:
     except (PluginError, ConfigError) as exc:
         raise ConfigError(f"pretrain.expert: {exc}") from None
     require_unicycle(expert)
+    if config.pretrain.soft_label_temperature > 0:
+        if config.policy.variant not in ("psd", "sd"):
+            raise ConfigError("pretrain.soft_label_temperature: soft labels are for the discrete variants (psd, sd)")
+        if not isinstance(expert, ScoresDiscreteActions):
+            raise ConfigError(
+                f"pretrain.soft_label_temperature needs an expert that scores the 28 actions (action_costs), "
+                f"which {name!r} does not"
+            )
     return expert
 
 

@@ -95,3 +95,8 @@ def test_soft_labels_from_an_expert_that_does_not_score_actions_are_refused(tmp_
     config = load_train_config(SMOKE, {**overrides, "pretrain.soft_label_temperature": 0.5, "pretrain.transitions": 64})
     with pytest.raises(ConfigError, match="soft_label_temperature needs an expert that scores the 28 actions"):
         train(config, tmp_path / "run")
+    assert not (tmp_path / "run").exists()  # refused before anything is written
+    continuous = {**overrides, "policy.variant": "psc", "env.action": "continuous"}
+    config = load_train_config(SMOKE, {**continuous, "pretrain.soft_label_temperature": 0.5})
+    with pytest.raises(ConfigError, match="soft labels are for the discrete variants"):
+        train(config, tmp_path / "run")
