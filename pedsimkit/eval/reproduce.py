@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from pedsimkit._atomic import atomic_write_text
+from pedsimkit.errors import DataError
 from pedsimkit.eval.metrics import EpisodeRecord, MetricSummary, summarize
 from pedsimkit.eval.report import (
     FIG5_SCENARIOS,
@@ -27,10 +28,11 @@ from pedsimkit.eval.report import (
 )
 from pedsimkit.eval.runner import EVAL_SCENARIOS, evaluate, resolve_policy
 from pedsimkit.eval.training_monitor import open_training_monitor
-from pedsimkit.policies.config import load_train_config
+from pedsimkit.policies.config import TrainConfig, load_train_config, training_departures
+from pedsimkit.policies.rsl import load_checkpoint_dict
 from pedsimkit.policies.trainer import train
 
-__all__ = ["SHIPPED_POLICY", "VARIANT_CONFIGS", "ReproduceResult", "demo", "find_policy", "reproduce"]
+__all__ = ["SHIPPED_POLICY", "VARIANT_CONFIGS", "ReproduceResult", "demo", "find_policy", "reproduce", "training_of"]
 
 SHIPPED_DIR = Path(__file__).resolve().parents[1] / "data"
 """Where the trained policies shipped with pedsimkit lie, one per config: ``<config name>.pt``."""
@@ -67,6 +69,22 @@ class ReproduceResult:
     policies: dict[str, str] = field(default_factory=dict)
     missing: list[str] = field(default_factory=list)
     timings: dict[tuple[str, str], float] = field(default_factory=dict)
+    training: dict[str, tuple[str, int, list[str]]] = field(default_factory=dict)
+    """Method -> (config name, PPO updates, departures from the paper's procedure) of each PPO policy."""
+
+
+def training_of(path: str | Path) -> tuple[str, int, list[str]]:
+    """(config name, PPO updates, :func:`training_departures`) of a policy file, from the config it stores.
+
+    Raises:
+        DataError: the file is not a pedsimkit checkpoint or its config is unreadable.
+    """
+    data = load_checkpoint_dict(path)
+    try:
+        config = TrainConfig.model_validate((data.get("infos") or {})["pedsimkit_config"])
+    except Exception as exc:
+        raise DataError(f"{path}: checkpoint metadata is missing or invalid ({type(exc).__name__})") from None
+    return config.name, int(data.get("iter", 0)) + 1, training_departures(config)
 
 
 def _run(
@@ -118,6 +136,7 @@ def reproduce(
             result.missing.append(method)
         else:
             result.policies[method] = str(path)
+            result.training[method] = training_of(path)
     for method in ["ORCA", "ORCA (unicycle)", "PPO-SD", "PPO-PSC", "PPO-PSD"]:
         if method in result.policies:
             for _, scenario in TABLE2_ROWS:
@@ -161,6 +180,17 @@ def _report_text(result: ReproduceResult, episodes: int, seed: int, table: str, 
     ]
     if result.missing:
         lines += [f"Not available (no trained policy in runs/): {', '.join(result.missing)}.", ""]
+    if result.training:
+        lines += [
+            "How each PPO policy was trained, read from the config stored in its file: every departure "
+            "from the paper's procedure (Table I, reward, sensors, critic, starting point).",
+            "",
+            "| method | config | PPO updates | departures from the paper's procedure |",
+            "|---|---|---|---|",
+        ]
+        for method, (name, updates, departures) in result.training.items():
+            lines.append(f"| {method} | `{name}` | {updates} | {'; '.join(departures) or 'none'} |")
+        lines.append("")
     lines += ["## Table 2", "", table]
     if fig5:
         lines += ["## Fig. 5", "", "![success on five scenarios](fig5.png)", ""]

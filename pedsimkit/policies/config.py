@@ -15,12 +15,13 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_valida
 from pedsimkit._inputs import MAX_CONFIG_BYTES, load_yaml_file
 from pedsimkit._limits import check_path_component
 from pedsimkit.core.plugins import format_validation_error
-from pedsimkit.envs.config import EnvConfig
+from pedsimkit.envs.config import DEFAULT_SENSORS, EnvConfig
 from pedsimkit.errors import ConfigError
 from pedsimkit.policies.network import NetworkConfig
 from pedsimkit.policies.pretrain import PretrainConfig, mirror_check
 
 __all__ = [
+    "PAPER_TRAINING",
     "VARIANTS",
     "AlgorithmConfig",
     "PolicyConfig",
@@ -28,6 +29,7 @@ __all__ = [
     "TrainConfig",
     "build_rsl_config",
     "load_train_config",
+    "training_departures",
 ]
 
 VARIANTS: dict[str, dict[str, Any]] = {
@@ -219,6 +221,66 @@ class TrainConfig(BaseModel):
     def training_groups(self) -> list[str]:
         """Every key the actor or the critic reads (what a rollout or a demonstration must store)."""
         return list(dict.fromkeys([*self.observation_groups, *self.critic_groups]))
+
+
+PAPER_TRAINING: dict[str, float] = {
+    "algorithm.learning_rate": 5e-5,
+    "algorithm.critic_learning_rate": 1e-3,
+    "algorithm.gamma": 0.99,
+    "runner.transitions_per_update": 2048,
+    "env.max_episode_steps": 200,
+}
+"""The paper's Table I values of the training procedure, by config field."""
+
+
+def _field(config: BaseModel, dotted: str) -> Any:
+    value: Any = config
+    for part in dotted.split("."):
+        value = getattr(value, part)
+    return value
+
+
+def training_departures(config: TrainConfig) -> list[str]:
+    """How a training config departs from the paper's procedure, one short phrase each (empty: none).
+
+    Compared: the Table I values (:data:`PAPER_TRAINING`), the reward, world and sensor settings
+    against their defaults (the paper's as pedsimkit reads it; PPO-SD without the pedestrian map),
+    the critic, and the starting point (the paper trains from scratch). The environment mixture is
+    not compared: PPO-ORCA and PPO-SFM train on one strategy by design.
+    """
+    out = [
+        f"{name} {_field(config, name):g} (paper {paper:g})"
+        for name, paper in PAPER_TRAINING.items()
+        if _field(config, name) != paper
+    ]
+    for section, model in (("env.reward", config.env.reward), ("env.world", config.env.world)):
+        defaults = type(model)()
+        out += [
+            f"{section}.{k} {getattr(model, k)!r} (default {getattr(defaults, k)!r})"
+            for k in type(model).model_fields
+            if getattr(model, k) != getattr(defaults, k)
+        ]
+    paper_sensors = {k: v for k, v in DEFAULT_SENSORS.items() if config.policy.variant != "sd" or k != "ped-map"}
+    if config.env.sensors not in (DEFAULT_SENSORS, paper_sensors):
+        for name in sorted(set(config.env.sensors) | set(paper_sensors)):
+            if config.env.sensors.get(name) != paper_sensors.get(name):
+                shown = config.env.sensors.get(name, "not used")
+                out.append(f"env.sensors.{name}: {shown} (paper: {paper_sensors.get(name, 'not used')})")
+    if config.policy.critic != "paper":
+        out.append(f"policy.critic {config.policy.critic} (paper: the actor's network)")
+    pretrain = config.pretrain
+    if pretrain.expert is not None:
+        clone = f"starts by cloning {pretrain.expert} ({pretrain.transitions:,} demonstrations"
+        if pretrain.dagger_rounds:
+            clone += f", {pretrain.dagger_rounds} DAgger rounds of {pretrain.dagger_transitions:,}"
+        if pretrain.mirror:
+            clone += ", mirrored"
+        if pretrain.soft_label_temperature > 0:
+            clone += f", soft labels at {pretrain.soft_label_temperature:g} s"
+        out.append(clone + "; the paper trains from scratch)")
+    if config.runner.init_from is not None:
+        out.append(f"starts from the networks of {config.runner.init_from} (the paper trains from scratch)")
+    return out
 
 
 def load_train_config(path: str | Path, overrides: dict[str, Any] | None = None) -> TrainConfig:

@@ -1,0 +1,50 @@
+"""``training_departures``: how a training config departs from the paper's procedure."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from pedsimkit.policies.config import load_train_config, training_departures
+
+REPO = Path(__file__).resolve().parents[2]
+PAPER = {
+    "algorithm.learning_rate": 5e-5,
+    "runner.transitions_per_update": 2048,
+    "env.max_episode_steps": 200,
+    "env.sensors": {"sensor-map": {}, "ped-map": {}, "goal": {}},
+}
+
+
+def test_the_paper_procedure_departs_from_nothing():
+    assert training_departures(load_train_config(REPO / "configs" / "smoke.yaml", PAPER)) == []
+    # PPO-SD reads no pedestrian map: leaving it out is the paper's SD, not a departure.
+    sd = {**PAPER, "policy.variant": "sd", "env.sensors": {"sensor-map": {}, "goal": {}}}
+    assert training_departures(load_train_config(REPO / "configs" / "smoke.yaml", sd)) == []
+
+
+def test_every_kind_of_departure_is_named():
+    overrides = {
+        **PAPER,
+        "algorithm.gamma": 0.95,
+        "env.reward.distance": "center",
+        "env.sensors": {"sensor-map": {}, "ped-map": {"robots": True}, "goal": {}},
+        "policy.critic": "privileged",
+        "pretrain.expert": "lookahead-unicycle",
+        "pretrain.dagger_rounds": 2,
+    }
+    departures = training_departures(load_train_config(REPO / "configs" / "smoke.yaml", overrides))
+    assert departures == [
+        "algorithm.gamma 0.95 (paper 0.99)",
+        "env.reward.distance 'center' (default 'surface')",
+        "env.sensors.ped-map: {'robots': True} (paper: {})",
+        "policy.critic privileged (paper: the actor's network)",
+        "starts by cloning lookahead-unicycle (60,000 demonstrations, 2 DAgger rounds of 50,000; "
+        "the paper trains from scratch)",
+    ]
+
+
+def test_the_experiment_configs_name_their_marked_departures():
+    """Each experiment config marks its departures in comments; the function finds them from the values."""
+    h = training_departures(load_train_config(REPO / "docs" / "experiments" / "configs" / "h_mirror_soft.yaml"))
+    assert any("mirrored, soft labels at 0.5 s" in d for d in h)
+    assert any("ped-map" in d for d in h) and any("distance 'center'" in d for d in h)
