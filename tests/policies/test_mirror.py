@@ -3,7 +3,6 @@ world is the observation of the mirrored world, and the mirrored action is its (
 
 from __future__ import annotations
 
-import csv
 from pathlib import Path
 
 import numpy as np
@@ -17,7 +16,6 @@ from pedsimkit.envs.actions import DISCRETE_ACTIONS
 from pedsimkit.errors import ConfigError
 from pedsimkit.policies.config import load_train_config
 from pedsimkit.policies.pretrain import mirror_demonstrations
-from pedsimkit.policies.trainer import train
 from pedsimkit.sensors import PedestrianMap, SensorMap, TargetPose
 
 REPO = Path(__file__).resolve().parents[2]
@@ -109,24 +107,18 @@ def test_a_world_that_mirroring_would_misread_is_refused(overrides, message):
         load_train_config(SMOKE, {"pretrain.mirror": True, "pretrain.expert": "straight", **overrides})
 
 
-def test_cloning_with_mirrored_demonstrations_runs_and_fits(tmp_path):
-    overrides = {
-        "runner.iterations": 1,
-        "runner.transitions_per_update": 128,
-        "algorithm.num_learning_epochs": 1,
-        "logging.progress_bar": False,
-        "pretrain.expert": "straight",
-        "pretrain.transitions": 2000,
-        "pretrain.epochs": 6,
-        "pretrain.batch_size": 128,
-        "pretrain.learning_rate": 3e-3,
-        "pretrain.mirror": True,
-        "pretrain.validation_transitions": 600,
-    }
-    run = tmp_path / "run"
-    train(load_train_config(SMOKE, overrides), run)
-    with open(run / "pretrain.csv") as handle:
-        rows = list(csv.DictReader(handle))
+def test_cloning_with_mirrored_demonstrations_runs_and_fits(clone_rows):
+    rows = clone_rows(
+        {
+            "pretrain.expert": "straight",
+            "pretrain.transitions": 2000,
+            "pretrain.epochs": 6,
+            "pretrain.batch_size": 128,
+            "pretrain.learning_rate": 3e-3,
+            "pretrain.mirror": True,
+            "pretrain.validation_transitions": 600,
+        }
+    )
     accuracy = [float(r["accuracy"]) for r in rows]
     assert len(rows) == 6 and accuracy[-1] > accuracy[0] + 0.1
     # The held-out demonstrations (other scenes, never learned from) are scored after every epoch.

@@ -3,7 +3,6 @@ discrete action, the clone learns softmax(-cost / T), and held-out scoring repor
 
 from __future__ import annotations
 
-import csv
 from pathlib import Path
 from typing import Any
 
@@ -64,26 +63,20 @@ def test_mirrored_costs_move_to_the_opposite_turn():
     assert torch.equal(mirror_costs(mirrored, torch.tensor([True, False])), costs)
 
 
-def test_a_clone_learns_soft_labels_and_reports_its_held_out_regret(tmp_path):
-    overrides = {
-        **CROWD,
-        "runner.iterations": 1,
-        "runner.transitions_per_update": 64,
-        "algorithm.num_learning_epochs": 1,
-        "logging.progress_bar": False,
-        "pretrain.expert": "lookahead-unicycle",
-        "pretrain.transitions": 600,
-        "pretrain.epochs": 4,
-        "pretrain.batch_size": 64,
-        "pretrain.learning_rate": 3e-3,
-        "pretrain.soft_label_temperature": 0.5,
-        "pretrain.mirror": True,
-        "pretrain.validation_transitions": 200,
-    }
-    run = tmp_path / "run"
-    train(load_train_config(SMOKE, overrides), run)
-    with open(run / "pretrain.csv") as handle:
-        rows = list(csv.DictReader(handle))
+def test_a_clone_learns_soft_labels_and_reports_its_held_out_regret(clone_rows):
+    rows = clone_rows(
+        {
+            **CROWD,
+            "pretrain.expert": "lookahead-unicycle",
+            "pretrain.transitions": 600,
+            "pretrain.epochs": 4,
+            "pretrain.batch_size": 64,
+            "pretrain.learning_rate": 3e-3,
+            "pretrain.soft_label_temperature": 0.5,
+            "pretrain.mirror": True,
+            "pretrain.validation_transitions": 200,
+        }
+    )
     losses = [float(r["actor_loss"]) for r in rows]
     regrets = [float(r["val_regret"]) for r in rows]
     assert len(rows) == 4 and losses[-1] < losses[0]
