@@ -43,6 +43,7 @@ def main() -> None:
     labels = env.group_labels()
     regrets: list[list[float]] = [[] for _ in labels]
     agree: list[list[bool]] = [[] for _ in labels]
+    by_state: list[tuple[float, float, bool]] = []  # (goal distance m, regret s, agrees)
     observation = env.observe()
     steps = -(-args.transitions // env.num_agents)
     for _ in range(steps):
@@ -51,10 +52,12 @@ def main() -> None:
         best = costs.argmin(axis=-1)
         chosen = policy.actions(observation).astype(np.int64)
         regret = costs[np.arange(len(chosen)), chosen] - costs[np.arange(len(chosen)), best]
+        distance = np.linalg.norm(observation["goal"][:, :2], axis=-1)
         for agent in np.flatnonzero(present):
             group = int(env.agent_group[agent])
             regrets[group].append(float(regret[agent]))
             agree[group].append(bool(chosen[agent] == best[agent]))
+            by_state.append((float(distance[agent]), float(regret[agent]), bool(chosen[agent] == best[agent])))
         observation, *_ = env.step(best if args.driver == "expert" else chosen)
 
     print(f"{args.policy}: {args.driver} drives, scene seed {args.seed}")
@@ -62,6 +65,11 @@ def main() -> None:
     print("|---|---|---|---|---|---|---|")
     rows = [(label, np.array(r), np.array(a)) for label, r, a in zip(labels, regrets, agree, strict=True)]
     rows.append(("all", np.concatenate([r for _, r, _ in rows]), np.concatenate([a for _, _, a in rows])))
+    states = np.array(by_state)
+    # The maps reach 3 m to each side: beyond that the goal (and the way to it) is out of sight.
+    for low, high in ((0.0, 1.5), (1.5, 3.0), (3.0, np.inf)):
+        near = (states[:, 0] >= low) & (states[:, 0] < high)
+        rows.append((f"goal {low:g}-{high:g} m", states[near, 1], states[near, 2].astype(bool)))
     for label, r, a in rows:
         print(
             f"| {label} | {len(r)} | {a.mean():.3f} | {r.mean():.2f} | {np.median(r):.2f} | "
