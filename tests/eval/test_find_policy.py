@@ -57,9 +57,11 @@ def test_every_method_ships_the_output_of_its_config(method: str) -> None:
     assert shipped.is_file(), f"{method}: no {shipped}"
     loaded = load_policy(shipped)
     config = load_train_config(Path(__file__).resolve().parents[2] / "configs" / f"{name}.yaml")
-    assert loaded.config.name == config.name == name
-    assert loaded.config.env.groups == config.env.groups  # the strategy mixture of Fig. 5 / Table 2
-    assert loaded.config.policy == config.policy and loaded.config.env.sensors == config.env.sensors
+    assert config.name == name
+    # Every setting of the run that wrote the file is the config's; only the run's name (its
+    # directory) and where its logs went may differ, and neither enters the training.
+    stored, ours = loaded.config.model_dump(exclude={"name", "logging"}), config.model_dump(exclude={"name", "logging"})
+    assert stored == ours, {k: (stored[k], ours[k]) for k in ours if stored[k] != ours[k]}
     assert loaded.iteration == config.runner.iterations - 1  # the finished run, not a checkpoint on the way
 
 
