@@ -243,8 +243,8 @@ def _field(config: BaseModel, dotted: str) -> Any:
 def training_departures(config: TrainConfig) -> list[str]:
     """How a training config departs from the paper's procedure, one short phrase each (empty: none).
 
-    Compared: the Table I values (:data:`PAPER_TRAINING`), the reward, world and sensor settings
-    against their defaults (the paper's as pedsimkit reads it; PPO-SD without the pedestrian map),
+    Compared: the Table I values (:data:`PAPER_TRAINING`), the reward, world, network and sensor
+    settings against their defaults (the paper's as pedsimkit reads it; PPO-SD without the pedestrian map),
     the critic, and the starting point (the paper trains from scratch). The environment mixture is
     not compared: PPO-ORCA and PPO-SFM train on one strategy by design.
     """
@@ -253,7 +253,12 @@ def training_departures(config: TrainConfig) -> list[str]:
         for name, paper in PAPER_TRAINING.items()
         if _field(config, name) != paper
     ]
-    for section, model in (("env.reward", config.env.reward), ("env.world", config.env.world)):
+    sections: tuple[tuple[str, BaseModel], ...] = (
+        ("env.reward", config.env.reward),
+        ("env.world", config.env.world),
+        ("policy.network", config.policy.network),
+    )
+    for section, model in sections:
         defaults = type(model)()
         out += [
             f"{section}.{k} {getattr(model, k)!r} (default {getattr(defaults, k)!r})"

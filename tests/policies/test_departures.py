@@ -12,6 +12,7 @@ PAPER = {
     "runner.transitions_per_update": 2048,
     "env.max_episode_steps": 200,
     "env.sensors": {"sensor-map": {}, "ped-map": {}, "goal": {}},
+    "policy.network": {},
 }
 
 
@@ -27,6 +28,7 @@ def test_every_kind_of_departure_is_named():
         **PAPER,
         "algorithm.gamma": 0.95,
         "env.reward.distance": "center",
+        "policy.network": {"strides": [2, 1, 1]},
         "env.sensors": {"sensor-map": {}, "ped-map": {"robots": True}, "goal": {}},
         "policy.critic": "privileged",
         "pretrain.expert": "lookahead-unicycle",
@@ -36,6 +38,7 @@ def test_every_kind_of_departure_is_named():
     assert departures == [
         "algorithm.gamma 0.95 (paper 0.99)",
         "env.reward.distance 'center' (default 'surface')",
+        "policy.network.strides (2, 1, 1) (default (1, 1, 1))",
         "env.sensors.ped-map: {'robots': True} (paper: {})",
         "policy.critic privileged (paper: the actor's network)",
         "starts by cloning lookahead-unicycle (60,000 demonstrations, 2 DAgger rounds of 50,000; "
