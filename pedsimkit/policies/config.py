@@ -282,6 +282,8 @@ def training_departures(config: TrainConfig) -> list[str]:
             clone += ", mirrored"
         if pretrain.soft_label_temperature > 0:
             clone += f", soft labels at {pretrain.soft_label_temperature:g} s"
+        if pretrain.weight_decay > 0:
+            clone += f", weight decay {pretrain.weight_decay:g}"
         out.append(clone + "; the paper trains from scratch)")
     if config.runner.init_from is not None:
         out.append(f"starts from the networks of {config.runner.init_from} (the paper trains from scratch)")

@@ -66,6 +66,9 @@ class PretrainConfig(BaseModel):
     epochs: int = Field(8, ge=1, description="passes over the demonstrations")
     batch_size: int = Field(256, ge=1)
     learning_rate: float = Field(1e-3, gt=0, description="Adam learning rate of the cloning (actor and critic)")
+    weight_decay: float = Field(
+        0.0, ge=0, description="> 0: AdamW with this decoupled weight decay instead of Adam (regularises the clone)"
+    )
     fit_critic: bool = Field(True, description="also fit the critic to the demonstrations' discounted returns")
     dagger_rounds: int = Field(
         0, ge=0, description="DAgger rounds after the first cloning: the student drives, the expert labels"
@@ -455,7 +458,11 @@ def pretrain(
     if fit_critic:
         assert critic is not None
         params += list(critic.parameters())
-    optimizer = torch.optim.Adam(params, lr=config.learning_rate)
+    optimizer = (
+        torch.optim.AdamW(params, lr=config.learning_rate, weight_decay=config.weight_decay)
+        if config.weight_decay > 0
+        else torch.optim.Adam(params, lr=config.learning_rate)
+    )
     actions = torch.from_numpy(demos.actions).to(device)
     returns = torch.from_numpy(demos.returns).to(device)
     temperature = config.soft_label_temperature if discrete else 0.0

@@ -117,6 +117,7 @@ def test_cloning_with_mirrored_demonstrations_runs_and_fits(clone_rows):
             "pretrain.learning_rate": 3e-3,
             "pretrain.mirror": True,
             "pretrain.validation_transitions": 600,
+            "pretrain.weight_decay": 1e-4,  # AdamW
         }
     )
     accuracy = [float(r["accuracy"]) for r in rows]
