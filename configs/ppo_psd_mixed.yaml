@@ -1,10 +1,16 @@
 # PPO-PSD (discrete actions, sensor map + pedestrian map) on the paper's training mixture:
-# {random, circular} x {ORCA, SFM}. The shipped pretrained policy (pedsimkit/data/ppo_psd_mixed.pt)
-# was trained with exactly this file: `pedsimkit train configs/ppo_psd_mixed.yaml`.
-# Unlike the paper, which trains from scratch on a GPU, the run starts by cloning a unicycle ORCA
-# expert (the `pretrain` section, 21 min here), then 600 PPO updates (47 min). From scratch, 2 CPU
-# cores reached 0.08-0.11 success in 45 min; this file reaches 0.48-0.62 (docs/training.md,
-# "Demonstration pretraining"). Delete the section to train from scratch.
+# {random, circular} x {ORCA, SFM}. The shipped policy (pedsimkit/data/ppo_psd_mixed.pt) is the
+# output of this recipe, run as experiment G (docs/training.md): on this project's 2-core CPU,
+#   torchrun --standalone --nproc_per_node=2 -m pedsimkit.cli.main train configs/ppo_psd_mixed.yaml --device cpu
+# took 66 min of wall time (metrics.csv: 3,948 s; 23 min of demonstration pretraining, then 600 PPO
+# updates), beside other work on the machine. One process (`pedsimkit train`) runs the same recipe
+# on other environment seeds, so its policy differs. Departures from the paper's procedure, each
+# marked "departure" below and listed in docs/report/report.md: the run starts by cloning the
+# lookahead-unicycle expert (the paper trains from scratch on a GPU: from scratch, 2 CPU cores reached
+# 0.08-0.11 success in 45 min), the other robots are drawn in the pedestrian map, the proximity
+# penalty measures d_min between centres, and the first conv has stride 2 (4x cheaper). Greedy
+# success on 500 episodes per scenario (seed 0): 0.520 / 0.652 / 0.658 / 0.728 (random-ORCA,
+# circular-ORCA, random-SFM, circular-SFM). Delete the pretrain section to train from scratch.
 name: ppo_psd_mixed
 seed: 0
 device: cpu
@@ -15,11 +21,15 @@ env:
     - {scenario: circular, behavior: orca, count: 4}
     - {scenario: circular, behavior: sfm, count: 4}
   action: discrete
+  sensors:                        # departure: the other robots are drawn in the pedestrian map too
+    sensor-map: {}
+    ped-map: {robots: true}
+    goal: {}
   max_episode_steps: 200          # paper, Table I
-  reward: {arrival: 500, collision: -500, eps1: 50, eps2: 200, step: -5}   # paper, Sec. IV-A
+  reward: {arrival: 500, collision: -500, eps1: 50, eps2: 200, step: -5, distance: center}   # paper, Sec. IV-A; departure: d_min between centres (the default measures surfaces)
 policy:
   variant: psd
-  network: {channels: [16, 32, 32], kernel_sizes: [3, 3, 3], strides: [2, 1, 1], feature_dim: 512, hidden_dims: [512, 512]}
+  network: {channels: [16, 32, 32], kernel_sizes: [3, 3, 3], strides: [2, 1, 1], feature_dim: 512, hidden_dims: [512, 512]}   # departure: stride 2 in the first conv
 algorithm:
   learning_rate: 5.0e-5           # paper, Table I (fine-tuning the cloned policy)
   critic_learning_rate: 1.0e-3    # paper, Table I (value)
@@ -34,7 +44,7 @@ runner:
   save_interval: 10
   learn_threads: 1                # 2-core machine shared with other work: one thread each is faster
 pretrain:
-  expert: orca-unicycle           # ORCA with perfect sensing, steered by the unicycle robot
+  expert: lookahead-unicycle      # departure: picks among the 28 actions by a 3 s rollout of each (docs/training.md)
   transitions: 100000
   epochs: 10
   dagger_rounds: 2                # then the student drives and the expert labels, twice

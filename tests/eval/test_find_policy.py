@@ -66,11 +66,13 @@ def test_every_method_ships_the_output_of_its_config(method: str) -> None:
 
 
 def test_the_report_names_how_each_policy_was_trained() -> None:
+    from pedsimkit.policies.ppo_policy import load_policy
+
     result = reproduce.ReproduceResult()
     result.training = {"PPO-PSD": ("ppo_psd_mixed", 600, ["starts by cloning x", "env.reward.distance 'center'"])}
     text = reproduce._report_text(result, 500, 0, "table", fig5=False)
     assert "| PPO-PSD | `ppo_psd_mixed` | 600 | starts by cloning x; env.reward.distance 'center' |" in text
     # From a shipped file: the config it stores, its updates, and its departures.
     name, updates, departures = reproduce.training_of(reproduce.SHIPPED_POLICY)
-    assert name == "ppo_psd_mixed" and updates == 600
+    assert name == load_policy(reproduce.SHIPPED_POLICY).config.name and updates == 600  # the run's own name
     assert any(d.startswith("starts by cloning") for d in departures)
