@@ -1,16 +1,17 @@
 # PPO-PSD (discrete actions, sensor map + pedestrian map) on the paper's training mixture:
 # {random, circular} x {ORCA, SFM}. The shipped policy (pedsimkit/data/ppo_psd_mixed.pt) is the
-# output of this recipe, run as experiment G (docs/training.md): on this project's 2-core CPU,
+# output of this recipe, run as experiment H (docs/training.md): on this project's 2-core CPU,
 #   torchrun --standalone --nproc_per_node=2 -m pedsimkit.cli.main train configs/ppo_psd_mixed.yaml --device cpu
-# took 66 min of wall time (metrics.csv: 3,948 s; 23 min of demonstration pretraining, then 600 PPO
-# updates), beside other work on the machine. One process (`pedsimkit train`) runs the same recipe
-# on other environment seeds, so its policy differs. Departures from the paper's procedure, each
-# marked "departure" below and listed in docs/report/report.md: the run starts by cloning the
+# took 80 min of wall time (metrics.csv; 37 min of demonstration pretraining, then 600 PPO
+# updates), with other work on the machine. One process (`pedsimkit train`) runs the same recipe on
+# other environment seeds, so its policy differs. Departures from the paper's procedure, each marked
+# "departure" below and listed in docs/report/report.md: the run starts by cloning the
 # lookahead-unicycle expert (the paper trains from scratch on a GPU: from scratch, 2 CPU cores reached
-# 0.08-0.11 success in 45 min), the other robots are drawn in the pedestrian map, the proximity
-# penalty measures d_min between centres, and the first conv has stride 2 (4x cheaper). Greedy
-# success on 500 episodes per scenario (seed 0): 0.520 / 0.652 / 0.658 / 0.728 (random-ORCA,
-# circular-ORCA, random-SFM, circular-SFM). Delete the pretrain section to train from scratch.
+# 0.08-0.11 success in 45 min), learning its demonstrations mirrored too and its preference over all
+# 28 actions (soft labels), the other robots are drawn in the pedestrian map, the proximity penalty
+# measures d_min between centres, and the first conv has stride 2 (4x cheaper). Greedy success on
+# 500 episodes per scenario (seed 0): 0.572 / 0.690 / 0.750 / 0.866 (random-ORCA, circular-ORCA, random-SFM,
+# circular-SFM). Delete the pretrain section to train from scratch.
 name: ppo_psd_mixed
 seed: 0
 device: cpu
@@ -51,3 +52,6 @@ pretrain:
   dagger_transitions: 50000
   dagger_epochs: 4
   critic_only_iterations: 10
+  soft_label_temperature: 0.5     # H; departure: softmax(-cost / 0.5 s) over the expert's action costs
+  mirror: true                    # H; departure: each demonstration is also learned mirrored across the heading
+  validation_transitions: 20000   # H: held-out expert steps, scored after every epoch (pretrain.csv val_ columns)
