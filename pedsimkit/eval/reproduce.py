@@ -13,7 +13,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from pedsimkit._atomic import atomic_write_text
-from pedsimkit.errors import DataError
 from pedsimkit.eval.metrics import EpisodeRecord, MetricSummary, summarize
 from pedsimkit.eval.report import (
     FIG5_SCENARIOS,
@@ -28,8 +27,8 @@ from pedsimkit.eval.report import (
 )
 from pedsimkit.eval.runner import EVAL_SCENARIOS, evaluate, resolve_policy
 from pedsimkit.eval.training_monitor import open_training_monitor
-from pedsimkit.policies.config import TrainConfig, load_train_config, training_departures
-from pedsimkit.policies.rsl import load_checkpoint_dict
+from pedsimkit.policies.config import load_train_config, training_departures
+from pedsimkit.policies.ppo_policy import load_policy
 from pedsimkit.policies.trainer import train
 
 __all__ = ["SHIPPED_POLICY", "VARIANT_CONFIGS", "ReproduceResult", "demo", "find_policy", "reproduce", "training_of"]
@@ -79,12 +78,8 @@ def training_of(path: str | Path) -> tuple[str, int, list[str]]:
     Raises:
         DataError: the file is not a pedsimkit checkpoint or its config is unreadable.
     """
-    data = load_checkpoint_dict(path)
-    try:
-        config = TrainConfig.model_validate((data.get("infos") or {})["pedsimkit_config"])
-    except Exception as exc:
-        raise DataError(f"{path}: checkpoint metadata is missing or invalid ({type(exc).__name__})") from None
-    return config.name, int(data.get("iter", 0)) + 1, training_departures(config)
+    loaded = load_policy(path)
+    return loaded.config.name, loaded.iteration + 1, training_departures(loaded.config)
 
 
 def _run(

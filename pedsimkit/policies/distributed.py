@@ -103,14 +103,18 @@ def is_distributed() -> bool:
     return torch.distributed.is_initialized() and torch.distributed.get_world_size() > 1
 
 
-def _reduce_int(value: int, op: torch.distributed.ReduceOp.RedOpType) -> int:
-    if not is_distributed():
-        return value
-    tensor = torch.tensor([value], dtype=torch.int64)
+def _all_reduced(tensor: torch.Tensor, op: torch.distributed.ReduceOp.RedOpType) -> torch.Tensor:
+    """``tensor`` reduced over all ranks, on the CPU (NCCL reduces on the GPU)."""
     if torch.distributed.get_backend() == "nccl":
         tensor = tensor.cuda()
     torch.distributed.all_reduce(tensor, op=op)
-    return int(tensor.item())
+    return tensor.cpu()
+
+
+def _reduce_int(value: int, op: torch.distributed.ReduceOp.RedOpType) -> int:
+    if not is_distributed():
+        return value
+    return int(_all_reduced(torch.tensor([value], dtype=torch.int64), op).item())
 
 
 def global_min(value: int) -> int:
@@ -127,11 +131,8 @@ def global_sums(values: list[float]) -> list[float]:
     """Each of ``values`` summed over all ranks, in float64 (the values themselves without a process group)."""
     if not is_distributed():
         return list(values)
-    tensor = torch.tensor(values, dtype=torch.float64)
-    if torch.distributed.get_backend() == "nccl":
-        tensor = tensor.cuda()
-    torch.distributed.all_reduce(tensor, op=torch.distributed.ReduceOp.SUM)
-    return [float(v) for v in tensor.cpu()]
+    summed = _all_reduced(torch.tensor(values, dtype=torch.float64), torch.distributed.ReduceOp.SUM)
+    return [float(v) for v in summed]
 
 
 def average_gradients(parameters: Iterable[torch.nn.Parameter]) -> None:

@@ -361,6 +361,14 @@ def _head(model: nn.Module, batch: TensorDict) -> torch.Tensor:
     return out
 
 
+def _batch(observations: dict[str, NDArray[np.float16]], rows: NDArray[np.int64], device: torch.device) -> TensorDict:
+    """The stored (float16) observations of ``rows`` as a float32 TensorDict on ``device`` (a copy)."""
+    return TensorDict(
+        {k: torch.from_numpy(v[rows].astype(np.float32)).to(device) for k, v in observations.items()},
+        batch_size=[len(rows)],
+    )
+
+
 def held_out_fit(
     actor: nn.Module, validation: Demonstrations | None, discrete: bool, device: torch.device
 ) -> dict[str, float]:
@@ -376,11 +384,7 @@ def held_out_fit(
     scored = discrete and validation.action_costs is not None
     with torch.inference_mode():
         for rows in np.array_split(np.arange(n), max(1, math.ceil(n / 2048))):
-            observed = validation.observations
-            batch = TensorDict(
-                {k: torch.from_numpy(v[rows].astype(np.float32)).to(device) for k, v in observed.items()},
-                batch_size=[len(rows)],
-            )
+            batch = _batch(validation.observations, rows, device)
             target = torch.from_numpy(validation.actions[rows]).to(device)
             out = _head(actor, batch)
             if discrete:
@@ -436,14 +440,9 @@ def pretrain(
     start = time.time()
     n = len(demos.returns)
     epochs = config.epochs if epochs is None else epochs
-    keys = list(demos.observations)
 
     def batch_of(index: torch.Tensor) -> TensorDict:
-        rows = index.numpy()
-        return TensorDict(
-            {k: torch.from_numpy(demos.observations[k][rows].astype(np.float32)).to(device) for k in keys},
-            batch_size=[len(rows)],
-        )
+        return _batch(demos.observations, index.numpy(), device)
 
     actor.train()
     if critic is not None:
