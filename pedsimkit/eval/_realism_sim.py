@@ -416,8 +416,8 @@ def _neighbours(scene: SceneTracks, u: int, end_frame: float, reach: float) -> I
     """
     t_first = int(scene.first[u])
     last = min(int(np.floor(end_frame)), scene.positions.shape[0] - 1)
-    candidates: IntArray = np.flatnonzero((scene.first <= last) & (scene.last >= t_first)).astype(np.int64)
-    candidates = candidates[candidates != u]
+    seen = np.flatnonzero((scene.first <= last) & (scene.last >= t_first)).astype(np.int64)
+    candidates: IntArray = seen[seen != u]
     if candidates.size == 0 or not np.isfinite(reach):
         return candidates
     frames = np.arange(t_first, last + 1)

@@ -209,7 +209,7 @@ def replay_windows(dataset: Dataset, config: ReplayConfig) -> tuple[list[ReplayW
     windows: list[ReplayWindow] = []
     skipped = 0
     for f in frames:
-        g = int(min(np.searchsorted(t, t[f] + horizon - 1e-9), t.size - 1))
+        g = min(int(np.searchsorted(t, t[f] + horizon - 1e-9)), t.size - 1)
         travel = float(np.linalg.norm(dataset.robot_pose[g, :2] - dataset.robot_pose[f, :2]))
         if travel < config.min_goal_distance:
             skipped += 1

@@ -17,8 +17,9 @@ from pedsimkit._limits import check_path_component
 from pedsimkit.core.plugins import format_validation_error
 from pedsimkit.envs.config import DEFAULT_SENSORS, EnvConfig
 from pedsimkit.errors import ConfigError
+from pedsimkit.policies.mirror import mirror_check
 from pedsimkit.policies.network import NetworkConfig
-from pedsimkit.policies.pretrain import PretrainConfig, mirror_check
+from pedsimkit.policies.pretrain import PretrainConfig
 
 __all__ = [
     "PAPER_TRAINING",
@@ -96,6 +97,11 @@ class AlgorithmConfig(BaseModel):
     )
     schedule: Literal["fixed", "adaptive"] = "fixed"
     desired_kl: float = Field(0.01, gt=0)
+    mirror: bool = Field(
+        False,
+        description="every PPO mini-batch also learns its samples mirrored left-right (rsl-rl's symmetry data "
+        "augmentation, Mittal et al. 2024): twice the samples per update, at about twice the update's cost",
+    )
 
     @model_validator(mode="after")
     def _split_needs_fixed(self) -> AlgorithmConfig:
@@ -185,11 +191,12 @@ class TrainConfig(BaseModel):
 
     @model_validator(mode="after")
     def _mirror_possible(self) -> TrainConfig:
-        if self.pretrain.mirror:
-            try:
-                mirror_check(self.env.sensors, self.training_groups)
-            except ConfigError as exc:
-                raise ValueError(str(exc)) from None
+        for field, wanted in (("pretrain.mirror", self.pretrain.mirror), ("algorithm.mirror", self.algorithm.mirror)):
+            if wanted:
+                try:
+                    mirror_check(self.env.sensors, self.training_groups, field)
+                except ConfigError as exc:
+                    raise ValueError(str(exc)) from None
         return self
 
     @model_validator(mode="after")
@@ -273,6 +280,8 @@ def training_departures(config: TrainConfig) -> list[str]:
                 out.append(f"env.sensors.{name}: {shown} (paper: {paper_sensors.get(name, 'not used')})")
     if config.policy.critic != "paper":
         out.append(f"policy.critic {config.policy.critic} (paper: the actor's network)")
+    if config.algorithm.mirror:
+        out.append("algorithm.mirror: PPO also learns every rollout sample mirrored left-right")
     pretrain = config.pretrain
     if pretrain.expert is not None:
         clone = f"starts by cloning {pretrain.expert} ({pretrain.transitions:,} demonstrations"
@@ -363,6 +372,14 @@ def build_rsl_config(config: TrainConfig, num_agents: int) -> dict[str, Any]:
     }
     if algo.critic_learning_rate is not None:
         algorithm["critic_learning_rate"] = algo.critic_learning_rate
+    if algo.mirror:
+        # rsl-rl's Symmetry extension appends the mirrored samples to every mini-batch; NavRunner
+        # swaps in RolloutMirror, which logs the policy's asymmetry without a second forward pass.
+        algorithm["symmetry_cfg"] = {
+            "data_augmentation_func": "pedsimkit.policies.rsl:mirror_rollout_batch",
+            "use_data_augmentation": True,
+            "use_mirror_loss": False,
+        }
     return {
         "num_steps_per_env": config.num_steps_per_env(num_agents),
         "save_interval": config.runner.save_interval,

@@ -33,12 +33,12 @@ from tqdm import tqdm
 from pedsimkit.envs.actions import DISCRETE_ACTIONS, nearest_discrete_action
 from pedsimkit.errors import ConfigError
 from pedsimkit.policies.distributed import average_gradients, global_sums
+from pedsimkit.policies.mirror import mirror_costs, mirror_demonstrations
 
 if TYPE_CHECKING:
     from pedsimkit.envs.batched import CrowdNavVecEnv
 
 __all__ = [
-    "MIRRORED_SENSORS",
     "Demonstrations",
     "PretrainConfig",
     "ScoresDiscreteActions",
@@ -46,9 +46,6 @@ __all__ = [
     "greedy_student",
     "held_out_fit",
     "merge_demonstrations",
-    "mirror_check",
-    "mirror_costs",
-    "mirror_demonstrations",
     "pretrain",
     "require_unicycle",
     "truncate_demonstrations",
@@ -107,80 +104,6 @@ class ScoresDiscreteActions(Protocol):
     def action_costs(self, world: Any) -> NDArray[np.float64]:
         """(E, R, 28) s, lower is better, for every robot slot of every environment."""
         ...
-
-
-MIRRORED_SENSORS = ("sensor-map", "ped-map", "goal")
-"""Sensors whose observation :func:`mirror_demonstrations` knows how to mirror (with a map centred
-across the heading, ``center: [x, 0]``, in the ``forward-up`` orientation, and the laser on the
-robot's axis)."""
-
-_MIRRORED_ACTION = torch.tensor([7 * (i // 7) + 6 - i % 7 for i in range(28)])
-"""Index of the mirrored (v, -w) action of each of the 28 (index = 7 * i_v + i_w, w symmetric)."""
-
-
-def mirror_check(sensors: dict[str, dict[str, Any]], groups: list[str]) -> None:
-    """Raise ConfigError unless left-right mirroring maps these sensors' observations onto the
-    observations of the mirrored world (see :data:`MIRRORED_SENSORS`).
-
-    Args:
-        sensors: ``env.sensors``, name -> params.
-        groups: the observation keys the networks read.
-    """
-    if any(group not in ("sensor_map", "ped_map", "goal") for group in groups):
-        raise ConfigError(f"pretrain.mirror: the networks read {groups}; mirroring knows sensor_map, ped_map and goal")
-    for name, params in sensors.items():
-        if name not in MIRRORED_SENSORS:
-            raise ConfigError(f"pretrain.mirror: env.sensors.{name} cannot be mirrored (only {list(MIRRORED_SENSORS)})")
-        params = params or {}
-        geometry = params.get("map") or {}
-        center = geometry.get("center", (0.0, 0.0))
-        if float(center[1]) != 0.0 or geometry.get("orientation", "forward-up") != "forward-up":
-            raise ConfigError(
-                f"pretrain.mirror: env.sensors.{name}.map must be centred across the heading "
-                f"(center y 0, orientation forward-up) to be mirrored"
-            )
-        mount = (params.get("laser") or {}).get("mount", (0.0, 0.0, 0.0))
-        if float(mount[1]) != 0.0 or float(mount[2]) != 0.0:
-            raise ConfigError(
-                f"pretrain.mirror: env.sensors.{name}.laser.mount must sit on the robot's axis (y 0, yaw 0)"
-            )
-
-
-def mirror_costs(costs: torch.Tensor, rows: torch.Tensor) -> torch.Tensor:
-    """(B, 28) action costs with the rows ``rows`` ((B,) bool) mirrored: the cost of (v, w) moves to (v, -w)."""
-    mirrored = costs.clone()
-    mirrored[rows] = costs[rows][:, _MIRRORED_ACTION.to(costs.device)]
-    return mirrored
-
-
-def mirror_demonstrations(batch: TensorDict, actions: torch.Tensor, rows: torch.Tensor) -> torch.Tensor:
-    """Mirror the observations of ``rows`` left-right in place and return the mirrored actions.
-
-    The world reflected across each robot's heading axis: the maps ((B, C, H, W), columns run
-    left to right) flip their columns and the ped-map's lateral velocity (channel 2) changes sign;
-    the goal (x, y, alpha) becomes (x, -y, -alpha). Actions: (B,) indices -> the (v, -w) index, or
-    (B, 2) (v, w) -> (v, -w).
-
-    Args:
-        batch: observations, keys among sensor_map, ped_map, goal.
-        actions: (B,) int64 or (B, 2) float32 targets.
-        rows: (B,) bool, the samples to mirror.
-    """
-    for key in list(batch.keys()):  # (a TensorDict iterates over its rows, not its keys)
-        value: torch.Tensor = batch.get(key)
-        if key == "goal":
-            value[rows, 1:] = -value[rows, 1:]
-        else:
-            flipped = value[rows].flip(-1)
-            if key == "ped_map":
-                flipped[:, 2] = -flipped[:, 2]
-            value[rows] = flipped
-    mirrored = actions.clone()
-    if actions.ndim == 1:
-        mirrored[rows] = _MIRRORED_ACTION.to(actions.device)[actions[rows]]
-    else:
-        mirrored[rows, 1] = -actions[rows, 1]
-    return mirrored
 
 
 @dataclass

@@ -9,6 +9,8 @@ Behaviour and sensor plug-ins never import rsl_rl; only this module and the VecE
 - :class:`CategoricalDistribution`: rsl-rl ships Gaussian and Beta only; a discrete head plugs in
   through ``distribution_cfg`` with ``num_actions = 1`` (the index travels as a float).
 - :class:`SplitLRPPO`: PPO with the paper's separate policy (5e-5) and value (1e-3) learning rates.
+- :func:`mirror_rollout_batch` and :class:`RolloutMirror`: left-right mirrored PPO samples
+  (``algorithm.mirror``) through rsl-rl's ``Symmetry`` extension.
 - :class:`NavRunner`: ``OnPolicyRunner`` with atomic checkpoints, safe (``weights_only``) loading,
   a tqdm progress bar and per-iteration callbacks.
 """
@@ -28,6 +30,7 @@ from typing import Any
 
 import torch
 from rsl_rl.algorithms import PPO
+from rsl_rl.extensions import Symmetry
 from rsl_rl.models import MLPModel
 from rsl_rl.modules.distribution import Distribution
 from rsl_rl.runners import OnPolicyRunner
@@ -41,15 +44,18 @@ from pedsimkit._atomic import atomic_write
 from pedsimkit._inputs import check_input_file
 from pedsimkit.errors import DataError
 from pedsimkit.policies.distributed import init_process_group, process_ranks
+from pedsimkit.policies.mirror import MIRRORED_ACTION, mirror_actions, mirror_observations
 from pedsimkit.policies.network import MapEncoder, NetworkConfig
 
 __all__ = [
     "CategoricalDistribution",
     "MapNavModel",
     "NavRunner",
+    "RolloutMirror",
     "SplitLRPPO",
     "load_checkpoint_dict",
     "load_network_state",
+    "mirror_rollout_batch",
     "resolve_class",
 ]
 
@@ -222,6 +228,59 @@ class SplitLRPPO(PPO):
         self.critic_learning_rate = critic_learning_rate
 
 
+def mirror_rollout_batch(
+    env: Any = None, obs: TensorDict | None = None, actions: torch.Tensor | None = None
+) -> tuple[TensorDict | None, torch.Tensor | None]:
+    """rsl-rl's symmetry ``data_augmentation_func``: each batch followed by its left-right mirror.
+
+    Args:
+        env: unused (rsl-rl passes the VecEnv).
+        obs: (B,) TensorDict of the paper's observations (see :func:`mirror_observations`), or None.
+        actions: (B, 1) float action indices or (B, 2) (v, w) commands, or None.
+
+    Returns:
+        (2B,) observations and (2B, ...) actions, the originals first; None where the input was None.
+    """
+    out_obs: TensorDict | None = None
+    if obs is not None:
+        mirrored = obs.clone()
+        mirror_observations(mirrored, torch.ones(obs.batch_size[0], dtype=torch.bool, device=obs.device))
+        out_obs = torch.cat([obs, mirrored], dim=0)  # type: ignore[assignment]  # TensorDict overloads torch.cat
+    out_actions = None
+    if actions is not None:
+        rows = torch.ones(actions.shape[0], dtype=torch.bool, device=actions.device)
+        out_actions = torch.cat([actions, mirror_actions(actions, rows)], dim=0)
+    return out_obs, out_actions
+
+
+class RolloutMirror(Symmetry):
+    """rsl-rl's ``Symmetry`` data augmentation with :func:`mirror_rollout_batch` (``algorithm.mirror``).
+
+    Every PPO mini-batch of B samples is followed by their B mirrored copies, with the same advantages,
+    returns and old log-probabilities (the task is symmetric, so a mirrored state is worth the same).
+    The logged ``symmetry`` loss is the policy's asymmetry, read from the update's own forward pass
+    over the 2B samples instead of rsl-rl's second one: for a discrete head, the mean total-variation
+    distance between pi(. | s) and the mirror of pi(. | mirror(s)) (0: symmetric, 1: disjoint); for a
+    Gaussian head, the mean squared difference of the (v, w) means. Never a term of the loss.
+    """
+
+    def __init__(self, env: Any) -> None:
+        super().__init__(env, mirror_rollout_batch, use_data_augmentation=True, use_mirror_loss=False)
+
+    def compute_loss(self, actor: MLPModel, batch: Any, original_batch_size: int) -> torch.Tensor:
+        head = actor.distribution
+        with torch.no_grad():
+            if isinstance(head, CategoricalDistribution):
+                probs = head.probabilities
+                seen, mirrored = probs[:original_batch_size], probs[original_batch_size:]
+                mirrored = mirrored[:, MIRRORED_ACTION.to(probs.device)]
+                return 0.5 * (seen - mirrored).abs().sum(-1).mean()
+            means = head.mean
+            seen, mirrored = means[:original_batch_size], means[original_batch_size:]
+            rows = torch.ones(mirrored.shape[0], dtype=torch.bool, device=mirrored.device)
+            return (seen - mirror_actions(mirrored, rows)).pow(2).mean()
+
+
 MAX_CHECKPOINT_BYTES = 4 << 30
 """Largest checkpoint read (4 GiB; pedsimkit's are a few MB)."""
 
@@ -294,6 +353,8 @@ class NavRunner(OnPolicyRunner):
         # rsl-rl prints the model summaries; keep them out of the user's terminal.
         with contextlib.redirect_stdout(io.StringIO()):
             super().__init__(env, train_cfg, log_dir=log_dir, device=device)
+        if self.alg.symmetry is not None:  # algorithm.mirror: the same augmentation, cheaper logging
+            self.alg.symmetry = RolloutMirror(env)
         if not train_cfg.get("store_code_state", False):
             # rsl-rl writes git/<repo>.diff of the working tree into the log directory; opt-in only
             # (logging.git_diff), since a shared run directory would publish uncommitted work.

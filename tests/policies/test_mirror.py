@@ -1,8 +1,10 @@
-"""Left-right mirroring of demonstrations (``pretrain.mirror``): the mirrored observation of a
-world is the observation of the mirrored world, and the mirrored action is its (v, -w)."""
+"""Left-right mirroring of demonstrations (``pretrain.mirror``) and of PPO samples (``algorithm.mirror``):
+the mirrored observation of a world is the observation of the mirrored world, and the mirrored
+action is its (v, -w)."""
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 import numpy as np
@@ -15,7 +17,9 @@ from pedsimkit.core.scene import PedestrianSpec, RobotSpec, Scene
 from pedsimkit.envs.actions import DISCRETE_ACTIONS
 from pedsimkit.errors import ConfigError
 from pedsimkit.policies.config import load_train_config
-from pedsimkit.policies.pretrain import mirror_demonstrations
+from pedsimkit.policies.mirror import MIRRORED_ACTION, mirror_demonstrations
+from pedsimkit.policies.rsl import RolloutMirror, mirror_rollout_batch
+from pedsimkit.policies.trainer import train
 from pedsimkit.sensors import PedestrianMap, SensorMap, TargetPose
 
 REPO = Path(__file__).resolve().parents[2]
@@ -127,3 +131,73 @@ def test_cloning_with_mirrored_demonstrations_runs_and_fits(clone_rows):
     losses = [float(r["val_actor_loss"]) for r in rows]
     assert all(0.0 <= a <= 1.0 for a in held_out) and held_out[-1] > held_out[0]
     assert all(np.isfinite(losses)) and losses[-1] < losses[0]
+
+
+def test_a_rollout_batch_is_followed_by_its_mirror():
+    """algorithm.mirror's augmentation: the second half of the batch is the mirrored world's observation."""
+    seen, mirrored_world = _observe(_world(1.0)), _observe(_world(-1.0))
+    original = seen.clone()
+    both, actions = mirror_rollout_batch(obs=seen, actions=torch.tensor([[19.0]]))
+    assert both is not None and actions is not None and both.batch_size[0] == 2
+    for key, value in original.items():
+        assert torch.equal(both[key][:1], value) and torch.equal(seen[key], value)  # the input is left alone
+    torch.testing.assert_close(both["ped_map"][1:], mirrored_world["ped_map"], atol=1e-6, rtol=0)
+    assert torch.equal(both["sensor_map"][1:], mirrored_world["sensor_map"])
+    torch.testing.assert_close(both["goal"][1:], mirrored_world["goal"])
+    assert actions.tolist() == [[19.0], [7 * 2 + 1.0]]  # (0.4, 0.6) -> (0.4, -0.6), as rsl-rl stores indices
+    none, commands = mirror_rollout_batch(actions=torch.tensor([[0.3, 0.5]]))
+    assert none is None and commands is not None
+    torch.testing.assert_close(commands, torch.tensor([[0.3, 0.5], [0.3, -0.5]]))
+
+
+def _asymmetry(runner) -> float:
+    """Mean total-variation distance between pi(.|s) and the mirror of pi(.|mirror(s)) over the
+    runner's current observations, and the same figure as RolloutMirror logs it."""
+    observations = runner.env.get_observations()
+    both, _ = mirror_rollout_batch(obs=observations)
+    actor = runner.alg.actor
+    with torch.no_grad():
+        actor(both, stochastic_output=True)
+    probs = actor.distribution.probabilities
+    half = observations.batch_size[0]
+    measured = float(0.5 * (probs[:half] - probs[half:][:, MIRRORED_ACTION]).abs().sum(-1).mean())
+    logged = float(RolloutMirror(runner.env).compute_loss(actor, None, half))
+    assert logged == pytest.approx(measured)
+    return measured
+
+
+def test_ppo_with_mirrored_samples_learns_a_symmetric_policy(tmp_path):
+    """The empty-room smoke task is symmetric. 8 updates without algorithm.mirror leave the policy
+    lopsided (measured: total-variation asymmetry 0.24); with it, nearly symmetric (0.02)."""
+    asymmetry = {}
+    for mirror in (False, True):
+        config = load_train_config(
+            SMOKE,
+            {"logging.progress_bar": False, "runner.iterations": 8, "algorithm.mirror": mirror},
+        )
+        runners: list = []
+        train(config, tmp_path / f"mirror-{mirror}", on_update=lambda runner, _, kept=runners: kept.append(runner))
+        assert isinstance(runners[-1].alg.symmetry, RolloutMirror) == mirror
+        asymmetry[mirror] = _asymmetry(runners[-1])
+    assert asymmetry[True] < 0.5 * asymmetry[False], asymmetry
+
+
+def test_continuous_ppo_with_mirrored_samples_runs(tmp_path):
+    config = load_train_config(
+        SMOKE,
+        {
+            "logging.progress_bar": False,
+            "runner.iterations": 2,
+            "runner.transitions_per_update": 128,
+            "algorithm.mirror": True,
+            "policy.variant": "psc",
+            "env.action": "continuous",
+        },
+    )
+    result = train(config, tmp_path / "run")
+    assert (tmp_path / "run" / "policy.pt").is_file() and result is not None
+
+
+def test_mirrored_ppo_is_refused_where_mirroring_would_misread():
+    with pytest.raises(ConfigError, match=re.escape("algorithm.mirror: the networks read")):
+        load_train_config(SMOKE, {"algorithm.mirror": True, "policy.critic": "privileged"})

@@ -14,7 +14,8 @@ from pedsimkit.envs.batched import CrowdNavVecEnv
 from pedsimkit.errors import ConfigError
 from pedsimkit.policies.config import load_train_config
 from pedsimkit.policies.lookahead import LookaheadUnicycle
-from pedsimkit.policies.pretrain import collect_demonstrations, mirror_costs
+from pedsimkit.policies.mirror import mirror_costs
+from pedsimkit.policies.pretrain import collect_demonstrations
 from pedsimkit.policies.trainer import env_config_for, train
 
 REPO = Path(__file__).resolve().parents[2]
