@@ -1,7 +1,9 @@
 # Experiment I (docs/training.md, "Held-out fit of the clone"): PPO did not lift H's clone at the paper's
 # policy learning rate (mean success 0.736 before its 600 updates, 0.720 after). I starts from the same
 # clone (runner.init_from) and runs the same PPO at a fifth of that learning rate. Differences from
-# H's PPO phase: the lines marked "I". Started at the end of session 8; continue with --resume.
+# H's PPO phase: the lines marked "I". Started at the end of session 8, about 30 of its 600 updates done;
+# never finished: run directories do not outlive a session here, and runs/clone_h.pt went with them.
+# Experiment J (j_more_demos_lr1e-5.yaml) runs the same PPO phase inside one config instead.
 name: exp_i_clone_h_lr1e-5
 seed: 0
 device: cpu
