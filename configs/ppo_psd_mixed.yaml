@@ -1,17 +1,18 @@
 # PPO-PSD (discrete actions, sensor map + pedestrian map) on the paper's training mixture:
 # {random, circular} x {ORCA, SFM}. The shipped policy (pedsimkit/data/ppo_psd_mixed.pt) is the
-# output of this recipe, run as experiment H (docs/training.md): on this project's 2-core CPU,
+# output of this recipe, run as experiment J (docs/training.md): on this project's 2-core CPU,
 #   torchrun --standalone --nproc_per_node=2 -m pedsimkit.cli.main train configs/ppo_psd_mixed.yaml --device cpu
-# took 80 min of wall time (metrics.csv; 37 min of demonstration pretraining, then 600 PPO
-# updates), with other work on the machine. One process (`pedsimkit train`) runs the same recipe on
-# other environment seeds, so its policy differs. Departures from the paper's procedure, each marked
-# "departure" below and listed in docs/report/report.md: the run starts by cloning the
-# lookahead-unicycle expert (the paper trains from scratch on a GPU: from scratch, 2 CPU cores reached
-# 0.08-0.11 success in 45 min), learning its demonstrations mirrored too and its preference over all
-# 28 actions (soft labels), the other robots are drawn in the pedestrian map, the proximity penalty
-# measures d_min between centres, and the first conv has stride 2 (4x cheaper). Greedy success on
-# 500 episodes per scenario (seed 0): 0.572 / 0.690 / 0.750 / 0.866 (random-ORCA, circular-ORCA, random-SFM,
-# circular-SFM). Delete the pretrain section to train from scratch.
+# took 84 min of wall time (metrics.csv; 44 min of demonstration pretraining, then 600 PPO
+# updates in 40 min), with a CI run beside it for 16 min. One process (`pedsimkit train`) runs the
+# same recipe on other environment seeds, so its policy differs. Departures from the paper's
+# procedure, each marked "departure" below and listed in docs/report/report.md: the run starts by
+# cloning the lookahead-unicycle expert (the paper trains from scratch on a GPU: from scratch, 2 CPU
+# cores reached 0.08-0.11 success in 45 min), learning its demonstrations mirrored too and its
+# preference over all 28 actions (soft labels); PPO then fine-tunes at a fifth of the paper's policy
+# learning rate; the other robots are drawn in the pedestrian map, the proximity penalty measures
+# d_min between centres, and the first conv has stride 2 (4x cheaper). Greedy success on 500
+# episodes per scenario (seed 0): 0.726 / 0.638 / 0.850 / 0.868 (random-ORCA, circular-ORCA,
+# random-SFM, circular-SFM). Delete the pretrain section to train from scratch.
 name: ppo_psd_mixed
 seed: 0
 device: cpu
@@ -30,9 +31,9 @@ env:
   reward: {arrival: 500, collision: -500, eps1: 50, eps2: 200, step: -5, distance: center}   # paper, Sec. IV-A; departure: d_min between centres (the default measures surfaces)
 policy:
   variant: psd
-  network: {channels: [16, 32, 32], kernel_sizes: [3, 3, 3], strides: [2, 1, 1], feature_dim: 512, hidden_dims: [512, 512]}   # departure: stride 2 in the first conv
+  network: {channels: [16, 32, 32], kernel_sizes: [3, 3, 3], strides: [2, 1, 1], feature_dim: 512, hidden_dims: [512, 512]}
 algorithm:
-  learning_rate: 5.0e-5           # paper, Table I (fine-tuning the cloned policy)
+  learning_rate: 1.0e-5           # J; departure: a fifth of the paper's 5e-5 (Table I), to stay near the clone
   critic_learning_rate: 1.0e-3    # paper, Table I (value)
   gamma: 0.99                     # paper, Table I
   lam: 0.95
@@ -46,10 +47,10 @@ runner:
   learn_threads: 1                # 2-core machine shared with other work: one thread each is faster
 pretrain:
   expert: lookahead-unicycle      # departure: picks among the 28 actions by a 3 s rollout of each (docs/training.md)
-  transitions: 100000
+  transitions: 200000            # J: twice H's 100,000
   epochs: 10
   dagger_rounds: 2                # then the student drives and the expert labels, twice
-  dagger_transitions: 50000
+  dagger_transitions: 100000     # J: twice H's 50,000
   dagger_epochs: 4
   critic_only_iterations: 10
   soft_label_temperature: 0.5     # H; departure: softmax(-cost / 0.5 s) over the expert's action costs

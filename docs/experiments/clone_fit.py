@@ -19,7 +19,7 @@ import argparse
 import numpy as np
 
 from pedsimkit.envs.batched import CrowdNavVecEnv
-from pedsimkit.policies.lookahead import LookaheadUnicycle
+from pedsimkit.policies.lookahead import LookaheadUnicycle, rollout_clearance
 from pedsimkit.policies.ppo_policy import load_policy
 from pedsimkit.policies.trainer import env_config_for
 
@@ -43,7 +43,7 @@ def main() -> None:
     labels = env.group_labels()
     regrets: list[list[float]] = [[] for _ in labels]
     agree: list[list[bool]] = [[] for _ in labels]
-    by_state: list[tuple[float, float, bool]] = []  # (goal distance m, regret s, agrees)
+    by_state: list[tuple[float, float, bool, float]] = []  # (goal distance m, regret s, agrees, obstacle gap m)
     observation = env.observe()
     steps = -(-args.transitions // env.num_agents)
     for _ in range(steps):
@@ -53,11 +53,22 @@ def main() -> None:
         chosen = policy.actions(observation).astype(np.int64)
         regret = costs[np.arange(len(chosen)), chosen] - costs[np.arange(len(chosen)), best]
         distance = np.linalg.norm(observation["goal"][:, :2], axis=-1)
+        # Gap from each robot's disc to the nearest obstacle or wall now (the static part of the expert's check).
+        poses = env.world.state.robots.position[:, :, None, None, :]  # (E, R, 1, 1, 2)
+        static_now = rollout_clearance(env.world.state, poses, np.zeros(1))[1][..., 0, 0]  # (E, R) m
+        static_gap = static_now[env.agent_env, env.agent_robot]
         for agent in np.flatnonzero(present):
             group = int(env.agent_group[agent])
             regrets[group].append(float(regret[agent]))
             agree[group].append(bool(chosen[agent] == best[agent]))
-            by_state.append((float(distance[agent]), float(regret[agent]), bool(chosen[agent] == best[agent])))
+            by_state.append(
+                (
+                    float(distance[agent]),
+                    float(regret[agent]),
+                    bool(chosen[agent] == best[agent]),
+                    float(static_gap[agent]),
+                )
+            )
         observation, *_ = env.step(best if args.driver == "expert" else chosen)
 
     print(f"{args.policy}: {args.driver} drives, scene seed {args.seed}")
@@ -70,7 +81,12 @@ def main() -> None:
     for low, high in ((0.0, 1.5), (1.5, 3.0), (3.0, np.inf)):
         near = (states[:, 0] >= low) & (states[:, 0] < high)
         rows.append((f"goal {low:g}-{high:g} m", states[near, 1], states[near, 2].astype(bool)))
+    for low, high in ((-np.inf, 0.3), (0.3, 1.0), (1.0, np.inf)):
+        near = (states[:, 3] >= low) & (states[:, 3] < high)
+        rows.append((f"obstacle gap {low:g}-{high:g} m", states[near, 1], states[near, 2].astype(bool)))
     for label, r, a in rows:
+        if len(r) == 0:
+            continue
         print(
             f"| {label} | {len(r)} | {a.mean():.3f} | {r.mean():.2f} | {np.median(r):.2f} | "
             f"{(r <= 0.5).mean():.3f} | {(r <= 2.0).mean():.3f} |"
