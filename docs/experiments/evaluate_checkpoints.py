@@ -57,7 +57,7 @@ def plot(csv_path: Path, png_path: Path) -> None:
 
     with open(csv_path) as handle:
         rows = list(csv.DictReader(handle))
-    fig, axes = plt.subplots(1, 4, figsize=(16, 3.6), dpi=110, sharey=True)
+    fig, axes = plt.subplots(1, 4, figsize=(16, 4.6), dpi=110, sharey=True)
     for ax, scenario in zip(axes, SCENARIOS, strict=True):
         for index, run in enumerate(dict.fromkeys(r["run"] for r in rows)):
             points = sorted(
@@ -74,8 +74,10 @@ def plot(csv_path: Path, png_path: Path) -> None:
         ax.set_ylim(0, 1)
         ax.grid(alpha=0.3)
     axes[0].set_ylabel("greedy success rate")
-    axes[0].legend(fontsize=7, loc="lower right")
-    fig.tight_layout()
+    # Below the panels, where it hides no run's points.
+    handles, labels = axes[0].get_legend_handles_labels()
+    fig.legend(handles, labels, fontsize=7, loc="lower center", ncol=3, frameon=False)
+    fig.tight_layout(rect=(0, 0.16, 1, 1))
     fig.savefig(png_path)
     plt.close(fig)
 
