@@ -260,6 +260,9 @@ class Recorder(BaseRecorder):
         """Class 0 is the robot, class k >= 1 the k-th strategy seen; static at the root, so everywhere."""
         infos = [(0, "robot", ROBOT_COLOR)] + [(k, name, strategy_color(name)) for name, k in self._classes.items()]
         self.stream.log("/", rr.AnnotationContext(infos), static=True)
+        # Each version in a chunk of its own: a later static chunk replaces an earlier one, so the
+        # file then holds the same static rows whatever the SDK's 200 ms batching did with them.
+        self.stream.flush()
 
     def _class_ids(self, names: Sequence[str]) -> NDArray[np.uint16]:
         """(S,) class id of each strategy index of a world (registering new names)."""

@@ -87,6 +87,30 @@ def test_world_agents_match_the_final_state(world_recording):
     np.testing.assert_allclose(starts, xy(first["Cylinders3D:centers"]), atol=1e-5)
 
 
+def test_each_version_of_the_legend_is_a_static_chunk_of_its_own(tmp_path):
+    """A later static chunk replaces an earlier one when rerun loads or optimises a file, but rows
+    sharing a chunk all stay: so each legend must be a chunk of its own, or what a file holds would
+    depend on the SDK's 200 ms batching (the same seed once gave recordings that differed)."""
+    from rerun.chunk import RrdReader
+
+    path = tmp_path / "legend.rrd"
+    strategies = registered_strategies("orca", "sfm")
+    _run_world(path, dict.fromkeys(strategies, 1 / len(strategies)), steps=3)
+    batches = [
+        chunk.to_record_batch()
+        for chunk in RrdReader(str(path)).stream().to_chunks()
+        if chunk.entity_path == "/" and chunk.is_static
+    ]
+    legends = [
+        b.column("AnnotationContext:context").to_pylist()
+        for b in batches
+        if "AnnotationContext:context" in b.schema.names
+    ]
+    assert len(legends) >= 2 and all(len(rows) == 1 for rows in legends)  # robot only; then the strategies
+    first, last = legends[0][0][0], legends[-1][0][0]  # (row, instance): the classes
+    assert [c["class_description"]["info"]["label"] for c in first] == ["robot"] and len(last) == 1 + len(strategies)
+
+
 def test_world_strategy_legend_and_colours(world_recording):
     entities, world = world_recording
     context = entities["/"].static["AnnotationContext:context"][0]
