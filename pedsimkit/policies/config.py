@@ -100,7 +100,8 @@ class AlgorithmConfig(BaseModel):
     mirror: bool = Field(
         False,
         description="every PPO mini-batch also learns its samples mirrored left-right (rsl-rl's symmetry data "
-        "augmentation, Mittal et al. 2024): twice the samples per update, at about twice the update's cost",
+        "augmentation, Mittal et al. 2024): twice the samples per update, at about twice the update's cost; "
+        "on the paper's mixture it lowered success (docs/training.md, experiment K)",
     )
 
     @model_validator(mode="after")
