@@ -58,17 +58,10 @@ def main() -> None:
         static_now = rollout_clearance(env.world.state, poses, np.zeros(1))[1][..., 0, 0]  # (E, R) m
         static_gap = static_now[env.agent_env, env.agent_robot]
         for agent in np.flatnonzero(present):
-            group = int(env.agent_group[agent])
+            group, agrees = int(env.agent_group[agent]), bool(chosen[agent] == best[agent])
             regrets[group].append(float(regret[agent]))
-            agree[group].append(bool(chosen[agent] == best[agent]))
-            by_state.append(
-                (
-                    float(distance[agent]),
-                    float(regret[agent]),
-                    bool(chosen[agent] == best[agent]),
-                    float(static_gap[agent]),
-                )
-            )
+            agree[group].append(agrees)
+            by_state.append((float(distance[agent]), float(regret[agent]), agrees, float(static_gap[agent])))
         observation, *_ = env.step(best if args.driver == "expert" else chosen)
 
     print(f"{args.policy}: {args.driver} drives, scene seed {args.seed}")
