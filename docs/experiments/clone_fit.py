@@ -19,8 +19,9 @@ import argparse
 import numpy as np
 
 from pedsimkit.envs.batched import CrowdNavVecEnv
-from pedsimkit.policies.lookahead import LookaheadUnicycle, rollout_clearance
+from pedsimkit.policies.lookahead import LookaheadUnicycle
 from pedsimkit.policies.ppo_policy import load_policy
+from pedsimkit.policies.pretrain import static_gap
 from pedsimkit.policies.trainer import env_config_for
 
 
@@ -54,14 +55,12 @@ def main() -> None:
         regret = costs[np.arange(len(chosen)), chosen] - costs[np.arange(len(chosen)), best]
         distance = np.linalg.norm(observation["goal"][:, :2], axis=-1)
         # Gap from each robot's disc to the nearest obstacle or wall now (the static part of the expert's check).
-        poses = env.world.state.robots.position[:, :, None, None, :]  # (E, R, 1, 1, 2)
-        static_now = rollout_clearance(env.world.state, poses, np.zeros(1))[1][..., 0, 0]  # (E, R) m
-        static_gap = static_now[env.agent_env, env.agent_robot]
+        obstacle_gap = static_gap(env.world.state)[env.agent_env, env.agent_robot]  # (A,) m
         for agent in np.flatnonzero(present):
             group, agrees = int(env.agent_group[agent]), bool(chosen[agent] == best[agent])
             regrets[group].append(float(regret[agent]))
             agree[group].append(agrees)
-            by_state.append((float(distance[agent]), float(regret[agent]), agrees, float(static_gap[agent])))
+            by_state.append((float(distance[agent]), float(regret[agent]), agrees, float(obstacle_gap[agent])))
         observation, *_ = env.step(best if args.driver == "expert" else chosen)
 
     print(f"{args.policy}: {args.driver} drives, scene seed {args.seed}")

@@ -294,6 +294,11 @@ def training_departures(config: TrainConfig) -> list[str]:
             clone += f", soft labels at {pretrain.soft_label_temperature:g} s"
         if pretrain.weight_decay > 0:
             clone += f", weight decay {pretrain.weight_decay:g}"
+        if pretrain.near_obstacle_weight > 1:
+            clone += (
+                f", states near obstacles weighted up to {pretrain.near_obstacle_weight:g}x "
+                f"within {pretrain.near_obstacle_gap:g} m"
+            )
         out.append(clone + "; the paper trains from scratch)")
     if config.runner.init_from is not None:
         out.append(f"starts from the networks of {config.runner.init_from} (the paper trains from scratch)")

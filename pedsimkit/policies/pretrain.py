@@ -33,6 +33,7 @@ from tqdm import tqdm
 from pedsimkit.envs.actions import DISCRETE_ACTIONS, nearest_discrete_action
 from pedsimkit.errors import ConfigError
 from pedsimkit.policies.distributed import average_gradients, global_sums
+from pedsimkit.policies.lookahead import rollout_clearance
 from pedsimkit.policies.mirror import mirror_costs, mirror_demonstrations
 
 if TYPE_CHECKING:
@@ -46,8 +47,10 @@ __all__ = [
     "greedy_student",
     "held_out_fit",
     "merge_demonstrations",
+    "near_obstacle_weights",
     "pretrain",
     "require_unicycle",
+    "static_gap",
     "truncate_demonstrations",
 ]
 
@@ -93,6 +96,18 @@ class PretrainConfig(BaseModel):
         description="also learn every demonstration mirrored left-right (every other epoch): maps flipped "
         "across the heading, goal y and alpha and the turn rate negated",
     )
+    near_obstacle_weight: float = Field(
+        1.0,
+        ge=1.0,
+        description="weight in the actor's cloning loss of a demonstration whose robot touches an obstacle or "
+        "wall; it falls linearly to 1 at a gap of near_obstacle_gap (1: every state weighs the same)",
+    )
+    near_obstacle_gap: float = Field(
+        1.0,
+        gt=0,
+        description="m; gap between the robot's disc and the nearest obstacle or wall from which on a "
+        "demonstration weighs 1 (see near_obstacle_weight)",
+    )
 
 
 @runtime_checkable
@@ -119,6 +134,9 @@ class Demonstrations:
         episodes: finished demonstration episodes.
         action_costs: (N, 28) float32 s, the expert's cost of every discrete action in each state
             (lower is better), when the expert scores them (:class:`ScoresDiscreteActions`); else None.
+        obstacle_gap: (N,) float32 m, the gap between the robot's disc and the nearest static
+            obstacle or wall in each state (negative: overlapping; inf: none in the scene), or None
+            where it was not recorded.
     """
 
     observations: dict[str, NDArray[np.float16]]
@@ -127,6 +145,12 @@ class Demonstrations:
     success_rate: float
     episodes: int
     action_costs: NDArray[np.float32] | None = None
+    obstacle_gap: NDArray[np.float32] | None = None
+
+
+def _joined(first: NDArray[Any] | None, second: NDArray[Any] | None) -> NDArray[Any] | None:
+    """Both arrays end to end, or None where either set lacks them."""
+    return None if first is None or second is None else np.concatenate([first, second])
 
 
 def merge_demonstrations(first: Demonstrations, second: Demonstrations) -> Demonstrations:
@@ -139,9 +163,8 @@ def merge_demonstrations(first: Demonstrations, second: Demonstrations) -> Demon
         returns=np.concatenate([first.returns, second.returns]),
         success_rate=sum(r * n for r, n in rates) / total if total else math.nan,
         episodes=total,
-        action_costs=None
-        if first.action_costs is None or second.action_costs is None
-        else np.concatenate([first.action_costs, second.action_costs]),
+        action_costs=_joined(first.action_costs, second.action_costs),
+        obstacle_gap=_joined(first.obstacle_gap, second.obstacle_gap),
     )
 
 
@@ -156,6 +179,7 @@ def truncate_demonstrations(demos: Demonstrations, count: int) -> Demonstrations
         success_rate=demos.success_rate,
         episodes=demos.episodes,
         action_costs=None if demos.action_costs is None else demos.action_costs[:count],
+        obstacle_gap=None if demos.obstacle_gap is None else demos.obstacle_gap[:count],
     )
 
 
@@ -198,6 +222,7 @@ def collect_demonstrations(
     rewards = np.empty((steps, agents), np.float32)
     dones = np.empty((steps, agents), bool)
     present = np.empty((steps, agents), bool)
+    gaps = np.empty((steps, agents), np.float32)
     successes: list[bool] = []
     per_slot_shape = (env.config.num_envs, env.world.state.robots.count)
     bar = tqdm(total=steps * agents, desc=progress, unit="step", disable=progress is None)
@@ -205,6 +230,7 @@ def collect_demonstrations(
         for k in groups:
             stored[k][t] = observation[k]
         present[t] = env.world.state.robots.present[env.agent_env, env.agent_robot]
+        gaps[t] = static_gap(env.world.state)[env.agent_env, env.agent_robot]
         # As in evaluation, a policy that reads the world state gets an empty observation.
         per_slot: dict[str, NDArray[np.float32]] = {}
         if not expert.uses_world_state:
@@ -256,7 +282,22 @@ def collect_demonstrations(
         success_rate=float(np.mean(successes)) if successes else math.nan,
         episodes=len(successes),
         action_costs=None if costs is None else costs.reshape(steps * agents, -1)[keep],
+        obstacle_gap=gaps.reshape(-1)[keep],
     )
+
+
+def static_gap(world: Any) -> NDArray[np.float64]:
+    """(E, R) m: the gap between each robot's disc and the nearest static obstacle or room wall now
+    (negative where they overlap, inf where the scene has none)."""
+    poses = world.robots.position[:, :, None, None, :]  # (E, R, 1, 1, 2): one sample at t = 0
+    return rollout_clearance(world, poses, np.zeros(1))[1][..., 0, 0]
+
+
+def near_obstacle_weights(gap: torch.Tensor, config: PretrainConfig) -> torch.Tensor:
+    """(N,) cloning-loss weights for demonstrations at ``gap`` (N,) m from the static world:
+    ``near_obstacle_weight`` at contact (or overlap), falling linearly to 1 at ``near_obstacle_gap``."""
+    closeness = (1.0 - gap / config.near_obstacle_gap).clamp(0.0, 1.0)
+    return 1.0 + (config.near_obstacle_weight - 1.0) * closeness
 
 
 def greedy_student(
@@ -394,6 +435,11 @@ def pretrain(
             f"which {config.expert!r} does not"
         )
     costs = torch.from_numpy(demos.action_costs).to(device) if temperature > 0 else None
+    weights = None
+    if config.near_obstacle_weight > 1.0:
+        if demos.obstacle_gap is None:
+            raise ConfigError("pretrain.near_obstacle_weight needs demonstrations that record the obstacle gap")
+        weights = near_obstacle_weights(torch.from_numpy(demos.obstacle_gap).to(device), config)
     history: list[dict[str, float]] = []
     bar = tqdm(total=epochs * math.ceil(n / config.batch_size), desc=progress, unit="batch", disable=progress is None)
     for epoch in range(epochs):
@@ -411,12 +457,18 @@ def pretrain(
             out = _head(actor, batch)
             if discrete:
                 if cost is None:
-                    loss = nn.functional.cross_entropy(out, target)
+                    per_sample = nn.functional.cross_entropy(out, target, reduction="none")
                 else:  # the expert's preference over all 28 actions, not only its best one
-                    loss = nn.functional.cross_entropy(out, torch.softmax(-cost / temperature, dim=-1))
+                    soft = torch.softmax(-cost / temperature, dim=-1)
+                    per_sample = nn.functional.cross_entropy(out, soft, reduction="none")
                 totals["accuracy"] += float((out.argmax(-1) == target).float().mean())
             else:
-                loss = nn.functional.mse_loss(out, target)
+                per_sample = nn.functional.mse_loss(out, target, reduction="none").mean(dim=-1)
+            if weights is None:
+                loss = per_sample.mean()
+            else:  # a weighted mean: the batch's loss scale stays that of unweighted cloning
+                weight = weights[index.to(device)]
+                loss = (weight * per_sample).sum() / weight.sum()
             totals["actor_loss"] += loss.item()
             if fit_critic:
                 assert critic is not None
