@@ -1,12 +1,17 @@
-# Experiment L (docs/training.md, "Experiment L"): J's clone errs most near obstacles. On 20,000
-# held-out states (seed 777) its accuracy is 0.352 where the gap between the robot and the nearest
-# obstacle or wall is below 0.3 m (6 % of the states; mean regret 10.99 s) against 0.568 beyond 1 m
-# (2.07 s), and obstacle collisions are the largest failure left on the random scenes (0.08-0.13;
-# the expert's 0.008). L is J with one change: the cloning loss weighs each demonstration by how
-# close its robot is to the static world (4 at contact, falling linearly to 1 at 1 m), so those rare
-# states count more at the same compute. Its pretrained.pt against J's tells what the weighting does
-# to the clone; the PPO phase is J's, unchanged. Differences from J: the lines marked "L".
-name: exp_l_near_obstacle_weight
+# Experiment L (docs/training.md, "Experiment L"): J with two changes, each aimed at one failure of J.
+# 1. Obstacle collisions, the largest failure left on the random scenes (0.08-0.13; the expert's
+#    0.008): J's clone errs most near obstacles (held-out accuracy 0.352 where the gap to the nearest
+#    obstacle or wall is below 0.3 m, 6 % of the states, mean regret 10.99 s; 0.568 and 2.07 s beyond
+#    1 m). L's cloning loss weighs each demonstration by how close its robot is to the static world
+#    (4 at contact, falling linearly to 1 at 1 m). Its pretrained.pt against J's tells what that does.
+# 2. Robot-robot collisions on the circular scenes (J: 0.252 on circular-orca, 0.112 on circular-sfm).
+#    Evaluation starts both robots of a scene together, opposite each other; training re-sampled a
+#    scene only every 1,000 steps and respawned a finished robot at a random point of the circle, so
+#    only 14 % of J's circular-orca training episodes (64 of 446, greedy, scene seed 4242) started
+#    like evaluation's. J hits the other robot in 0.188 of those and in 0.026 of the others. L
+#    re-samples every scene after 200 steps (one episode's limit): 64 % of the episodes start together.
+# The PPO phase is otherwise J's. Differences from J: the lines marked "L".
+name: exp_l_obstacle_weight_scene_reset
 seed: 0
 device: cpu
 env:
@@ -21,6 +26,7 @@ env:
     ped-map: {robots: true}
     goal: {}
   max_episode_steps: 200          # paper, Table I
+  scene_max_steps: 200            # L: every scene re-sampled after 200 steps, so most episodes start together as in evaluation (default 1000)
   reward: {arrival: 500, collision: -500, eps1: 50, eps2: 200, step: -5, distance: center}   # paper, Sec. IV-A; departure: d_min between centres (the default measures surfaces)
 policy:
   variant: psd
