@@ -47,6 +47,8 @@ class StepInfo:
         active: the agent's robot was in the scene during this step.
         terminated: the episode ended by arrival or collision.
         truncated: the episode ended by time-out (or its scene was re-sampled).
+        cut: truncated by its scene's re-sample (``scene_max_steps``) before its own time limit: it
+            ended neither in success nor in failure, and :attr:`finished` leaves it out.
         arrived: reached the target without collision.
         collision_pedestrian / collision_robot / collision_obstacle: collision kinds.
         collided_pedestrian: index of the pedestrian hit, -1 if none.
@@ -74,6 +76,7 @@ class StepInfo:
     episode_length: NDArray[np.int64]
     reward_terms: dict[str, FloatArray]
     events: StepEvents
+    cut: BoolArray | None = None
     extra: dict[str, Any] = field(default_factory=dict)
 
     @property
@@ -81,6 +84,12 @@ class StepInfo:
         """terminated | truncated."""
         finished: BoolArray = self.terminated | self.truncated
         return finished
+
+    @property
+    def finished(self) -> BoolArray:
+        """Episodes that ended on their own terms (arrival, collision, time-out): :attr:`done`
+        without the :attr:`cut` ones; what success and failure rates count."""
+        return self.done if self.cut is None else self.done & ~self.cut
 
 
 class CrowdNavVecEnv:
@@ -366,6 +375,7 @@ class CrowdNavVecEnv:
             expired = self.scene_steps >= cfg.scene_max_steps
             truncated |= active & ~terminated & expired[a_env]
         done = terminated | truncated
+        cut = truncated & (self.episode_length < cfg.max_episode_steps)
         strategy = st.pedestrians.strategy
         ped_hit = events.robot_pedestrian_index[a_env, a_robot]
         nearest_index = events.nearest_pedestrian_index[a_env, a_robot]
@@ -385,6 +395,7 @@ class CrowdNavVecEnv:
             episode_length=np.where(done, self.episode_length, 0),
             reward_terms=terms,
             events=events,
+            cut=cut,
         )
         if restart is not None and len(restart):
             # Agents of restarting scenes start afresh there: nothing of theirs is parked afterwards.

@@ -85,8 +85,9 @@ class RslRlNavEnv(VecEnv):
         return self._obs, rewards, dones, extras
 
     def episode_log(self, info: StepInfo) -> dict[str, torch.Tensor]:
-        """Per-episode values of the episodes that ended now, by metric and by group."""
-        done = info.done
+        """Per-episode values of the episodes that ended now on their own terms (not those cut by a
+        scene re-sample), by metric and by group."""
+        done = info.finished
         if not done.any():
             return {}
         log: dict[str, torch.Tensor] = {}

@@ -89,3 +89,26 @@ def test_rsl_vecenv_scales_rewards_but_logs_paper_returns():
     assert extras_plain["log"] and extras_scaled["log"]
     torch.testing.assert_close(extras_scaled["log"]["/nav/episode_return"], extras_plain["log"]["/nav/episode_return"])
     assert float(totals[0].abs().max()) > 100.0  # paper-scale rewards, so the scaling is visible
+
+
+def test_episodes_cut_by_a_scene_resample_are_not_counted_as_failures():
+    # Robots standing still never finish on their own before the 200-step limit; the scenes are
+    # re-sampled after 30 steps, which cuts every running episode short.
+    cfg = EnvConfig.model_validate(
+        {"groups": [{"scenario": "empty", "behavior": "static", "count": 2}], "scene_max_steps": 30}
+    )
+    env = RslRlNavEnv(cfg)
+    stand_still = np.full(env.num_envs, 3)  # action 3: v = 0, w = 0
+    for _ in range(29):
+        *_, terminated, truncated, info = env.env.step(stand_still)
+        assert not (terminated | truncated).any()
+    *_, terminated, truncated, info = env.env.step(stand_still)
+    assert truncated.all() and not terminated.any()  # PPO bootstraps them, as any truncation
+    assert info.cut.all() and not info.finished.any()
+    assert env.episode_log(info) == {}  # no success, collision or time-out rate from cut episodes
+    # An episode that reaches its own limit is a time-out, counted as a failure.
+    timed = RslRlNavEnv(cfg.model_copy(update={"max_episode_steps": 10}))
+    for _ in range(10):
+        *_, info = timed.env.step(stand_still)
+    assert not info.cut.any() and info.finished.all()
+    assert float(timed.episode_log(info)["/nav/timeout_rate"].mean()) == 1.0
