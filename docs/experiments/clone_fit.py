@@ -31,6 +31,9 @@ def main() -> None:
     parser.add_argument("--transitions", type=int, default=20_000, help="robot steps to score")
     parser.add_argument("--driver", choices=["expert", "student"], default="expert")
     parser.add_argument("--seed", type=int, default=777, help="scene seed (training uses 0 and 1,000,003 on)")
+    parser.add_argument(
+        "--scene-max-steps", type=int, default=None, help="re-sample scenes after this many steps (default: config's)"
+    )
     args = parser.parse_args()
 
     policy = load_policy(args.policy)
@@ -38,6 +41,8 @@ def main() -> None:
         raise SystemExit(f"error: {args.policy} is a continuous policy; this measures discrete ones")
     env_config = env_config_for(policy.config)
     env_config.seed = args.seed
+    if args.scene_max_steps is not None:  # two clones trained on different settings score the same states
+        env_config.scene_max_steps = args.scene_max_steps
     env = CrowdNavVecEnv(env_config)
     own = policy.config.pretrain.expert == "lookahead-unicycle"
     expert = LookaheadUnicycle(dict(policy.config.pretrain.expert_params) if own else None)
@@ -63,7 +68,7 @@ def main() -> None:
             by_state.append((float(distance[agent]), float(regret[agent]), agrees, float(obstacle_gap[agent])))
         observation, *_ = env.step(best if args.driver == "expert" else chosen)
 
-    print(f"{args.policy}: {args.driver} drives, scene seed {args.seed}")
+    print(f"{args.policy}: {args.driver} drives, scene seed {args.seed}, scene_max_steps {env_config.scene_max_steps}")
     print("| group | states | accuracy | mean regret (s) | median regret (s) | within 0.5 s | within 2 s |")
     print("|---|---|---|---|---|---|---|")
     rows = [(label, np.array(r), np.array(a)) for label, r, a in zip(labels, regrets, agree, strict=True)]
