@@ -261,7 +261,7 @@ def collect_demonstrations(
         observation, reward, terminated, truncated, info = env.step(executed)
         rewards[t] = reward * reward_scale
         dones[t] = terminated | truncated
-        successes.extend(info.arrived[info.finished].tolist())  # cut episodes did not end
+        successes.extend(info.arrived[info.finished].tolist())  # a cut episode neither succeeded nor failed
         bar.update(agents)
         if successes and (t % 20 == 0 or t == steps - 1):
             bar.set_postfix(success=f"{np.mean(successes):.2f}", episodes=len(successes))
