@@ -359,6 +359,8 @@ class CrowdNavVecEnv:
         arrived = events.robot_arrived[a_env, a_robot] & ~collided
         nearest = events.nearest_pedestrian_distance[a_env, a_robot]  # surface distance, for the metrics
         reward_distance = nearest if cfg.reward.distance == "surface" else self._nearest_centre_distance()
+        if cfg.reward.robots_in_d_min:
+            reward_distance = np.minimum(reward_distance, self._nearest_robot_distance(cfg.reward.distance))
         reward, terms = compute_reward(
             cfg.reward, self.goal_distance, goal_distance, arrived, collided, reward_distance
         )
@@ -438,6 +440,18 @@ class CrowdNavVecEnv:
                     self.world.park_robots(lone)
         self.episode_length[finished] = 0
         self.episode_return[finished] = 0.0
+
+    def _nearest_robot_distance(self, kind: str) -> FloatArray:
+        """(A,) m: each agent's distance to the nearest other robot present in its scene, between
+        centres (``kind="center"``) or surfaces (inf: none)."""
+        r = self.world.state.robots
+        delta = r.position[:, :, None, :] - r.position[:, None, :, :]  # (E, R, R, 2)
+        distance = np.linalg.norm(delta, axis=-1)
+        if kind == "surface":
+            distance = distance - r.radius[:, :, None] - r.radius[:, None, :]
+        others = r.present[:, :, None] & r.present[:, None, :] & ~np.eye(r.count, dtype=bool)[None]
+        nearest: FloatArray = np.where(others, distance, np.inf).min(axis=-1, initial=np.inf)
+        return nearest[self.agent_env, self.agent_robot]
 
     def _nearest_centre_distance(self) -> FloatArray:
         """(A,) m: each agent's distance to the nearest valid pedestrian's centre (inf: none), from the

@@ -36,6 +36,11 @@ class RewardConfig(BaseModel):
     eps2: float = Field(200.0, description="progress (shaping) factor, per m")
     step: float = Field(-5.0, description="r_step, constant per step")
     distance: Literal["surface", "center"] = Field("surface", description="how d_min is measured")
+    robots_in_d_min: bool = Field(
+        False,
+        description="d_min also counts the other robots of the scene (the paper's counts pedestrians only; "
+        "a departure)",
+    )
 
 
 def compute_reward(

@@ -112,3 +112,37 @@ def test_robot_pedestrian_distances_from_the_index_equal_brute_force():
         gap = centre - p.radius[env.agent_env] - r.radius[env.agent_env, env.agent_robot][:, None]
         present = r.present[env.agent_env, env.agent_robot] & ~info.done  # not respawned since the step
         assert np.allclose(info.nearest_pedestrian_distance[present], gap.min(axis=1)[present], rtol=0, atol=1e-12)
+
+
+@pytest.mark.parametrize("kind", ["surface", "center"])
+def test_robots_in_d_min_penalises_closeness_to_the_other_robots(kind):
+    # Five robots on a circle and no pedestrians: the paper's d_min is inf there, so only the
+    # option gives a proximity penalty, from the nearest other robot's distance.
+    groups = [{"scenario": "robots-circular", "behavior": "orca", "count": 2}]
+    paper = make(groups=groups, reward={"distance": kind})
+    counted = make(groups=groups, reward={"distance": kind, "robots_in_d_min": True})
+    rng = np.random.default_rng(5)
+    penalised = 0
+    for step in range(40):
+        actions = rng.integers(0, 28, counted.num_agents)
+        if step % 10 == 0:  # bring robot 1 of scene 0 near robot 0, both standing still
+            for env in (paper, counted):
+                r = env.world.state.robots
+                start = r.position[0, 0] + [0.45 + 0.01 * step, 0.0]
+                env.world.place_robot(0, 1, start, 0.0, r.goal[0, 1], 0.0)
+            actions[(counted.agent_env == 0) & (counted.agent_robot < 2)] = 3  # v = 0, w = 0
+        *_, info_paper = paper.step(actions)
+        *_, info = counted.step(actions)
+        r = counted.world.state.robots
+        pos = r.position[counted.agent_env, counted.agent_robot]
+        distance = np.linalg.norm(r.position[counted.agent_env] - pos[:, None, :], axis=-1)  # (A, R)
+        if kind == "surface":
+            distance -= r.radius[counted.agent_env] + r.radius[counted.agent_env, counted.agent_robot][:, None]
+        mask = r.present[counted.agent_env] & (np.arange(r.count)[None, :] != counted.agent_robot[:, None])
+        nearest = np.where(mask, distance, np.inf).min(axis=1)
+        expected = np.where(nearest < 1.0, -50.0 * (1.0 - np.minimum(nearest, 1.0)), 0.0)
+        settled = ~info.done & ~info_paper.done & r.present[counted.agent_env, counted.agent_robot]
+        assert np.allclose(info.reward_terms["safe"][settled], expected[settled], atol=1e-9)
+        assert np.all(info_paper.reward_terms["safe"][settled] == 0.0)
+        penalised += int((expected[settled] < 0).sum())
+    assert penalised >= 8  # the placed pairs, at least
