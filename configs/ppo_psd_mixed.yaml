@@ -1,17 +1,19 @@
 # PPO-PSD (discrete actions, sensor map + pedestrian map) on the paper's training mixture:
 # {random, circular} x {ORCA, SFM}. The shipped policy (pedsimkit/data/ppo_psd_mixed.pt) is the
-# output of this recipe, run as experiment J (docs/training.md): on this project's 2-core CPU,
+# output of this recipe, run as experiment L (docs/training.md): on this project's 2-core CPU,
 #   torchrun --standalone --nproc_per_node=2 -m pedsimkit.cli.main train configs/ppo_psd_mixed.yaml --device cpu
-# took 84 min of wall time (metrics.csv; 44 min of demonstration pretraining, then 600 PPO
-# updates in 40 min), with a CI run beside it for 16 min. One process (`pedsimkit train`) runs the
-# same recipe on other environment seeds, so its policy differs. Departures from the paper's
-# procedure, each marked "departure" below and listed in docs/report/report.md: the run starts by
-# cloning the lookahead-unicycle expert (the paper trains from scratch on a GPU: from scratch, 2 CPU
-# cores reached 0.08-0.11 success in 45 min), learning its demonstrations mirrored too and its
-# preference over all 28 actions (soft labels); PPO then fine-tunes at a fifth of the paper's policy
-# learning rate; the other robots are drawn in the pedestrian map, the proximity penalty measures
-# d_min between centres, and the first conv has stride 2 (4x cheaper). Greedy success on 500
-# episodes per scenario (seed 0): 0.726 / 0.638 / 0.850 / 0.868 (random-ORCA, circular-ORCA,
+# took 97 min of wall time (metrics.csv ends at 5,824 s: 49 min of demonstration pretraining with
+# short evaluations beside it, then 600 PPO updates in 48 min). One process (`pedsimkit train`)
+# runs the same recipe on other environment seeds, so its policy differs. Departures from the
+# paper's procedure, each marked "departure" below and listed in docs/report/report.md: the run
+# starts by cloning the lookahead-unicycle expert (the paper trains from scratch on a GPU: from
+# scratch, 2 CPU cores reached 0.08-0.11 success in 45 min), learning its demonstrations mirrored
+# too, its preference over all 28 actions (soft labels), and the states near obstacles weighted up;
+# PPO then fine-tunes at a fifth of the paper's policy learning rate; the other robots are drawn in
+# the pedestrian map, the proximity penalty measures d_min between centres, and the first conv has
+# stride 2 (4x cheaper). Scenes are re-sampled every 200 steps, so most training episodes start
+# together as evaluation's do (the paper does not say how its training resets). Greedy success on
+# 500 episodes per scenario (seed 0): 0.748 / 0.800 / 0.862 / 0.894 (random-ORCA, circular-ORCA,
 # random-SFM, circular-SFM). Delete the pretrain section to train from scratch.
 name: ppo_psd_mixed
 seed: 0
@@ -28,12 +30,13 @@ env:
     ped-map: {robots: true}
     goal: {}
   max_episode_steps: 200          # paper, Table I
+  scene_max_steps: 200            # L: every scene re-sampled after 200 steps, so most episodes start together as in evaluation (default 1000)
   reward: {arrival: 500, collision: -500, eps1: 50, eps2: 200, step: -5, distance: center}   # paper, Sec. IV-A; departure: d_min between centres (the default measures surfaces)
 policy:
   variant: psd
   network: {channels: [16, 32, 32], kernel_sizes: [3, 3, 3], strides: [2, 1, 1], feature_dim: 512, hidden_dims: [512, 512]}
 algorithm:
-  learning_rate: 1.0e-5           # J; departure: a fifth of the paper's 5e-5 (Table I), to stay near the clone
+  learning_rate: 1.0e-5           # J: a fifth of the paper's 5e-5, to stay near the clone
   critic_learning_rate: 1.0e-3    # paper, Table I (value)
   gamma: 0.99                     # paper, Table I
   lam: 0.95
@@ -56,3 +59,5 @@ pretrain:
   soft_label_temperature: 0.5     # H; departure: softmax(-cost / 0.5 s) over the expert's action costs
   mirror: true                    # H; departure: each demonstration is also learned mirrored across the heading
   validation_transitions: 20000   # H: held-out expert steps, scored after every epoch (pretrain.csv val_ columns)
+  near_obstacle_weight: 4.0       # departure: a state whose robot touches an obstacle or wall weighs 4 in the actor's loss,
+  near_obstacle_gap: 1.0          # L: ... falling linearly to 1 at a gap of 1 m (departure, docs/training.md)

@@ -117,7 +117,8 @@ def curves(
     # matplotlib loads only for this command
     from pedsimkit.policies.curves import plot_training_curves
 
-    path = plot_training_curves(run_dir, out or run_dir / "training_curves.png")
+    path = out or run_dir / "training_curves.png"
+    plot_training_curves(run_dir, path)  # staged: it appears under its name once the command succeeded
     typer.echo(f"wrote {path}")
 
 
