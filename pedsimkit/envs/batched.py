@@ -451,7 +451,8 @@ class CrowdNavVecEnv:
             distance = distance - r.radius[:, :, None] - r.radius[:, None, :]
         others = r.present[:, :, None] & r.present[:, None, :] & ~np.eye(r.count, dtype=bool)[None]
         nearest: FloatArray = np.where(others, distance, np.inf).min(axis=-1, initial=np.inf)
-        return nearest[self.agent_env, self.agent_robot]
+        per_agent: FloatArray = nearest[self.agent_env, self.agent_robot]
+        return per_agent
 
     def _nearest_centre_distance(self) -> FloatArray:
         """(A,) m: each agent's distance to the nearest valid pedestrian's centre (inf: none), from the
