@@ -18,6 +18,7 @@ from pedsimkit.errors import ConfigError
 from pedsimkit.policies.config import load_train_config, training_departures
 from pedsimkit.policies.lookahead import LookaheadUnicycle
 from pedsimkit.policies.pretrain import (
+    Demonstrations,
     PretrainConfig,
     collect_demonstrations,
     merge_demonstrations,
@@ -67,7 +68,7 @@ def test_demonstrations_record_the_gap_of_every_kept_state():
     assert merged.obstacle_gap is not None and len(merged.obstacle_gap) == 2 * len(demos.returns)
 
 
-def _conflicting_demos(near_share: float) -> tuple[object, object]:
+def _conflicting_demos(near_share: float) -> Demonstrations:
     """One observation repeated, labelled action 3 where the robot is 0.1 m from an obstacle (a
     ``near_share`` of the samples) and action 7 where it is in the open: the clone can satisfy only
     one side, and the weighting decides which."""
@@ -77,7 +78,7 @@ def _conflicting_demos(near_share: float) -> tuple[object, object]:
     count = len(demos.returns)
     first = {k: np.repeat(v[:1], count, axis=0) for k, v in demos.observations.items()}
     near = np.arange(count) < round(near_share * count)
-    return config, replace(
+    return replace(
         demos,
         observations=first,
         actions=np.where(near, 3, 7).astype(np.int64),
@@ -86,7 +87,7 @@ def _conflicting_demos(near_share: float) -> tuple[object, object]:
     )
 
 
-def _small_actor(demos) -> MapNavModel:
+def _small_actor(demos: Demonstrations) -> MapNavModel:
     """A real (small) actor network over the demonstrations' observation groups."""
     obs = _batch(demos, 2)
     return MapNavModel(
@@ -98,13 +99,13 @@ def _small_actor(demos) -> MapNavModel:
     )
 
 
-def _batch(demos, rows: int) -> TensorDict:
+def _batch(demos: Demonstrations, rows: int) -> TensorDict:
     return TensorDict({k: torch.from_numpy(v[:rows].astype(np.float32)) for k, v in demos.observations.items()}, [rows])
 
 
 @pytest.mark.parametrize(("weight", "learned"), [(1.0, 7), (20.0, 3)])
 def test_weighting_decides_which_label_a_conflicting_state_learns(weight, learned):
-    _, demos = _conflicting_demos(near_share=0.25)
+    demos = _conflicting_demos(near_share=0.25)
     torch.manual_seed(0)
     actor = _small_actor(demos)
     settings = PretrainConfig(expert="lookahead-unicycle", epochs=20, batch_size=16, near_obstacle_weight=weight)
@@ -116,7 +117,7 @@ def test_weighting_decides_which_label_a_conflicting_state_learns(weight, learne
 
 
 def test_weighting_without_recorded_gaps_is_refused_and_named_as_a_departure():
-    _, demos = _conflicting_demos(near_share=0.25)
+    demos = _conflicting_demos(near_share=0.25)
     settings = PretrainConfig(expert="lookahead-unicycle", near_obstacle_weight=4.0)
     with pytest.raises(ConfigError, match=r"pretrain\.near_obstacle_weight"):
         pretrain(
