@@ -31,12 +31,13 @@ from typing import Any, Protocol
 
 import torch
 import yaml
+from pydantic import ValidationError
 from tqdm import tqdm
 
 from pedsimkit._atomic import atomic_write, atomic_write_text
 from pedsimkit._inputs import MAX_CONFIG_BYTES, MAX_METRICS_BYTES, load_yaml_file, read_input_text
 from pedsimkit._runlock import run_directory_locked
-from pedsimkit.core.plugins import get_registry
+from pedsimkit.core.plugins import format_validation_error, get_registry
 from pedsimkit.envs.batched import CrowdNavVecEnv
 from pedsimkit.envs.config import DEFAULT_SENSORS, EnvConfig
 from pedsimkit.envs.rsl_vecenv import RslRlNavEnv
@@ -433,19 +434,28 @@ def _checkpoint_to_resume(run_dir: Path, checkpoint_dir: Path, resume: bool) -> 
 def _write_run_config(run_dir: Path, resolved: dict[str, Any], resume: bool) -> None:
     """Write ``config.yaml``; a resumed run's config must equal the saved one (rank 0 only).
 
-    What may change on resume: the total iterations and where the logs go.
+    What may change on resume: the total iterations and where the logs go. The saved config is
+    validated again first, so an option added to pedsimkit after the run started compares equal
+    when the current config leaves it at its default (the run was made without it).
 
     Raises:
         ConfigError: a resumed run's config differs from the saved one.
-        DataError: the saved config is damaged.
+        DataError: the saved config is damaged, or no longer a valid config for this version.
     """
     (run_dir / "checkpoints").mkdir(parents=True, exist_ok=True)
     saved_config = run_dir / "config.yaml"
     if resume and saved_config.is_file():
-        previous = load_yaml_file(saved_config, "saved run config", MAX_CONFIG_BYTES, DataError)
-        if not isinstance(previous, dict) or not isinstance(previous.get("runner", {}), dict):
+        saved = load_yaml_file(saved_config, "saved run config", MAX_CONFIG_BYTES, DataError)
+        if not isinstance(saved, dict) or not isinstance(saved.get("runner", {}), dict):
             raise DataError(f"{saved_config}: damaged (not a run config); restore it or use another --run-dir")
-        previous.get("runner", {}).pop("iterations", None)
+        try:
+            previous = TrainConfig.model_validate(saved).model_dump(mode="json")
+        except ValidationError as exc:
+            raise DataError(
+                f"{saved_config}: not a valid config for this pedsimkit ({format_validation_error(exc)}); "
+                "resume with the version that started the run, or use another --run-dir"
+            ) from None
+        previous["runner"].pop("iterations", None)
         previous.pop("logging", None)
         current = {k: v for k, v in resolved.items() if k != "logging"}
         current["runner"] = {k: v for k, v in resolved["runner"].items() if k != "iterations"}

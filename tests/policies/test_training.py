@@ -81,6 +81,27 @@ def test_resume_refuses_a_changed_config(tmp_path):
         train(tiny(tmp_path, iterations=2, **{"algorithm.entropy_coef": 0.5}), run, resume=True)
 
 
+
+def test_resume_accepts_a_run_saved_before_an_option_existed(tmp_path):
+    """A run directory written before ``reward.robots_in_d_min`` was added lacks that key: at its
+    default the run resumes; set to a new value it is a changed config; an unknown key is refused."""
+    import yaml
+
+    run = tmp_path / "run"
+    train(tiny(tmp_path, iterations=1), run)
+    saved = yaml.safe_load((run / "config.yaml").read_text())
+    del saved["env"]["reward"]["robots_in_d_min"]
+    (run / "config.yaml").write_text(yaml.safe_dump(saved, sort_keys=False))
+    with pytest.raises(ConfigError, match="differs from the one this run started with"):
+        train(tiny(tmp_path, iterations=2, **{"env.reward": {"robots_in_d_min": True}}), run, resume=True)
+    train(tiny(tmp_path, iterations=2), run, resume=True)
+    assert latest_checkpoint(run / "checkpoints").name == "model_1.pt"
+    saved = yaml.safe_load((run / "config.yaml").read_text())
+    saved["env"]["reward"]["no_such_option"] = 1
+    (run / "config.yaml").write_text(yaml.safe_dump(saved, sort_keys=False))
+    with pytest.raises(DataError, match=r"config\.yaml: not a valid config for this pedsimkit"):
+        train(tiny(tmp_path, iterations=3), run, resume=True)
+
 def test_policy_file_acts_like_the_trained_actor(tmp_path):
     from pedsimkit.envs import CrowdNavVecEnv
     from pedsimkit.policies.ppo_policy import load_policy
