@@ -450,7 +450,15 @@ class NavRunner(OnPolicyRunner):
         obs = self._start_learning()
         start_it = self.next_iteration
         is_main = not self.is_distributed or self.gpu_global_rank == 0
-        bar = tqdm(range(start_it, total_iterations), desc="train", unit="it", disable=not (show_progress and is_main))
+        # A resumed run's bar counts from its checkpoint (610/1200), so the ETA is to the run's end.
+        bar = tqdm(
+            range(start_it, total_iterations),
+            desc="train",
+            unit="it",
+            initial=start_it,
+            total=total_iterations,
+            disable=not (show_progress and is_main),
+        )
         episodes = _EpisodeLog()
         default_threads = torch.get_num_threads()
         for it in bar:

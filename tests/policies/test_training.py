@@ -74,6 +74,16 @@ def test_checkpoints_resume_and_round_trip(tmp_path):
     assert latest_checkpoint(run / "checkpoints").name == "model_4.pt"
 
 
+def test_a_resumed_runs_progress_bar_counts_to_the_runs_end(tmp_path, capsys):
+    """The bar of a run resumed after update 2 of 5 reads 5/5 at the end (its ETA is to the run's end)."""
+    run = tmp_path / "run"
+    train(tiny(tmp_path, iterations=3), run)
+    capsys.readouterr()
+    train(tiny(tmp_path, iterations=5, **{"logging.progress_bar": True}), run, resume=True)
+    shown = capsys.readouterr().err
+    assert "5/5" in shown and "2/2" not in shown, shown[-400:]
+
+
 def test_resume_refuses_a_changed_config(tmp_path):
     run = tmp_path / "run"
     train(tiny(tmp_path, iterations=1), run)
