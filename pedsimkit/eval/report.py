@@ -26,6 +26,7 @@ __all__ = [
     "check_orderings",
     "fig5_chart",
     "orderings_table",
+    "recipe_differences",
     "summary_table",
     "table2",
     "write_jsonl",
@@ -148,22 +149,57 @@ def check_orderings(
     return checks
 
 
-def orderings_table(checks: Sequence[OrderingCheck]) -> str:
-    """The checks as Markdown: a row per (ordering, scenario) and a count of each verdict."""
-    lines = [
-        "| claim | scenario | ordering | success difference [95 %] | verdict |",
-        "|---|---|---|---|---|",
-    ]
+def recipe_differences(better: Sequence[str], worse: Sequence[str]) -> tuple[list[str], list[str]]:
+    """(departures only ``better``'s training has, only ``worse``'s) from two lists of
+    :func:`pedsimkit.policies.config.training_departures` phrases: what else differs between two
+    policies besides the variable an ordering compares (both empty: a like-for-like comparison)."""
+    return [d for d in better if d not in worse], [d for d in worse if d not in better]
+
+
+def orderings_table(checks: Sequence[OrderingCheck], recipes: Mapping[str, Sequence[str]] | None = None) -> str:
+    """The checks as Markdown: a row per (ordering, scenario) and a count of each verdict.
+
+    ``recipes`` (method -> its training departures, as in the report's methods table) adds a
+    column saying whether each comparison is like for like, and lists below the table what else
+    differs between the two trainings where it is not: such a verdict cannot be laid on the
+    compared variable alone.
+    """
+    header = "| claim | scenario | ordering | success difference [95 %] | verdict |"
+    if recipes is not None:
+        header += " same training recipe |"
+    lines = [header, "|" + "---|" * header.count(" |")]
+    confounded: dict[tuple[str, str], tuple[list[str], list[str]]] = {}
     for check in checks:
         difference = (
             "-"
             if not math.isfinite(check.difference)
             else f"{check.difference:+.3f} [{check.low:+.3f}, {check.high:+.3f}]"
         )
-        order = f"{check.ordering.better} > {check.ordering.worse}"
-        lines.append(f"| {check.ordering.claim} | {check.scenario} | {order} | {difference} | {check.verdict} |")
+        better, worse = check.ordering.better, check.ordering.worse
+        row = f"| {check.ordering.claim} | {check.scenario} | {better} > {worse} | {difference} | {check.verdict} |"
+        if recipes is not None:
+            if better not in recipes or worse not in recipes:
+                row += " - |"
+            else:
+                only_better, only_worse = recipe_differences(recipes[better], recipes[worse])
+                if only_better or only_worse:
+                    confounded[(better, worse)] = (only_better, only_worse)
+                row += f" {'no (below)' if only_better or only_worse else 'yes'} |"
+        lines.append(row)
     counts = {v: sum(1 for c in checks if c.verdict == v) for v in ("holds", "not resolved", "reversed", "missing")}
     lines += ["", ", ".join(f"{v}: {n}" for v, n in counts.items() if n) + f" (of {len(checks)})."]
+    if confounded:
+        lines += [
+            "",
+            "Where the two trainings differ in more than the compared variable, a verdict measures the "
+            "recipes as well (each list holds the departures from the paper only that policy's training has):",
+            "",
+        ]
+        for (better, worse), (only_better, only_worse) in confounded.items():
+            lines.append(
+                f"- {better} vs {worse}: only {better}: {'; '.join(only_better) or 'nothing'}. "
+                f"Only {worse}: {'; '.join(only_worse) or 'nothing'}."
+            )
     return "\n".join(lines) + "\n"
 
 

@@ -194,9 +194,14 @@ def _report_text(result: ReproduceResult, episodes: int, seed: int, table: str, 
             "",
             "Each claim of Table 2 and Sec. IV-C as a success difference (better - worse) with its 95 % "
             "interval (Newcombe's hybrid score): it holds when the interval lies above 0, is reversed "
-            "below 0, and is not resolved when the interval contains 0.",
+            "below 0, and is not resolved when the interval contains 0. The last column says whether "
+            "the two policies were trained the same way apart from the compared variable.",
             "",
-            orderings_table(check_orderings(result.results)),
+            orderings_table(
+                check_orderings(result.results),
+                # the number of updates is part of a recipe too (the paper's is not stated)
+                {m: [*departures, f"{updates} PPO updates"] for m, (_, updates, departures) in result.training.items()},
+            ),
         ]
     lines += ["## Every metric, by scenario", ""]
     for (scenario, method), summary in result.results.items():

@@ -37,3 +37,18 @@ def test_paper_orderings_cover_table2_and_fig5():
     # The single-strategy policies are compared on their own strategy's scenes.
     own = {o.better: o.scenarios for o in PAPER_ORDERINGS if {o.better, o.worse} == {"PPO-ORCA", "PPO-SFM"}}
     assert own == {"PPO-ORCA": ("random-orca", "circular-orca"), "PPO-SFM": ("random-sfm", "circular-sfm")}
+
+
+def test_a_comparison_of_different_recipes_is_flagged_with_what_differs():
+    ordering = Ordering("claim", "A", "B", ("s1",))
+    results = {("s1", "A"): summary(450, 500), ("s1", "B"): summary(300, 500)}
+    checks = check_orderings(results, [ordering])
+    shared = ["policy.network.strides (2, 1, 1) (default (1, 1, 1))", "600 PPO updates"]
+    same = orderings_table(checks, {"A": shared, "B": list(shared)})
+    assert "| holds | yes |" in same and "only A" not in same
+    different = orderings_table(checks, {"A": [*shared, "starts by cloning X"], "B": [*shared[:1], "300 PPO updates"]})
+    assert "| holds | no (below) |" in different
+    assert "- A vs B: only A: 600 PPO updates; starts by cloning X. Only B: 300 PPO updates." in different
+    # A method without a stored recipe (a baseline) cannot be judged either way.
+    assert "| holds | - |" in orderings_table(checks, {"A": shared})
+    assert "same training recipe" not in orderings_table(checks)
