@@ -251,10 +251,11 @@ def _field(config: BaseModel, dotted: str) -> Any:
 def training_departures(config: TrainConfig) -> list[str]:
     """How a training config departs from the paper's procedure, one short phrase each (empty: none).
 
-    Compared: the Table I values (:data:`PAPER_TRAINING`), the reward, world, network and sensor
-    settings against their defaults (the paper's as pedsimkit reads it; PPO-SD without the pedestrian map),
-    the critic, and the starting point (the paper trains from scratch). The environment mixture is
-    not compared: PPO-ORCA and PPO-SFM train on one strategy by design.
+    Compared: the Table I values (:data:`PAPER_TRAINING`); the reward, world, network and sensor
+    settings against their defaults (the paper's as pedsimkit reads it; PPO-SD without the
+    pedestrian map); the resets, which the paper leaves open, against pedsimkit's defaults; the
+    critic; and the starting point (the paper trains from scratch). The environment mixture is not
+    compared: PPO-ORCA and PPO-SFM train on one strategy by design.
     """
     out = [
         f"{name} {_field(config, name):g} (paper {paper:g})"
@@ -273,6 +274,14 @@ def training_departures(config: TrainConfig) -> list[str]:
             for k in type(model).model_fields
             if getattr(model, k) != getattr(defaults, k)
         ]
+    # How training resets and respawns: the paper does not say, so these are choices, named when
+    # they differ from pedsimkit's defaults (they change what training sees as much as a reward does).
+    env_defaults = type(config.env)()
+    out += [
+        f"env.{k} {getattr(config.env, k)!r} (default {getattr(env_defaults, k)!r}; the paper does not say)"
+        for k in ("robot_reset", "scene_max_steps", "spawn_clearance", "behavior_params")
+        if getattr(config.env, k) != getattr(env_defaults, k)
+    ]
     paper_sensors = {k: v for k, v in DEFAULT_SENSORS.items() if config.policy.variant != "sd" or k != "ped-map"}
     if config.env.sensors not in (DEFAULT_SENSORS, paper_sensors):
         for name in sorted(set(config.env.sensors) | set(paper_sensors)):

@@ -33,12 +33,14 @@ def test_every_kind_of_departure_is_named():
         "policy.critic": "privileged",
         "pretrain.expert": "lookahead-unicycle",
         "pretrain.dagger_rounds": 2,
+        "env.scene_max_steps": 200,
     }
     departures = training_departures(load_train_config(REPO / "configs" / "smoke.yaml", overrides))
     assert departures == [
         "algorithm.gamma 0.95 (paper 0.99)",
         "env.reward.distance 'center' (default 'surface')",
         "policy.network.strides (2, 1, 1) (default (1, 1, 1))",
+        "env.scene_max_steps 200 (default 1000; the paper does not say)",
         "env.sensors.ped-map: {'robots': True} (paper: {})",
         "policy.critic privileged (paper: the actor's network)",
         "starts by cloning lookahead-unicycle (60,000 demonstrations, 2 DAgger rounds of 50,000; "
