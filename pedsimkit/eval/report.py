@@ -78,20 +78,25 @@ FIG5_SCENARIOS = [
 
 @dataclass(frozen=True)
 class Ordering:
-    """A claim of the paper: ``better`` has a higher success rate than ``worse`` on each scenario."""
+    """A claim of the paper: ``better`` has a higher success rate than ``worse`` on each scenario.
+
+    ``variable``: the config field the claim compares, where a departure can name it (a departure
+    phrase starting with it is the compared variable itself, not a difference of recipe).
+    """
 
     claim: str
     better: str
     worse: str
     scenarios: tuple[str, ...]
+    variable: str | None = None
 
 
 _TABLE2_SCENARIOS = tuple(scenario for _, scenario in TABLE2_ROWS)
 _FIG5_SCENARIOS = tuple(scenario for _, scenario in FIG5_SCENARIOS)
 
 PAPER_ORDERINGS = [
-    Ordering("the pedestrian map helps (Table 2)", "PPO-PSD", "PPO-SD", _TABLE2_SCENARIOS),
-    Ordering("the pedestrian map helps (Table 2)", "PPO-PSC", "PPO-SD", _TABLE2_SCENARIOS),
+    Ordering("the pedestrian map helps (Table 2)", "PPO-PSD", "PPO-SD", _TABLE2_SCENARIOS, "env.sensors.ped-map"),
+    Ordering("the pedestrian map helps (Table 2)", "PPO-PSC", "PPO-SD", _TABLE2_SCENARIOS, "env.sensors.ped-map"),
     Ordering("discrete actions beat continuous ones (Table 2)", "PPO-PSD", "PPO-PSC", _TABLE2_SCENARIOS),
     Ordering("training on both strategies beats ORCA only (Fig. 5)", "PPO-PSD", "PPO-ORCA", _FIG5_SCENARIOS),
     Ordering("training on both strategies beats SFM only (Fig. 5)", "PPO-PSD", "PPO-SFM", _FIG5_SCENARIOS),
@@ -149,11 +154,21 @@ def check_orderings(
     return checks
 
 
-def recipe_differences(better: Sequence[str], worse: Sequence[str]) -> tuple[list[str], list[str]]:
+def recipe_differences(
+    better: Sequence[str], worse: Sequence[str], variable: str | None = None
+) -> tuple[list[str], list[str]]:
     """(departures only ``better``'s training has, only ``worse``'s) from two lists of
     :func:`pedsimkit.policies.config.training_departures` phrases: what else differs between two
-    policies besides the variable an ordering compares (both empty: a like-for-like comparison)."""
-    return [d for d in better if d not in worse], [d for d in worse if d not in better]
+    policies besides the variable an ordering compares (both empty: a like-for-like comparison).
+    Phrases that start with ``variable`` are about the compared variable itself and are left out."""
+
+    def other(phrase: str) -> bool:
+        return variable is None or not phrase.startswith(variable)
+
+    return (
+        [d for d in better if d not in worse and other(d)],
+        [d for d in worse if d not in better and other(d)],
+    )
 
 
 def orderings_table(checks: Sequence[OrderingCheck], recipes: Mapping[str, Sequence[str]] | None = None) -> str:
@@ -181,7 +196,9 @@ def orderings_table(checks: Sequence[OrderingCheck], recipes: Mapping[str, Seque
             if better not in recipes or worse not in recipes:
                 row += " - |"
             else:
-                only_better, only_worse = recipe_differences(recipes[better], recipes[worse])
+                only_better, only_worse = recipe_differences(
+                    recipes[better], recipes[worse], check.ordering.variable
+                )
                 if only_better or only_worse:
                     confounded[(better, worse)] = (only_better, only_worse)
                 row += f" {'no (below)' if only_better or only_worse else 'yes'} |"

@@ -52,3 +52,14 @@ def test_a_comparison_of_different_recipes_is_flagged_with_what_differs():
     # A method without a stored recipe (a baseline) cannot be judged either way.
     assert "| holds | - |" in orderings_table(checks, {"A": shared})
     assert "same training recipe" not in orderings_table(checks)
+
+
+def test_a_departure_of_the_compared_variable_is_not_a_recipe_difference():
+    """PPO-PSD draws the robots in its pedestrian map; PPO-SD has no pedestrian map at all: that is
+    the variable "the pedestrian map helps" compares, so the two still share a recipe."""
+    ordering = next(o for o in PAPER_ORDERINGS if (o.better, o.worse) == ("PPO-PSD", "PPO-SD"))
+    results = {(s, m): summary(400, 500) for s in ordering.scenarios for m in ("PPO-PSD", "PPO-SD")}
+    shared = ["env.scene_max_steps 200 (default 1000; the paper does not say)", "600 PPO updates"]
+    psd = [*shared, "env.sensors.ped-map: {'robots': True} (paper: {})"]
+    table = orderings_table(check_orderings(results, [ordering]), {"PPO-PSD": psd, "PPO-SD": shared})
+    assert table.count("| not resolved | yes |") == 4 and "only PPO-PSD" not in table
