@@ -196,9 +196,7 @@ def orderings_table(checks: Sequence[OrderingCheck], recipes: Mapping[str, Seque
             if better not in recipes or worse not in recipes:
                 row += " - |"
             else:
-                only_better, only_worse = recipe_differences(
-                    recipes[better], recipes[worse], check.ordering.variable
-                )
+                only_better, only_worse = recipe_differences(recipes[better], recipes[worse], check.ordering.variable)
                 if only_better or only_worse:
                     confounded[(better, worse)] = (only_better, only_worse)
                 row += f" {'no (below)' if only_better or only_worse else 'yes'} |"

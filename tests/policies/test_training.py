@@ -7,6 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
+import yaml
 
 from pedsimkit.errors import ConfigError, DataError
 from pedsimkit.eval import open_training_monitor
@@ -91,12 +92,9 @@ def test_resume_refuses_a_changed_config(tmp_path):
         train(tiny(tmp_path, iterations=2, **{"algorithm.entropy_coef": 0.5}), run, resume=True)
 
 
-
 def test_resume_accepts_a_run_saved_before_an_option_existed(tmp_path):
     """A run directory written before ``reward.robots_in_d_min`` was added lacks that key: at its
     default the run resumes; set to a new value it is a changed config; an unknown key is refused."""
-    import yaml
-
     run = tmp_path / "run"
     train(tiny(tmp_path, iterations=1), run)
     saved = yaml.safe_load((run / "config.yaml").read_text())
@@ -111,6 +109,7 @@ def test_resume_accepts_a_run_saved_before_an_option_existed(tmp_path):
     (run / "config.yaml").write_text(yaml.safe_dump(saved, sort_keys=False))
     with pytest.raises(DataError, match=r"config\.yaml: not a valid config for this pedsimkit"):
         train(tiny(tmp_path, iterations=3), run, resume=True)
+
 
 def test_policy_file_acts_like_the_trained_actor(tmp_path):
     from pedsimkit.envs import CrowdNavVecEnv
