@@ -431,6 +431,13 @@ def _checkpoint_to_resume(run_dir: Path, checkpoint_dir: Path, resume: bool) -> 
     return existing
 
 
+def _fixed_on_resume(config: dict[str, Any]) -> dict[str, Any]:
+    """A dumped config without what a resume may change: the total iterations and the logging."""
+    kept = {k: v for k, v in config.items() if k != "logging"}
+    kept["runner"] = {k: v for k, v in config["runner"].items() if k != "iterations"}
+    return kept
+
+
 def _write_run_config(run_dir: Path, resolved: dict[str, Any], resume: bool) -> None:
     """Write ``config.yaml``; a resumed run's config must equal the saved one (rank 0 only).
 
@@ -455,11 +462,7 @@ def _write_run_config(run_dir: Path, resolved: dict[str, Any], resume: bool) -> 
                 f"{saved_config}: not a valid config for this pedsimkit ({format_validation_error(exc)}); "
                 "resume with the version that started the run, or use another --run-dir"
             ) from None
-        previous["runner"].pop("iterations", None)
-        previous.pop("logging", None)
-        current = {k: v for k, v in resolved.items() if k != "logging"}
-        current["runner"] = {k: v for k, v in resolved["runner"].items() if k != "iterations"}
-        if previous != current:
+        if _fixed_on_resume(previous) != _fixed_on_resume(resolved):
             raise ConfigError(f"{saved_config}: the config differs from the one this run started with")
     atomic_write_text(saved_config, yaml.safe_dump(resolved, sort_keys=False))
 
