@@ -17,7 +17,8 @@ import json
 import time
 
 from pedsimkit.core.plugins import get_registry
-from pedsimkit.eval.metrics import summarize, wilson_interval
+from pedsimkit.errors import ConfigError
+from pedsimkit.eval.metrics import summarize
 from pedsimkit.eval.runner import evaluate, resolve_scenario
 
 
@@ -28,20 +29,30 @@ def main() -> None:
     parser.add_argument("--episodes", type=int, default=100)
     parser.add_argument("--seed", type=int, default=12345)
     args = parser.parse_args()
-    scenario = resolve_scenario(args.scenario, None)
+    if args.episodes < 1:
+        parser.error(f"--episodes: must be >= 1, got {args.episodes}")
+    # Every setting is checked before the first (minutes-long) evaluation starts.
+    try:
+        scenario = resolve_scenario(args.scenario, None)
+        experts = []
+        for text in args.settings:
+            params = json.loads(text)
+            if not isinstance(params, dict):
+                parser.error(f"{text}: not a JSON object of lookahead-unicycle parameters")
+            experts.append((text, get_registry().policy("lookahead-unicycle", params)))
+    except (json.JSONDecodeError, ConfigError) as exc:
+        parser.error(f"{exc}")
     print(f"lookahead-unicycle on {args.scenario}: {args.episodes} episodes, seed {args.seed}")
     print("| parameters | success [95 %] | pedestrian | robot | obstacle | time-out | wall s |")
     print("|---|---|---|---|---|---|---|")
-    for text in args.settings:
-        params = json.loads(text)
-        expert = get_registry().policy("lookahead-unicycle", params)
+    for text, expert in experts:
         started = time.perf_counter()
-        summary = summarize(evaluate(expert, scenario, episodes=args.episodes, seed=args.seed, batch=50)).to_json()
-        low, high = wilson_interval(round(summary["success_rate"] * args.episodes), args.episodes)
+        summary = summarize(evaluate(expert, scenario, episodes=args.episodes, seed=args.seed, batch=50))
+        success, low, high = summary.values["success_rate"]  # Wilson interval, as in the report
         print(
-            f"| {text} | {summary['success_rate']:.3f} [{low:.3f}, {high:.3f}] | "
-            f"{summary['collision_pedestrian_rate']:.3f} | {summary['collision_robot_rate']:.3f} | "
-            f"{summary['collision_obstacle_rate']:.3f} | {summary['timeout_rate']:.3f} | "
+            f"| {text} | {success:.3f} [{low:.3f}, {high:.3f}] | "
+            f"{summary.mean('collision_pedestrian_rate'):.3f} | {summary.mean('collision_robot_rate'):.3f} | "
+            f"{summary.mean('collision_obstacle_rate'):.3f} | {summary.mean('timeout_rate'):.3f} | "
             f"{time.perf_counter() - started:.0f} |",
             flush=True,
         )

@@ -18,6 +18,7 @@ from typing import Any
 
 import numpy as np
 
+from pedsimkit.errors import ConfigError
 from pedsimkit.eval.metrics import wilson_interval
 from pedsimkit.eval.runner import evaluate, resolve_policy, resolve_scenario
 
@@ -54,10 +55,14 @@ def main() -> None:
         for e in np.unique(env.agent_env[info.collision_robot]):
             collided.add(scene_key(robots, int(e)))
 
-    policy = resolve_policy(args.policy)
-    records = evaluate(
-        policy, resolve_scenario(args.scenario, None), episodes=args.episodes, seed=args.seed, on_step=on_step
-    )
+    if args.episodes < 1:
+        parser.error(f"--episodes: must be >= 1, got {args.episodes}")
+    try:
+        policy = resolve_policy(args.policy)
+        scenario = resolve_scenario(args.scenario, None)
+    except ConfigError as exc:
+        parser.error(f"{exc}")
+    records = evaluate(policy, scenario, episodes=args.episodes, seed=args.seed, on_step=on_step)
     robot_collisions = sum(r.outcome == "collision_robot" for r in records)
     print(f"{args.policy} on {args.scenario}: {len(records)} episodes, {robot_collisions} robot-robot collisions")
     print("| crossing angle | scenes | robots collided | share [95 %] |")
