@@ -295,12 +295,17 @@ def training_departures(config: TrainConfig) -> list[str]:
     pretrain = config.pretrain
     if pretrain.expert is not None:
         clone = f"starts by cloning {pretrain.expert} ({pretrain.transitions:,} demonstrations"
+        if pretrain.expert_params:
+            settings = ", ".join(f"{k} {v}" for k, v in sorted(pretrain.expert_params.items()))
+            clone += f", expert with {settings}"
         if pretrain.dagger_rounds:
             clone += f", {pretrain.dagger_rounds} DAgger rounds of {pretrain.dagger_transitions:,}"
         if pretrain.mirror:
             clone += ", mirrored"
         if pretrain.soft_label_temperature > 0:
             clone += f", soft labels at {pretrain.soft_label_temperature:g} s"
+        if pretrain.regret_weight > 0:
+            clone += f", expected regret in the loss at {pretrain.regret_weight:g}/s"
         if pretrain.weight_decay > 0:
             clone += f", weight decay {pretrain.weight_decay:g}"
         if pretrain.near_obstacle_weight > 1:

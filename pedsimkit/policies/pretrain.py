@@ -96,6 +96,13 @@ class PretrainConfig(BaseModel):
         description="also learn every demonstration mirrored left-right (every other epoch): maps flipped "
         "across the heading, goal y and alpha and the turn rate negated",
     )
+    regret_weight: float = Field(
+        0.0,
+        ge=0,
+        description="1/s; > 0: the discrete actor's loss also holds this times its expected regret, the expert's "
+        "cost (s) above the best action averaged over the actor's action probabilities, so it learns most where "
+        "an action the expert sees colliding is likely (needs an expert with action_costs; 0: off)",
+    )
     near_obstacle_weight: float = Field(
         1.0,
         ge=1.0,
@@ -400,7 +407,8 @@ def pretrain(
     ``val_accuracy`` and ``val_regret`` of :func:`held_out_fit`.
 
     Raises:
-        ConfigError: ``soft_label_temperature`` is set but ``demos`` hold no action costs."""
+        ConfigError: ``soft_label_temperature`` or ``regret_weight`` is set but ``demos`` hold no
+            action costs."""
     start = time.time()
     n = len(demos.returns)
     epochs = config.epochs if epochs is None else epochs
@@ -429,12 +437,14 @@ def pretrain(
     actions = torch.from_numpy(demos.actions).to(device)
     returns = torch.from_numpy(demos.returns).to(device)
     temperature = config.soft_label_temperature if discrete else 0.0
-    if temperature > 0 and demos.action_costs is None:
-        raise ConfigError(
-            "pretrain.soft_label_temperature needs an expert that scores the 28 actions (action_costs), "
-            f"which {config.expert!r} does not"
-        )
-    costs = torch.from_numpy(demos.action_costs).to(device) if temperature > 0 else None
+    regret_weight = config.regret_weight if discrete else 0.0
+    for field, setting in (("soft_label_temperature", temperature), ("regret_weight", regret_weight)):
+        if setting > 0 and demos.action_costs is None:
+            raise ConfigError(
+                f"pretrain.{field} needs an expert that scores the 28 actions (action_costs), "
+                f"which {config.expert!r} does not"
+            )
+    costs = torch.from_numpy(demos.action_costs).to(device) if temperature > 0 or regret_weight > 0 else None
     weights = None
     if config.near_obstacle_weight > 1.0:
         if demos.obstacle_gap is None:
@@ -456,11 +466,18 @@ def pretrain(
                 cost = None if cost is None else mirror_costs(cost, flip)
             out = _head(actor, batch)
             if discrete:
-                if cost is None:
+                if temperature <= 0:
                     per_sample = nn.functional.cross_entropy(out, target, reduction="none")
                 else:  # the expert's preference over all 28 actions, not only its best one
+                    assert cost is not None
                     soft = torch.softmax(-cost / temperature, dim=-1)
                     per_sample = nn.functional.cross_entropy(out, soft, reduction="none")
+                if regret_weight > 0:
+                    # Cross-entropy barely notices a little probability on a disastrous action; the
+                    # expected regret weighs it by how disastrous (a predicted collision: 20-40 s).
+                    assert cost is not None
+                    regret = cost - cost.min(dim=-1, keepdim=True).values
+                    per_sample = per_sample + regret_weight * (torch.softmax(out, dim=-1) * regret).sum(dim=-1)
                 totals["accuracy"] += float((out.argmax(-1) == target).float().mean())
             else:
                 per_sample = nn.functional.mse_loss(out, target, reduction="none").mean(dim=-1)

@@ -121,7 +121,8 @@ def _expert_policy(config: TrainConfig) -> Any:
     """The ``pretrain.expert`` policy, or None when pretraining is off.
 
     Raises:
-        ConfigError: unknown expert, bad ``expert_params``, or not a unicycle policy (names the field).
+        ConfigError: unknown expert, bad ``expert_params``, not a unicycle policy, or soft labels or the
+            expected regret from an expert that does not score actions (names the field).
     """
     name = config.pretrain.expert
     if name is None:
@@ -131,14 +132,17 @@ def _expert_policy(config: TrainConfig) -> Any:
     except (PluginError, ConfigError) as exc:
         raise ConfigError(f"pretrain.expert: {exc}") from None
     require_unicycle(expert)
-    if config.pretrain.soft_label_temperature > 0:
-        if config.policy.variant not in ("psd", "sd"):
-            raise ConfigError("pretrain.soft_label_temperature: soft labels are for the discrete variants (psd, sd)")
-        if not isinstance(expert, ScoresDiscreteActions):
-            raise ConfigError(
-                f"pretrain.soft_label_temperature needs an expert that scores the 28 actions (action_costs), "
-                f"which {name!r} does not"
-            )
+    for field in ("soft_label_temperature", "regret_weight"):
+        if getattr(config.pretrain, field) > 0:
+            if config.policy.variant not in ("psd", "sd"):
+                raise ConfigError(
+                    f"pretrain.{field}: the expert's action costs are for the discrete variants (psd, sd)"
+                )
+            if not isinstance(expert, ScoresDiscreteActions):
+                raise ConfigError(
+                    f"pretrain.{field} needs an expert that scores the 28 actions (action_costs), "
+                    f"which {name!r} does not"
+                )
     return expert
 
 
