@@ -2,7 +2,7 @@
 # In 9 of the 10 scenes whose two robots collided in 200 circular-orca episodes of L (seed 0), the
 # expert scored an action L took 1 s before the collision more than 20 s above its best (a
 # predicted collision), and both robots were at full speed when they met where the expert would
-# have slowed down (docs/experiments/collision_regret.py, docs/training.md). Near another robot (gap < 1 m) L's actions cost 8.3 s above
+# have slowed down (docs/experiments/collision_regret.py; per robot, 12 of 20; docs/training.md). Near another robot (gap < 1 m) L's actions cost 8.3 s above
 # the expert's best on average, its clone's 3.8 s. Cross-entropy to the soft labels barely notices
 # a little probability on a disastrous action; pretrain.regret_weight adds 0.1/s x the expected
 # regret under the clone's action probabilities (a predicted collision: 20-40 s), so those states
