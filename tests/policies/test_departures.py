@@ -46,6 +46,11 @@ def test_every_kind_of_departure_is_named():
         "starts by cloning lookahead-unicycle (60,000 demonstrations, 2 DAgger rounds of 50,000; "
         "the paper trains from scratch)",
     ]
+    tuned = {**PAPER, "pretrain.expert": "lookahead-unicycle", "pretrain.expert_params": {"horizon": 4.0}}
+    assert training_departures(load_train_config(REPO / "configs" / "smoke.yaml", tuned)) == [
+        "starts by cloning lookahead-unicycle (60,000 demonstrations, expert with horizon 4.0; "
+        "the paper trains from scratch)"
+    ]
     mirrored_ppo = load_train_config(REPO / "configs" / "smoke.yaml", {**PAPER, "algorithm.mirror": True})
     mirrored = training_departures(mirrored_ppo)
     assert mirrored == ["algorithm.mirror: PPO also learns every rollout sample mirrored left-right"]
