@@ -103,6 +103,13 @@ class AlgorithmConfig(BaseModel):
         "augmentation, Mittal et al. 2024): twice the samples per update, at about twice the update's cost; "
         "on the paper's mixture it lowered success (docs/training.md, experiment K)",
     )
+    clone_kl: float = Field(
+        0.0,
+        ge=0,
+        description="> 0: PPO's loss also holds this x KL(pi || pi_start), pi_start the actor PPO started from "
+        "(the clone of pretrain.expert, or runner.init_from's), frozen: PPO stays near it where it was sure, "
+        "such as off an action it learned collides (discrete variants; 0: off)",
+    )
 
     @model_validator(mode="after")
     def _split_needs_fixed(self) -> AlgorithmConfig:
@@ -188,6 +195,18 @@ class TrainConfig(BaseModel):
     def _one_starting_point(self) -> TrainConfig:
         if self.runner.init_from is not None and self.pretrain.expert is not None:
             raise ValueError("runner.init_from and pretrain.expert both set the starting networks: keep one")
+        return self
+
+    @model_validator(mode="after")
+    def _anchor_has_a_start(self) -> TrainConfig:
+        if self.algorithm.clone_kl > 0:
+            if self.pretrain.expert is None and self.runner.init_from is None:
+                raise ValueError(
+                    "algorithm.clone_kl keeps PPO near the actor it starts from: set pretrain.expert or "
+                    "runner.init_from (from random weights there is nothing to stay near)"
+                )
+            if VARIANTS[self.policy.variant]["action"] != "discrete":
+                raise ValueError("algorithm.clone_kl is for the discrete variants (psd, sd)")
         return self
 
     @model_validator(mode="after")
@@ -292,6 +311,9 @@ def training_departures(config: TrainConfig) -> list[str]:
         out.append(f"policy.critic {config.policy.critic} (paper: the actor's network)")
     if config.algorithm.mirror:
         out.append("algorithm.mirror: PPO also learns every rollout sample mirrored left-right")
+    if config.algorithm.clone_kl > 0:
+        kl = config.algorithm.clone_kl
+        out.append(f"algorithm.clone_kl {kl:g}: PPO's loss holds KL to the actor it started from")
     pretrain = config.pretrain
     if pretrain.expert is not None:
         clone = f"starts by cloning {pretrain.expert} ({pretrain.transitions:,} demonstrations"

@@ -11,6 +11,8 @@ Behaviour and sensor plug-ins never import rsl_rl; only this module and the VecE
 - :class:`SplitLRPPO`: PPO with the paper's separate policy (5e-5) and value (1e-3) learning rates.
 - :func:`mirror_rollout_batch` and :class:`RolloutMirror`: left-right mirrored PPO samples
   (``algorithm.mirror``) through rsl-rl's ``Symmetry`` extension.
+- :class:`CloneAnchor`: a KL term toward the actor PPO started from (``algorithm.clone_kl``),
+  through the same extension's loss hook.
 - :class:`NavRunner`: ``OnPolicyRunner`` with atomic checkpoints, safe (``weights_only``) loading,
   a tqdm progress bar and per-iteration callbacks.
 """
@@ -19,6 +21,7 @@ from __future__ import annotations
 
 import collections
 import contextlib
+import copy
 import io
 import pickle
 import statistics
@@ -49,6 +52,7 @@ from pedsimkit.policies.network import MapEncoder, NetworkConfig
 
 __all__ = [
     "CategoricalDistribution",
+    "CloneAnchor",
     "MapNavModel",
     "NavRunner",
     "RolloutMirror",
@@ -281,6 +285,58 @@ class RolloutMirror(Symmetry):
             return (seen - mirror_actions(mirrored, rows)).pow(2).mean()
 
 
+class CloneAnchor(Symmetry):
+    """``algorithm.clone_kl``: PPO's loss also holds ``coef`` x KL(pi || pi_start), pi_start a frozen
+    copy of the actor PPO started from (a clone of the expert, or ``runner.init_from``'s actor).
+
+    rsl-rl 5.5's ``PPO.update`` adds exactly one caller-supplied term to its loss, the ``Symmetry``
+    extension's ``mirror_loss_coeff`` x ``compute_loss``, so the anchor rides on that hook; with
+    ``algorithm.mirror`` it also does that extension's data augmentation (and the KL covers the
+    mirrored samples). KL(pi || pi_start) rather than the reverse: it is large where the policy puts
+    probability on an action the start gave almost none (an action the clone learned collides),
+    and small where the start was unsure. The value is logged as ``clone_kl`` (nats per sample).
+
+    Args:
+        env: the rsl-rl VecEnv (the Symmetry extension passes it to the augmentation).
+        actor: the actor PPO trains; a frozen copy of it is the anchor (:meth:`reset` re-copies it).
+        coef: the term's weight.
+        mirror: also append every mini-batch's mirrored samples (``algorithm.mirror``).
+    """
+
+    def __init__(self, env: Any, actor: MLPModel, coef: float, mirror: bool) -> None:
+        super().__init__(
+            env, mirror_rollout_batch, use_data_augmentation=mirror, use_mirror_loss=True, mirror_loss_coeff=coef
+        )
+        # The last update's Categorical holds autograd tensors, which deepcopy refuses: copy without it.
+        head = actor.distribution
+        cached = head._distribution if isinstance(head, CategoricalDistribution) else None
+        if isinstance(head, CategoricalDistribution):
+            head._distribution = None
+        try:
+            self.reference: MLPModel = copy.deepcopy(actor)
+        finally:
+            if isinstance(head, CategoricalDistribution):
+                head._distribution = cached
+        self.reference.eval()
+        for parameter in self.reference.parameters():
+            parameter.requires_grad_(False)
+
+    def reset(self, actor: MLPModel) -> None:
+        """Anchor to ``actor``'s current weights (and input normaliser)."""
+        self.reference.load_state_dict(actor.state_dict())
+
+    def compute_loss(self, actor: MLPModel, batch: Any, original_batch_size: int) -> torch.Tensor:
+        head = actor.distribution
+        if not isinstance(head, CategoricalDistribution):
+            raise TypeError("algorithm.clone_kl needs a categorical actor (psd, sd)")
+        logits = head.params[0]  # this update's forward pass over the (possibly augmented) batch
+        with torch.no_grad():
+            start = self.reference.mlp(self.reference.get_latent(batch.observations))
+        log_now = torch.log_softmax(logits, dim=-1)
+        log_start = torch.log_softmax(start, dim=-1)
+        return (log_now.exp() * (log_now - log_start)).sum(dim=-1).mean()
+
+
 MAX_CHECKPOINT_BYTES = 4 << 30
 """Largest checkpoint read (4 GiB; pedsimkit's are a few MB)."""
 
@@ -347,13 +403,18 @@ class NavRunner(OnPolicyRunner):
         log_dir: str | None,
         device: str = "cpu",
         checkpoint_extra: dict[str, Any] | None = None,
+        clone_kl: float = 0.0,
     ) -> None:
         self.checkpoint_extra = checkpoint_extra or {}
         self.next_iteration = 0
         # rsl-rl prints the model summaries; keep them out of the user's terminal.
         with contextlib.redirect_stdout(io.StringIO()):
             super().__init__(env, train_cfg, log_dir=log_dir, device=device)
-        if self.alg.symmetry is not None:  # algorithm.mirror: the same augmentation, cheaper logging
+        self.anchor: CloneAnchor | None = None
+        if clone_kl > 0:  # anchored to the actor as it is now; reset_anchor() once the start is loaded
+            self.anchor = CloneAnchor(env, self.alg.actor, clone_kl, mirror=self.alg.symmetry is not None)
+            self.alg.symmetry = self.anchor
+        elif self.alg.symmetry is not None:  # algorithm.mirror: the same augmentation, cheaper logging
             self.alg.symmetry = RolloutMirror(env)
         if not train_cfg.get("store_code_state", False):
             # rsl-rl writes git/<repo>.diff of the working tree into the log directory; opt-in only
@@ -386,6 +447,8 @@ class NavRunner(OnPolicyRunner):
     def save(self, path: str, infos: dict[str, Any] | None = None) -> None:
         """Write the checkpoint to a temporary sibling, fsync, then rename: never a half-written file."""
         saved = self.alg.save()
+        if self.anchor is not None:  # a resumed run keeps its anchor, not the actor it resumes with
+            saved["clone_anchor_state_dict"] = self.anchor.reference.state_dict()
         saved["iter"] = self.current_learning_iteration
         saved["infos"] = {**self.checkpoint_extra, **(infos or {})}
         atomic_write(path, lambda tmp: torch.save(saved, tmp))
@@ -395,6 +458,10 @@ class NavRunner(OnPolicyRunner):
     ) -> dict[str, Any]:
         """Restore models, optimiser and iteration from ``path``, loaded with ``weights_only=True``."""
         loaded = load_checkpoint_dict(path, map_location or self.device)
+        if self.anchor is not None:
+            if "clone_anchor_state_dict" not in loaded:
+                raise DataError(f"{path}: the checkpoint holds no clone_kl anchor (saved by a run without one)")
+            load_network_state(self.anchor.reference, loaded["clone_anchor_state_dict"], path, "clone_kl anchor")
         if self.alg.load(loaded, load_cfg, strict):
             self.current_learning_iteration = int(loaded["iter"])
             self.next_iteration = self.current_learning_iteration + 1
@@ -412,6 +479,12 @@ class NavRunner(OnPolicyRunner):
         load_network_state(self.alg.actor, loaded["actor_state_dict"], path, "actor")
         if "critic_state_dict" in loaded:
             load_network_state(self.alg.critic, loaded["critic_state_dict"], path, "critic")
+
+    def reset_anchor(self) -> None:
+        """Anchor ``algorithm.clone_kl`` to the actor's current weights (call once the starting
+        weights are in: after cloning or ``init_from``; a resumed run's anchor comes from its checkpoint)."""
+        if self.anchor is not None:
+            self.anchor.reset(self.alg.actor)
 
     def _set_actor_lr(self, rate: float) -> None:
         """Set the actor's learning rate (the first parameter group, where :class:`SplitLRPPO` puts it)."""
@@ -517,6 +590,8 @@ class NavRunner(OnPolicyRunner):
         if frozen:
             self._set_actor_lr(0.0)
         loss_dict: dict[str, float] = self.alg.update()
+        if self.anchor is not None and "symmetry" in loss_dict:  # the hook's name, not what it holds
+            loss_dict["clone_kl"] = loss_dict.pop("symmetry")
         if frozen:
             self._set_actor_lr(self.alg.learning_rate)
         return loss_dict

@@ -491,6 +491,7 @@ def _build_runner(
             "pedsimkit_config": resolved,
             "observation_shapes": {k: list(v.shape[1:]) for k, v in env.get_observations().items()},
         },
+        clone_kl=config.algorithm.clone_kl,
     )
     return runner, env_config
 
@@ -645,6 +646,8 @@ def train(
     earlier_s = _load_starting_weights(
         config, runner, resume_from, resume, expert, env_config, run_dir, is_writer, show_progress
     )
+    if resume_from is None:  # algorithm.clone_kl anchors to the start; a resumed run's is in its checkpoint
+        runner.reset_anchor()
     run_started -= earlier_s  # an interrupted pretraining's time counts in metrics.csv's wall_s
 
     # 3. PPO, with a metrics row (and the monitor) after every iteration.
