@@ -1,15 +1,17 @@
-# Experiment U (docs/training.md, "Experiment U"): T with five times the anchor. With
-# algorithm.clone_kl 0.1, T's 600 PPO updates lifted R's clone on random-orca, circular-orca and
-# random-sfm (0.700 / 0.810 / 0.796 -> 0.740 / 0.840 / 0.822) and lost on circular-sfm (0.912 ->
-# 0.876), where collisions with the other robot rose from 0.048 to 0.112 (500 episodes, seed 0).
-# U holds PPO five times harder to the clone. Everything else is T's (R's recipe); the line
-# marked "U" is the only difference. Run as T's continuation from its pretrained.pt (the same
-# seed gives the same clone: T's held-out accuracy and regret equal R's to four digits):
-#   mkdir -p runs/exp_u_regret_anchored_05 && cp runs/exp_t_regret_anchored/pretrained.pt runs/exp_u_regret_anchored_05/
+# Experiment U (docs/training.md, "Experiment U"): T with a fifth of the anchor. With
+# algorithm.clone_kl 0.1, T's policy stayed within 0.03-0.06 nats of R's clone (its logged
+# clone_kl; L's free PPO ended 1.99 nats from its clone on circular-orca states): it lifted the
+# clone on random-orca, circular-orca and random-sfm (0.700 / 0.810 / 0.796 -> 0.740 / 0.840 /
+# 0.822), lost on circular-sfm (0.912 -> 0.876) and reached only 0.852 on robots-circular (L
+# 0.998), all on 500 episodes (seed 0). U leaves PPO five times freer. Everything else is T's
+# (R's recipe); the line marked "U" is the only difference. Run as T's continuation from its
+# pretrained.pt (the same seed gives the same clone: T's held-out accuracy and regret equal R's
+# to four digits):
+#   mkdir -p runs/exp_u_regret_anchored_002 && cp runs/exp_t_regret_anchored/pretrained.pt runs/exp_u_regret_anchored_002/
 #   torchrun --standalone --nproc_per_node=2 -m pedsimkit.cli.main train \
-#       docs/experiments/configs/u_regret_anchored_05.yaml --device cpu --run-dir runs/exp_u_regret_anchored_05 --resume
+#       docs/experiments/configs/u_regret_anchored_002.yaml --device cpu --run-dir runs/exp_u_regret_anchored_002 --resume
 # (without the copy and --resume the same command runs the pretraining first, 49 min).
-name: exp_u_regret_anchored_05
+name: exp_u_regret_anchored_002
 seed: 0
 device: cpu
 env:
@@ -37,7 +39,7 @@ algorithm:
   num_learning_epochs: 4
   num_mini_batches: 4
   entropy_coef: 0.005
-  clone_kl: 0.5                   # U: + 0.5 x KL(pi || the clone PPO starts from) in PPO's loss (T: 0.1; departure)
+  clone_kl: 0.02                  # U: + 0.02 x KL(pi || the clone PPO starts from) in PPO's loss (T: 0.1; departure)
 runner:
   iterations: 600
   transitions_per_update: 2048    # paper, Table I: buffer size
