@@ -12,12 +12,21 @@ fi
 policy=$1 label=$2 out=${3:-runs/eval} episodes=${4:-500}
 pedsimkit=${PEDSIMKIT:-pedsimkit}
 mkdir -p "$out"
-run() {  # scenario
+run() {  # scenario; on failure prints the evaluation's last line (its one-line error)
     OMP_NUM_THREADS=1 "$pedsimkit" evaluate "$policy" --scenario "$1" --episodes "$episodes" \
-        --seed 0 --json "$out/$label-$1.json" > "$out/$label-$1.log" 2>&1
+        --seed 0 --json "$out/$label-$1.json" > "$out/$label-$1.log" 2>&1 \
+        || { echo "$1: $(tail -n 1 "$out/$label-$1.log")" >&2; return 1; }
 }
-run random-orca & run circular-orca & wait
-run random-sfm & run circular-sfm & wait
+pair() {  # two scenarios side by side; fails if either does
+    run "$1" & local first=$!
+    run "$2" & local second=$!
+    local status=0
+    wait "$first" || status=1
+    wait "$second" || status=1
+    return $status
+}
+pair random-orca circular-orca
+pair random-sfm circular-sfm
 python3 - "$out" "$label" <<'PY'
 import json, sys
 out, label = sys.argv[1], sys.argv[2]
