@@ -65,7 +65,7 @@ def main() -> None:
                 ],
                 marker="o",
                 capsize=3,
-                color=f"C{index}",
+                color=plt.cm.tab20(index % 20),  # more runs than the 10 default colours
                 label=run,
             )
         ax.set_title(f"greedy success, {scenario}")
