@@ -17,12 +17,12 @@ run() {  # scenario; on failure prints the evaluation's last line (its one-line 
         --seed 0 --json "$out/$label-$1.json" > "$out/$label-$1.log" 2>&1 \
         || { echo "$1: $(tail -n 1 "$out/$label-$1.log")" >&2; return 1; }
 }
-pair() {  # two scenarios side by side; fails if either does
+pair() {  # two scenarios side by side; returns 2 (set -e: the script exits 2) if either fails
     run "$1" & local first=$!
     run "$2" & local second=$!
     local status=0
-    wait "$first" || status=1
-    wait "$second" || status=1
+    wait "$first" || status=2
+    wait "$second" || status=2
     return $status
 }
 pair random-orca circular-orca

@@ -10,27 +10,16 @@ from types import SimpleNamespace
 import pytest
 import torch
 from tensordict import TensorDict
+from testsupport.training import tiny_train_config
 
 from pedsimkit.errors import ConfigError
-from pedsimkit.policies.config import load_train_config, training_departures
+from pedsimkit.policies.config import TrainConfig, training_departures
 from pedsimkit.policies.rsl import CloneAnchor, MapNavModel
 from pedsimkit.policies.trainer import train
 
-REPO = Path(__file__).resolve().parents[2]
-SMOKE = REPO / "configs" / "smoke.yaml"
 
-
-def tiny(**extra: object):
-    overrides = {
-        "runner.transitions_per_update": 128,
-        "runner.save_interval": 2,
-        "algorithm.num_learning_epochs": 4,
-        "algorithm.num_mini_batches": 1,
-        "env.groups": [{"scenario": "empty", "behavior": "static", "count": 4, "scenario_params": {"pedestrians": 1}}],
-        "logging.progress_bar": False,
-        **extra,
-    }
-    return load_train_config(SMOKE, overrides)
+def tiny(**extra: object) -> TrainConfig:
+    return tiny_train_config(**{"algorithm.num_learning_epochs": 4, **extra})
 
 
 def _observations(rows: int = 6) -> TensorDict:

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 import torch
 import yaml
+from testsupport.training import tiny_train_config
 
 from pedsimkit.errors import ConfigError, DataError
 from pedsimkit.eval import open_training_monitor
@@ -19,17 +20,7 @@ SMOKE = REPO / "configs" / "smoke.yaml"
 
 
 def tiny(tmp_path, iterations=3, **extra):
-    overrides = {
-        "runner.iterations": iterations,
-        "runner.transitions_per_update": 128,
-        "runner.save_interval": 2,
-        "algorithm.num_learning_epochs": 1,
-        "algorithm.num_mini_batches": 1,
-        "env.groups": [{"scenario": "empty", "behavior": "static", "count": 4, "scenario_params": {"pedestrians": 1}}],
-        "logging.progress_bar": False,
-        **extra,
-    }
-    return load_train_config(SMOKE, overrides)
+    return tiny_train_config(**{"runner.iterations": iterations, "algorithm.num_learning_epochs": 1, **extra})
 
 
 def metrics(run_dir):
