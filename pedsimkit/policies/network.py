@@ -8,7 +8,8 @@
 What the figure leaves open is a :class:`NetworkConfig` field (documented in docs/training.md):
 kernel sizes, channels and strides (default 3/3/3 kernels with 16/32/32 channels, stride 1, "same"
 padding, so the 48x48 input becomes 32 x 6 x 6 after the three pools; the shipped configs use a
-stride-2 first conv, 32 x 3 x 3, which makes a PPO update about 5x cheaper on CPU), and whether the
+stride-2 first conv, 32 x 3 x 3, which makes a PPO update about 5x cheaper on CPU; ``pools`` can
+drop a pool, e.g. the last one to keep 6 x 6 after a stride-2 first conv), and whether the
 two maps are stacked into one 4-channel trunk (``fusion="stack"``, default, half the convolution
 cost) or go through separate trunks whose features are concatenated before the FC 512
 (``fusion="separate"``).
@@ -35,6 +36,11 @@ class NetworkConfig(BaseModel):
     strides: tuple[int, int, int] = Field(
         (1, 1, 1), description="conv strides; (2, 1, 1) makes the first, full-resolution conv 4x cheaper"
     )
+    pools: tuple[bool, bool, bool] = Field(
+        (True, True, True),
+        description="whether each conv is followed by a 2x2 max-pool (the paper: all three); "
+        "(True, True, False) with strides (2, 1, 1) keeps the paper's 6 x 6 output cells of 1 m",
+    )
     feature_dim: int = Field(512, ge=1, description="units of the FC layer after the conv trunk")
     goal_dim: int = Field(3, ge=1, description="the target pose is projected to this many units")
     hidden_dims: tuple[int, ...] = Field((512, 512), description="FC layers after the concatenation")
@@ -52,9 +58,10 @@ class NetworkConfig(BaseModel):
     def output_side(self, map_size: int) -> int:
         """Side of the last conv trunk feature map for a ``map_size`` input (0: the map is too small)."""
         side = map_size
-        for stride in self.strides:
+        for stride, pool in zip(self.strides, self.pools, strict=True):
             side = (side - 1) // stride + 1  # "same"-padded conv with this stride
-            side //= 2  # max-pool 2
+            if pool:
+                side //= 2  # max-pool 2
         return side
 
 
@@ -65,12 +72,15 @@ def activation_module(name: str) -> nn.Module:
 
 def _trunk(in_channels: int, config: NetworkConfig) -> nn.Sequential:
     layers: list[nn.Module] = []
-    for out_channels, kernel, stride in zip(config.channels, config.kernel_sizes, config.strides, strict=True):
+    for out_channels, kernel, stride, pool in zip(
+        config.channels, config.kernel_sizes, config.strides, config.pools, strict=True
+    ):
         layers += [
             nn.Conv2d(in_channels, out_channels, kernel, stride=stride, padding=kernel // 2),
             activation_module(config.activation),
-            nn.MaxPool2d(2),
         ]
+        if pool:
+            layers.append(nn.MaxPool2d(2))
         in_channels = out_channels
     layers.append(nn.Flatten())
     return nn.Sequential(*layers)
@@ -81,7 +91,7 @@ class MapEncoder(nn.Module):
 
     Args:
         map_channels: channels of each map group, in order (e.g. [1, 3] for sensor and pedestrian map).
-        map_size: H = W of the maps (48); must survive the strides and three 2x2 pools.
+        map_size: H = W of the maps (48); must survive the strides and the 2x2 pools.
         config: the open architecture details.
     """
 
@@ -89,7 +99,9 @@ class MapEncoder(nn.Module):
         super().__init__()
         side = config.output_side(map_size)
         if side < 1:
-            raise ValueError(f"map size {map_size} is too small for strides {config.strides} and three 2x2 max-pools")
+            raise ValueError(
+                f"map size {map_size} is too small for strides {config.strides} and max-pools {config.pools}"
+            )
         self.fusion = config.fusion
         cells = side**2 * config.channels[-1]
         if config.fusion == "stack":

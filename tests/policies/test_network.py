@@ -15,6 +15,18 @@ def test_strides_set_the_trunk_output(strides, side):
     assert encoder([torch.zeros(5, 1, 48, 48), torch.zeros(5, 3, 48, 48)]).shape == (5, 16)
 
 
+@pytest.mark.parametrize(
+    ("strides", "pools", "side"), [((2, 1, 1), (True, True, False), 6), ((1, 1, 1), (True, False, True), 12)]
+)
+def test_a_dropped_pool_keeps_a_finer_trunk_output(strides, pools, side):
+    config = NetworkConfig(channels=(4, 8, 8), strides=strides, pools=pools, feature_dim=16)
+    assert config.output_side(48) == side
+    encoder = MapEncoder([1, 3], 48, config)
+    assert sum(isinstance(layer, torch.nn.MaxPool2d) for layer in encoder.trunks[0]) == sum(pools)
+    assert encoder.trunks[0](torch.zeros(2, 4, 48, 48)).shape == (2, 8 * side * side)
+    assert encoder.fc[0].in_features == 8 * side * side
+
+
 @pytest.mark.parametrize("fusion", ["stack", "separate"])
 def test_channels_last_gives_the_plain_layout_values(fusion):
     torch.manual_seed(0)
