@@ -1,0 +1,103 @@
+"""Cost of one learning step of the actor network for several conv trunks, on CPU.
+
+    python benchmarks/bench_network.py [--batch 512] [--repeats 20] [--threads 1]
+
+Times forward + backward + Adam step of PPO-PSD's actor (the shipped config's network, 28 logits,
+both maps) on random inputs, for the shipped trunk (stride-2 first conv, three 2x2 pools), the
+same without its last pool, and the paper's stride-1 trunk; prints milliseconds per mini-batch,
+samples/s and the multiply-adds per sample. No files are written.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import torch
+from torch import nn
+
+from pedsimkit.policies.network import MapEncoder, NetworkConfig
+
+TRUNKS = {
+    "stride 2, 3 pools (shipped)": {"strides": (2, 1, 1), "pools": (True, True, True)},
+    "stride 2, no last pool": {"strides": (2, 1, 1), "pools": (True, True, False)},
+    "stride 1, 3 pools (paper)": {"strides": (1, 1, 1), "pools": (True, True, True)},
+}
+
+
+class Actor(nn.Module):
+    """The paper's actor around a :class:`MapEncoder`: (B, 1, 48, 48) + (B, 3, 48, 48) maps and a
+    (B, 3) goal -> (B, 28) logits."""
+
+    def __init__(self, config: NetworkConfig) -> None:
+        super().__init__()
+        self.encoder = MapEncoder([1, 3], 48, config)
+        self.goal = nn.Linear(3, config.goal_dim)
+        widths = [config.feature_dim + config.goal_dim, *config.hidden_dims]
+        layers: list[nn.Module] = []
+        for a, b in zip(widths[:-1], widths[1:], strict=True):
+            layers += [nn.Linear(a, b), nn.ReLU()]
+        self.head = nn.Sequential(*layers, nn.Linear(widths[-1], 28))
+
+    def forward(self, sensor: torch.Tensor, ped: torch.Tensor, goal: torch.Tensor) -> torch.Tensor:
+        return self.head(torch.cat([self.encoder([sensor, ped]), self.goal(goal)], dim=1))
+
+
+def multiply_adds(model: nn.Module, inputs: tuple[torch.Tensor, ...]) -> int:
+    """Multiply-adds of one sample through the convolutions and linear layers."""
+    total = 0
+
+    def conv_hook(module: nn.Conv2d, _: object, out: torch.Tensor) -> None:
+        nonlocal total
+        kernel = module.kernel_size[0] * module.kernel_size[1] * module.in_channels
+        total += out[0].numel() * kernel
+
+    def linear_hook(module: nn.Linear, _: object, out: torch.Tensor) -> None:
+        nonlocal total
+        total += module.in_features * module.out_features
+
+    hooks = [
+        m.register_forward_hook(conv_hook if isinstance(m, nn.Conv2d) else linear_hook)  # type: ignore[arg-type]
+        for m in model.modules()
+        if isinstance(m, (nn.Conv2d, nn.Linear))
+    ]
+    with torch.no_grad():
+        model(*(x[:1] for x in inputs))
+    for hook in hooks:
+        hook.remove()
+    return total
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--batch", type=int, default=512)
+    parser.add_argument("--repeats", type=int, default=20)
+    parser.add_argument("--threads", type=int, default=1)
+    args = parser.parse_args()
+    torch.set_num_threads(args.threads)
+    torch.manual_seed(0)
+    inputs = (torch.rand(args.batch, 1, 48, 48), torch.rand(args.batch, 3, 48, 48), torch.rand(args.batch, 3))
+    target = torch.randint(0, 28, (args.batch,))
+    print(f"batch {args.batch}, {args.threads} torch thread(s), median of {args.repeats} steps")
+    print("| trunk | weights | multiply-adds per sample | ms per step | samples/s |")
+    print("|---|---|---|---|---|")
+    for name, trunk in TRUNKS.items():
+        model = Actor(NetworkConfig(**trunk))  # type: ignore[arg-type]
+        optimizer = torch.optim.Adam(model.parameters(), lr=1e-5)
+        times = []
+        for repeat in range(args.repeats + 2):  # two warm-up steps
+            started = time.perf_counter()
+            loss = nn.functional.cross_entropy(model(*inputs), target)
+            optimizer.zero_grad()
+            loss.backward()
+            optimizer.step()
+            if repeat >= 2:
+                times.append(time.perf_counter() - started)
+        step = sorted(times)[len(times) // 2]
+        weights = sum(p.numel() for p in model.parameters())
+        macs = multiply_adds(model, inputs)
+        print(f"| {name} | {weights:,} | {macs / 1e6:.2f} M | {step * 1e3:.0f} | {args.batch / step:,.0f} |")
+
+
+if __name__ == "__main__":
+    main()
