@@ -11,6 +11,7 @@ samples/s and the multiply-adds per sample. No files are written.
 from __future__ import annotations
 
 import argparse
+import itertools
 import time
 
 import torch
@@ -35,12 +36,13 @@ class Actor(nn.Module):
         self.goal = nn.Linear(3, config.goal_dim)
         widths = [config.feature_dim + config.goal_dim, *config.hidden_dims]
         layers: list[nn.Module] = []
-        for a, b in zip(widths[:-1], widths[1:], strict=True):
+        for a, b in itertools.pairwise(widths):
             layers += [nn.Linear(a, b), nn.ReLU()]
         self.head = nn.Sequential(*layers, nn.Linear(widths[-1], 28))
 
     def forward(self, sensor: torch.Tensor, ped: torch.Tensor, goal: torch.Tensor) -> torch.Tensor:
-        return self.head(torch.cat([self.encoder([sensor, ped]), self.goal(goal)], dim=1))
+        logits: torch.Tensor = self.head(torch.cat([self.encoder([sensor, ped]), self.goal(goal)], dim=1))
+        return logits
 
 
 def multiply_adds(model: nn.Module, inputs: tuple[torch.Tensor, ...]) -> int:
@@ -57,7 +59,7 @@ def multiply_adds(model: nn.Module, inputs: tuple[torch.Tensor, ...]) -> int:
         total += module.in_features * module.out_features
 
     hooks = [
-        m.register_forward_hook(conv_hook if isinstance(m, nn.Conv2d) else linear_hook)  # type: ignore[arg-type]
+        m.register_forward_hook(conv_hook if isinstance(m, nn.Conv2d) else linear_hook)
         for m in model.modules()
         if isinstance(m, (nn.Conv2d, nn.Linear))
     ]
@@ -82,7 +84,7 @@ def main() -> None:
     print("| trunk | weights | multiply-adds per sample | ms per step | samples/s |")
     print("|---|---|---|---|---|")
     for name, trunk in TRUNKS.items():
-        model = Actor(NetworkConfig(**trunk))  # type: ignore[arg-type]
+        model = Actor(NetworkConfig.model_validate(trunk))
         optimizer = torch.optim.Adam(model.parameters(), lr=1e-5)
         times = []
         for repeat in range(args.repeats + 2):  # two warm-up steps
