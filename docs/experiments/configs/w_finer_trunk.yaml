@@ -1,0 +1,54 @@
+# Experiment W (docs/training.md, "Does the trunk's resolution limit the clone?"): L's recipe with a
+# finer conv trunk. With the stride-2 first conv and no last pool the trunk ends in 6 x 6 cells of
+# 1 m (the shipped 3 x 3 of 2 m; the paper's stride 1 also 6 x 6): on the same 50,000
+# demonstrations its clone had 14 % less held-out regret (two seeds), at 1.07x the time per
+# learning step. W measures whether that reaches the closed loop. Differences from L: the line
+# marked "W". Not yet run. Run as
+#   torchrun --standalone --nproc_per_node=2 -m pedsimkit.cli.main train \
+#       docs/experiments/configs/w_finer_trunk.yaml --device cpu --run-dir runs/exp_w_finer_trunk
+name: exp_w_finer_trunk
+seed: 0
+device: cpu
+env:
+  groups:
+    - {scenario: random, behavior: orca, count: 4}
+    - {scenario: random, behavior: sfm, count: 4}
+    - {scenario: circular, behavior: orca, count: 4}
+    - {scenario: circular, behavior: sfm, count: 4}
+  action: discrete
+  sensors:                        # departure: the other robots are drawn in the pedestrian map too
+    sensor-map: {}
+    ped-map: {robots: true}
+    goal: {}
+  max_episode_steps: 200          # paper, Table I
+  scene_max_steps: 200            # L: every scene re-sampled after 200 steps, so most episodes start together as in evaluation (default 1000)
+  reward: {arrival: 500, collision: -500, eps1: 50, eps2: 200, step: -5, distance: center}   # paper, Sec. IV-A; departure: d_min between centres (the default measures surfaces)
+policy:
+  variant: psd
+  network: {channels: [16, 32, 32], kernel_sizes: [3, 3, 3], strides: [2, 1, 1], pools: [true, true, false], feature_dim: 512, hidden_dims: [512, 512]}   # W: no last pool, 6 x 6 output cells of 1 m
+algorithm:
+  learning_rate: 1.0e-5           # J: a fifth of the paper's 5e-5, to stay near the clone
+  critic_learning_rate: 1.0e-3    # paper, Table I (value)
+  gamma: 0.99                     # paper, Table I
+  lam: 0.95
+  num_learning_epochs: 4
+  num_mini_batches: 4
+  entropy_coef: 0.005
+runner:
+  iterations: 600
+  transitions_per_update: 2048    # paper, Table I: buffer size
+  save_interval: 10
+  learn_threads: 1                # 2-core machine shared with other work: one thread each is faster
+pretrain:
+  expert: lookahead-unicycle      # departure: picks among the 28 actions by a 3 s rollout of each (docs/training.md)
+  transitions: 200000            # J: twice H's 100,000
+  epochs: 10
+  dagger_rounds: 2                # then the student drives and the expert labels, twice
+  dagger_transitions: 100000     # J: twice H's 50,000
+  dagger_epochs: 4
+  critic_only_iterations: 10
+  soft_label_temperature: 0.5     # H; departure: softmax(-cost / 0.5 s) over the expert's action costs
+  mirror: true                    # H; departure: each demonstration is also learned mirrored across the heading
+  validation_transitions: 20000   # H: held-out expert steps, scored after every epoch (pretrain.csv val_ columns)
+  near_obstacle_weight: 4.0       # L: a state whose robot touches an obstacle or wall weighs 4 in the actor's loss,
+  near_obstacle_gap: 1.0          # L: ... falling linearly to 1 at a gap of 1 m (departure, docs/training.md)
