@@ -6,13 +6,14 @@ each; the paper's stride 1 leaves 6 x 6 of 1 m (4x the convolution cost), and a 
 without the last pool also leaves 6 x 6 (about 1.3x). This script collects ``--transitions``
 expert-labelled steps of a training config's scenes once (with the config's cloning settings:
 soft labels, mirroring, near-obstacle weights), plus ``--held-out`` steps on scenes of their own,
-then clones each trunk from the same starting seed for ``--epochs`` epochs and prints, per trunk,
+then clones each trunk for ``--epochs`` epochs (initial weights from ``--init-seed``, default the
+config's seed; mini-batch order from ``--shuffle-seed``) and prints, per trunk,
 the held-out accuracy and regret (s: the expert's cost of the clone's action minus that of its own)
 overall and by the gap between the robot's disc and the nearest obstacle or wall, and the seconds
 the cloning took on one torch thread.
 
     python docs/experiments/clone_architecture.py docs/experiments/configs/l_obstacle_weight_scene_reset.yaml \
-        --transitions 60000 --held-out 15000 --epochs 10
+        --transitions 50000 --held-out 12000 --epochs 10 --shuffle-seed 0
 """
 
 from __future__ import annotations
@@ -50,7 +51,10 @@ def main() -> None:
     parser.add_argument("--transitions", type=int, default=60_000, help="expert-driven steps to clone from")
     parser.add_argument("--held-out", type=int, default=15_000, help="expert-driven steps to score on")
     parser.add_argument("--epochs", type=int, default=10)
-    parser.add_argument("--seed", type=int, default=0, help="the clones' initial weights and shuffles")
+    parser.add_argument(
+        "--init-seed", type=int, default=None, help="the clones' initial weights (default: config's seed)"
+    )
+    parser.add_argument("--shuffle-seed", type=int, default=0, help="the order of the clones' mini-batches")
     parser.add_argument("--trunks", nargs="*", type=int, help="indices into the trunk list (default: all)")
     args = parser.parse_args()
 
@@ -73,7 +77,8 @@ def main() -> None:
     best = costs.argmin(dim=-1)
     gap = held_out.obstacle_gap
 
-    print(f"\n{args.config}: {args.epochs} epochs, clone seed {args.seed}")
+    init_seed = config.seed if args.init_seed is None else args.init_seed
+    print(f"\n{args.config}: {args.epochs} epochs, initial weights seed {init_seed}, shuffle seed {args.shuffle_seed}")
     header = "| trunk | weights | clone s | accuracy | mean regret s | within 2 s |"
     header += "".join(f" gap {lo:g}-{hi:g} m: acc, regret |" for lo, hi in GAP_BANDS)
     print(header + "\n" + "|---" * (6 + len(GAP_BANDS)) + "|")
@@ -81,12 +86,13 @@ def main() -> None:
     for index in args.trunks if args.trunks else range(len(names)):
         name = names[index]
         network = {**config.policy.network.model_dump(mode="json"), **TRUNKS[name]}
-        variant = load_train_config(args.config, {"policy.network": network, "logging.tensorboard": False})
-        torch.manual_seed(args.seed)
+        # The runner seeds torch with the config's seed before it builds the networks.
+        overrides = {"policy.network": network, "logging.tensorboard": False, "seed": init_seed}
+        variant = load_train_config(args.config, overrides)
         with tempfile.TemporaryDirectory() as tmp:
             runner, _ = _build_runner(variant, process_ranks(), "cpu", Path(tmp), variant.model_dump(mode="json"))
             actor = runner.alg.actor
-            generator = torch.Generator().manual_seed(args.seed)
+            generator = torch.Generator().manual_seed(args.shuffle_seed)
             result = pretrain(
                 actor, None, demos, variant.pretrain, True, torch.device("cpu"), generator, epochs=args.epochs
             )
