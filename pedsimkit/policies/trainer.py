@@ -343,8 +343,9 @@ def _pretrain_from_expert(
     message = (
         f"pretrain: {len(demos.returns)} transitions labelled by {settings.expert} (expert success "
         f"{expert_success:.2f}; student success in the last DAgger round {student_success:.2f}) collected in "
-        f"{collect_s:.0f} s, cloned in {clone_s:.0f} s: accuracy {last_epoch['accuracy']:.3f}, "
-        f"critic loss {last_epoch['critic_loss']:.3f}"
+        f"{collect_s:.0f} s, cloned in {clone_s:.0f} s: "
+        + (f"accuracy {last_epoch['accuracy']:.3f}" if discrete else f"squared error {last_epoch['actor_loss']:.4f}")
+        + f", critic loss {last_epoch['critic_loss']:.3f}"
     )
     if validation is not None:
         held_out = [last_epoch.get(f"val_{k}", math.nan) for k in ("accuracy", "actor_loss", "regret")]

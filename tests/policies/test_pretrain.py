@@ -115,6 +115,7 @@ def test_continuous_variant_clones_the_expert_commands(tmp_path):
     assert [r["round"] for r in rows] == ["0", "0", "0", "1"]
     losses = [float(r["actor_loss"]) for r in rows]
     assert all(np.isfinite(losses)) and losses[2] < losses[0]  # squared error of the mean command falls
+    assert all(r["accuracy"] == "nan" for r in rows)  # no accuracy for a continuous head, not 0
     assert (run / "pretrained.pt").is_file() and (run / "policy.pt").is_file()
 
 
