@@ -2,8 +2,8 @@
 
     python benchmarks/bench_network.py [--batch 512] [--repeats 20] [--threads 1]
 
-Times forward + backward + Adam step of PPO-PSD's actor (the shipped config's network, 28 logits,
-both maps) on random inputs, for the shipped trunk (stride-2 first conv, three 2x2 pools), the
+Times forward + backward + Adam step of PPO-PSD's actor (``MapNavModel`` with the shipped config's
+network, 28 logits, both maps) on random inputs, for the shipped trunk (stride-2 first conv, three 2x2 pools), the
 same without its last pool, and the paper's stride-1 trunk; prints milliseconds per mini-batch,
 samples/s and the multiply-adds per sample. No files are written.
 """
@@ -11,13 +11,17 @@ samples/s and the multiply-adds per sample. No files are written.
 from __future__ import annotations
 
 import argparse
-import itertools
 import time
+from pathlib import Path
 
 import torch
+from tensordict import TensorDict
 from torch import nn
 
-from pedsimkit.policies.network import MapEncoder, NetworkConfig
+from pedsimkit.policies.config import load_train_config
+from pedsimkit.policies.rsl import MapNavModel
+
+SHIPPED = Path(__file__).resolve().parents[1] / "configs" / "ppo_psd_mixed.yaml"
 
 TRUNKS = {
     "stride 2, 3 pools (shipped)": {"strides": (2, 1, 1), "pools": (True, True, True)},
@@ -26,26 +30,14 @@ TRUNKS = {
 }
 
 
-class Actor(nn.Module):
-    """The paper's actor around a :class:`MapEncoder`: (B, 1, 48, 48) + (B, 3, 48, 48) maps and a
-    (B, 3) goal -> (B, 28) logits."""
-
-    def __init__(self, config: NetworkConfig) -> None:
-        super().__init__()
-        self.encoder = MapEncoder([1, 3], 48, config)
-        self.goal = nn.Linear(3, config.goal_dim)
-        widths = [config.feature_dim + config.goal_dim, *config.hidden_dims]
-        layers: list[nn.Module] = []
-        for a, b in itertools.pairwise(widths):
-            layers += [nn.Linear(a, b), nn.ReLU()]
-        self.head = nn.Sequential(*layers, nn.Linear(widths[-1], 28))
-
-    def forward(self, sensor: torch.Tensor, ped: torch.Tensor, goal: torch.Tensor) -> torch.Tensor:
-        logits: torch.Tensor = self.head(torch.cat([self.encoder([sensor, ped]), self.goal(goal)], dim=1))
-        return logits
+def actor(trunk: dict[str, object], observations: TensorDict) -> MapNavModel:
+    """PPO-PSD's actor as training builds it (28 logits over both maps and the goal), with ``trunk``
+    over the shipped config's network."""
+    network = {**load_train_config(SHIPPED).policy.network.model_dump(mode="json"), **trunk}
+    return MapNavModel(observations, {"actor": list(observations.keys())}, "actor", 28, network=network)
 
 
-def multiply_adds(model: nn.Module, inputs: tuple[torch.Tensor, ...]) -> int:
+def multiply_adds(model: MapNavModel, observations: TensorDict) -> int:
     """Multiply-adds of one sample through the convolutions and linear layers."""
     total = 0
 
@@ -64,7 +56,7 @@ def multiply_adds(model: nn.Module, inputs: tuple[torch.Tensor, ...]) -> int:
         if isinstance(m, (nn.Conv2d, nn.Linear))
     ]
     with torch.no_grad():
-        model(*(x[:1] for x in inputs))
+        model.mlp(model.get_latent(observations[:1]))
     for hook in hooks:
         hook.remove()
     return total
@@ -78,18 +70,26 @@ def main() -> None:
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
     torch.manual_seed(0)
-    inputs = (torch.rand(args.batch, 1, 48, 48), torch.rand(args.batch, 3, 48, 48), torch.rand(args.batch, 3))
+    observations = TensorDict(
+        {
+            "sensor_map": torch.rand(args.batch, 1, 48, 48),
+            "ped_map": torch.rand(args.batch, 3, 48, 48),
+            "goal": torch.rand(args.batch, 3),
+        },
+        batch_size=[args.batch],
+    )
     target = torch.randint(0, 28, (args.batch,))
     print(f"batch {args.batch}, {args.threads} torch thread(s), median of {args.repeats} steps")
     print("| trunk | weights | multiply-adds per sample | ms per step | samples/s |")
     print("|---|---|---|---|---|")
     for name, trunk in TRUNKS.items():
-        model = Actor(NetworkConfig.model_validate(trunk))
+        model = actor(trunk, observations)
         optimizer = torch.optim.Adam(model.parameters(), lr=1e-5)
         times = []
         for repeat in range(args.repeats + 2):  # two warm-up steps
             started = time.perf_counter()
-            loss = nn.functional.cross_entropy(model(*inputs), target)
+            logits = model.mlp(model.get_latent(observations))  # what PPO's and cloning's losses read
+            loss = nn.functional.cross_entropy(logits, target)
             optimizer.zero_grad()
             loss.backward()
             optimizer.step()
@@ -97,7 +97,7 @@ def main() -> None:
                 times.append(time.perf_counter() - started)
         step = sorted(times)[len(times) // 2]
         weights = sum(p.numel() for p in model.parameters())
-        macs = multiply_adds(model, inputs)
+        macs = multiply_adds(model, observations)
         print(f"| {name} | {weights:,} | {macs / 1e6:.2f} M | {step * 1e3:.0f} | {args.batch / step:,.0f} |")
 
 

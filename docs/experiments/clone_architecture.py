@@ -3,7 +3,7 @@ by several trunks, scored on the same held-out states.
 
 The shipped network's stride-2 first conv and three 2x2 pools leave 3 x 3 output cells of 2 m
 each; the paper's stride 1 leaves 6 x 6 of 1 m (4x the convolution cost), and a stride-2 first conv
-without the last pool also leaves 6 x 6 (about 1.3x). This script collects ``--transitions``
+without the last pool also leaves 6 x 6 (1.12x the time per learning step). This script collects ``--transitions``
 expert-labelled steps of a training config's scenes once (with the config's cloning settings:
 soft labels, mirroring, near-obstacle weights), plus ``--held-out`` steps on scenes of their own,
 then clones each trunk for ``--epochs`` epochs (initial weights from ``--init-seed``, default the

@@ -502,9 +502,10 @@ def pretrain(
             optimizer.step()
             batches += 1
             bar.update()
-            if batches % 50 == 0:  # a continuous head has no accuracy: its bar shows the squared error
-                shown = ("accuracy", "accuracy") if discrete else ("loss", "actor_loss")
-                bar.set_postfix({"epoch": epoch, shown[0]: f"{totals[shown[1]] / batches:.3f}"})
+            if batches % 50 == 0 and discrete:
+                bar.set_postfix(epoch=epoch, accuracy=f"{totals['accuracy'] / batches:.3f}")
+            elif batches % 50 == 0:  # a continuous head has no accuracy: its bar shows the squared error
+                bar.set_postfix(epoch=epoch, loss=f"{totals['actor_loss'] / batches:.3f}")
         record = {"epoch": float(epoch), **{k: v / max(batches, 1) for k, v in totals.items()}}
         if not discrete:
             record["accuracy"] = math.nan  # as held_out_fit's val_accuracy

@@ -1,7 +1,7 @@
 # Experiment W (docs/training.md, "Does the trunk's resolution limit the clone?"): L's recipe with a
 # finer conv trunk. With the stride-2 first conv and no last pool the trunk ends in 6 x 6 cells of
 # 1 m (the shipped 3 x 3 of 2 m; the paper's stride 1 also 6 x 6): on the same 50,000
-# demonstrations its clone had 14 % less held-out regret (two shuffles), at 1.07x the time per
+# demonstrations its clone had 14 % less held-out regret (two shuffles), at 1.12x the time per
 # learning step. W measures whether that reaches the closed loop. Differences from L: the line
 # marked "W". Not yet run. Run as
 #   torchrun --standalone --nproc_per_node=2 -m pedsimkit.cli.main train \
