@@ -68,6 +68,8 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=20)
     parser.add_argument("--threads", type=int, default=1)
     args = parser.parse_args()
+    if min(args.batch, args.repeats, args.threads) < 1:
+        parser.error("--batch, --repeats and --threads must be at least 1")
     torch.set_num_threads(args.threads)
     torch.manual_seed(0)
     observations = TensorDict(

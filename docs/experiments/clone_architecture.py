@@ -26,6 +26,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from pedsimkit.errors import ConfigError
 from pedsimkit.policies.config import load_train_config
 from pedsimkit.policies.distributed import process_ranks
 from pedsimkit.policies.pretrain import _batch, _head, pretrain
@@ -57,12 +58,19 @@ def main() -> None:
     parser.add_argument("--shuffle-seed", type=int, default=0, help="the order of the clones' mini-batches")
     parser.add_argument("--trunks", nargs="*", type=int, help="indices into the trunk list (default: all)")
     args = parser.parse_args()
+    if min(args.transitions, args.held_out, args.epochs) < 1:
+        parser.error("--transitions, --held-out and --epochs must be at least 1")
+    if args.trunks and not all(0 <= i < len(TRUNKS) for i in args.trunks):
+        parser.error(f"--trunks: indices 0 to {len(TRUNKS) - 1}")
 
     torch.set_num_threads(1)
-    config = load_train_config(args.config)
-    expert = _expert_policy(config)
+    try:
+        config = load_train_config(args.config)
+        expert = _expert_policy(config)
+    except ConfigError as exc:
+        parser.error(str(exc))
     if expert is None or config.policy.variant not in ("psd", "sd"):
-        raise SystemExit(f"error: {args.config}: needs a discrete variant and pretrain.expert")
+        parser.error(f"{args.config}: needs a discrete variant and pretrain.expert")
     env_config = env_config_for(config)
     demo_config = env_config.model_copy(deep=True)
     demo_config.seed = env_config.seed + config.pretrain.seed_offset
