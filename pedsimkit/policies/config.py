@@ -322,20 +322,28 @@ def training_departures(config: TrainConfig) -> list[str]:
             clone += f", expert with {settings}"
         if pretrain.dagger_rounds:
             clone += f", {pretrain.dagger_rounds} DAgger rounds of {pretrain.dagger_transitions:,}"
-        if pretrain.mirror:
-            clone += ", mirrored"
-        if pretrain.soft_label_temperature > 0:
-            clone += f", soft labels at {pretrain.soft_label_temperature:g} s"
-        if pretrain.regret_weight > 0:
-            clone += f", expected regret in the loss at {pretrain.regret_weight:g}/s"
-        if pretrain.weight_decay > 0:
-            clone += f", weight decay {pretrain.weight_decay:g}"
-        if pretrain.near_obstacle_weight > 1:
-            clone += (
-                f", states near obstacles weighted up to {pretrain.near_obstacle_weight:g}x "
-                f"within {pretrain.near_obstacle_gap:g} m"
-            )
         out.append(clone + "; the paper trains from scratch)")
+        # One phrase per cloning option, so that two recipes that differ in one option show that
+        # option alone in the report's list of what else differs.
+        if pretrain.mirror:
+            out.append("pretrain.mirror: every demonstration is also learned mirrored left-right")
+        if pretrain.soft_label_temperature > 0:
+            out.append(
+                f"pretrain.soft_label_temperature {pretrain.soft_label_temperature:g}: the clone learns soft labels "
+                f"at {pretrain.soft_label_temperature:g} s over the expert's action costs (discrete actions only)"
+            )
+        if pretrain.regret_weight > 0:
+            out.append(
+                f"pretrain.regret_weight {pretrain.regret_weight:g}: the expected regret in the loss "
+                f"at {pretrain.regret_weight:g}/s"
+            )
+        if pretrain.weight_decay > 0:
+            out.append(f"pretrain.weight_decay {pretrain.weight_decay:g} (AdamW)")
+        if pretrain.near_obstacle_weight > 1:
+            out.append(
+                f"pretrain.near_obstacle_weight {pretrain.near_obstacle_weight:g}: states near obstacles weighted "
+                f"up to {pretrain.near_obstacle_weight:g}x within {pretrain.near_obstacle_gap:g} m"
+            )
     if config.runner.init_from is not None:
         out.append(f"starts from the networks of {config.runner.init_from} (the paper trains from scratch)")
     return out

@@ -59,5 +59,17 @@ def test_every_kind_of_departure_is_named():
 def test_the_experiment_configs_name_their_marked_departures():
     """Each experiment config marks its departures in comments; the function finds them from the values."""
     h = training_departures(load_train_config(REPO / "docs" / "experiments" / "configs" / "h_mirror_soft.yaml"))
-    assert any("mirrored, soft labels at 0.5 s" in d for d in h)
+    assert "pretrain.mirror: every demonstration is also learned mirrored left-right" in h
+    assert any(d.startswith("pretrain.soft_label_temperature 0.5: ") for d in h)
     assert any("ped-map" in d for d in h) and any("distance 'center'" in d for d in h)
+
+
+def test_shipped_psd_and_psc_recipes_differ_in_the_soft_labels_alone():
+    """Each cloning option is its own phrase, so the report's list of what else differs between
+    PPO-PSD and PPO-PSC (the same recipe but for the action space) names the one option a
+    continuous head cannot use, not the whole pretraining."""
+    psd = training_departures(load_train_config(REPO / "configs" / "ppo_psd_mixed.yaml"))
+    psc = training_departures(load_train_config(REPO / "configs" / "ppo_psc_mixed.yaml"))
+    only_psd = [d for d in psd if d not in psc]
+    assert [d for d in psc if d not in psd] == []
+    assert len(only_psd) == 1 and only_psd[0].startswith("pretrain.soft_label_temperature 0.5: ")
