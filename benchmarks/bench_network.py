@@ -17,6 +17,7 @@ from pathlib import Path
 import torch
 from tensordict import TensorDict
 from torch import nn
+from torch.utils.flop_counter import FlopCounterMode
 
 from pedsimkit.policies.config import load_train_config
 from pedsimkit.policies.rsl import MapNavModel
@@ -38,28 +39,10 @@ def actor(trunk: dict[str, object], observations: TensorDict) -> MapNavModel:
 
 
 def multiply_adds(model: MapNavModel, observations: TensorDict) -> int:
-    """Multiply-adds of one sample through the convolutions and linear layers."""
-    total = 0
-
-    def conv_hook(module: nn.Conv2d, _: object, out: torch.Tensor) -> None:
-        nonlocal total
-        kernel = module.kernel_size[0] * module.kernel_size[1] * module.in_channels
-        total += out[0].numel() * kernel
-
-    def linear_hook(module: nn.Linear, _: object, out: torch.Tensor) -> None:
-        nonlocal total
-        total += module.in_features * module.out_features
-
-    hooks = [
-        m.register_forward_hook(conv_hook if isinstance(m, nn.Conv2d) else linear_hook)
-        for m in model.modules()
-        if isinstance(m, (nn.Conv2d, nn.Linear))
-    ]
-    with torch.no_grad():
+    """Multiply-adds of one sample through the actor (torch's FLOP counter counts two per multiply-add)."""
+    with torch.no_grad(), FlopCounterMode(display=False) as counter:
         model.mlp(model.get_latent(observations[:1]))
-    for hook in hooks:
-        hook.remove()
-    return total
+    return counter.get_total_flops() // 2
 
 
 def main() -> None:
