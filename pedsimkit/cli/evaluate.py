@@ -19,7 +19,10 @@ __all__ = ["register"]
 
 
 def evaluate(
-    policy: str = typer.Argument(..., help="a checkpoint / policy file (.pt), or a policy plug-in name such as orca"),
+    policy: str = typer.Argument(
+        ...,
+        help="a checkpoint / policy file (.pt), or a policy plug-in: orca, 'lookahead-unicycle(switch_time=1.0)'",
+    ),
     scenario: str = typer.Option(
         "random-orca", help="evaluation scenario (random-orca, circular-sfm, ...) or a generated one"
     ),

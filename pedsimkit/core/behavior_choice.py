@@ -36,7 +36,13 @@ from pydantic import ValidationError
 from pedsimkit.core.plugins import PluginRegistry, get_registry
 from pedsimkit.errors import ConfigError, PedsimkitError
 
-__all__ = ["BehaviorOption", "check_behavior_name", "check_behavior_params", "parse_behavior_option"]
+__all__ = [
+    "BehaviorOption",
+    "check_behavior_name",
+    "check_behavior_params",
+    "parse_behavior_option",
+    "parse_plugin_call",
+]
 
 
 def check_behavior_name(name: str, registry: PluginRegistry | None = None) -> None:
@@ -174,6 +180,23 @@ def _entry(part: str, flag: str) -> tuple[str, dict[str, Any] | None, float | No
     if not name:
         raise ConfigError(f"{flag}: {part.strip()!r}: a strategy name is missing")
     return name, params, weight
+
+
+def parse_plugin_call(text: str, flag: str) -> tuple[str, dict[str, Any]]:
+    """``NAME`` or ``NAME(key=value, ...)`` (values as in ``--behavior``) -> (name, parameters).
+
+    For options that name one plug-in of another kind, e.g. ``pedsimkit evaluate
+    'lookahead-unicycle(switch_time=1.0)'``. The parameters are not checked here: the plug-in's
+    ``Params`` model does that when it is built.
+
+    Raises:
+        ConfigError: one line naming ``flag``: a missing ')', a part that is not key=value, a key
+            given twice, or a weight (``:0.5``), which only a mixture of strategies has.
+    """
+    name, params, weight = _entry(text, flag)
+    if weight is not None:
+        raise ConfigError(f"{flag}: {text.strip()!r}: one plug-in has no weight (':{weight:g}')")
+    return name, params or {}
 
 
 def parse_behavior_option(

@@ -18,6 +18,7 @@ from typing import Any
 
 import numpy as np
 
+from pedsimkit.core.behavior_choice import parse_plugin_call
 from pedsimkit.core.plugins import get_registry
 from pedsimkit.core.policy import Policy, PolicySpec, check_policy_spec
 from pedsimkit.core.scenarios import SCENARIOS, BehaviorChoice, make_scene
@@ -91,16 +92,18 @@ def resolve_scenario(name: str, behavior: BehaviorChoice | None) -> EvalScenario
 
 
 def resolve_policy(text: str) -> Policy:
-    """A checkpoint / policy file path, or the name of a registered policy plug-in (``orca``)."""
+    """A checkpoint / policy file path, or a registered policy plug-in by name (``orca``), with
+    parameters if it takes any (``lookahead-unicycle(switch_time=1.0)``)."""
     registry = get_registry()
     path = Path(text)
     if path.suffix == ".pt" or path.exists():
         if not path.exists():
             raise ConfigError(f"{path}: policy checkpoint not found")
         return registry.policy("ppo", {"checkpoint": str(path)})
-    if text == "ppo":
+    name, params = parse_plugin_call(text, "policy")
+    if name == "ppo":
         raise ConfigError("policy 'ppo' needs a checkpoint: pass the path of a .pt file")
-    return registry.policy(text)
+    return registry.policy(name, params)
 
 
 def _env_config(

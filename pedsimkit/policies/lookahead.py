@@ -12,12 +12,17 @@ idea (Fox, Burgard and Thrun 1997) on the paper's fixed action set:
 2. pedestrians and the other robots move on at their current velocity;
 3. at each sample the gaps (m, between discs, walls and obstacle edges) to the movers and to the
    static world are taken; a sample closer than ``collision_margin`` collides;
-4. an action's cost (s) is its time to the goal — the rollout's own up to the sample that reaches
+4. with ``switch_time`` > 0 a rollout is a plan of two actions: the first held for
+   ``switch_time`` seconds, then each of the 28 for the rest of the horizon (28 x 28 plans, 28
+   times the work), so the expert can see a way round that no single arc takes (turn, then go
+   straight);
+5. a plan's cost (s) is its time to the goal — the rollout's own up to the sample that reaches
    it, else the horizon plus the time to turn toward and drive the shortest free path from the
    rollout's end at full speed (a Dijkstra field around the obstacles, :mod:`._navigation_field`)
    — plus ``clearance_weight`` x the summed shortfall of the gaps below ``comfort_distance``
    (movers) and ``static_comfort`` (obstacles), plus ``collision_cost`` for a collision (up to
-   twice that the sooner it comes); the cheapest action wins, ties going to the lower index.
+   twice that the sooner it comes); an action costs what its cheapest plan does, and the
+   cheapest action wins, ties going to the lower index.
 
 The rollouts and their clearances are batched over environments x robots x actions x samples. The
 shortest-path fields are per robot: each is built once per goal and obstacle set (cached), and a
@@ -41,7 +46,7 @@ from pedsimkit.core.state import WorldState
 from pedsimkit.envs.actions import DISCRETE_ACTIONS
 from pedsimkit.policies._navigation_field import NavigationField, obstacle_clearance
 
-__all__ = ["LookaheadParams", "LookaheadUnicycle", "rollout_clearance", "unicycle_arcs"]
+__all__ = ["LookaheadParams", "LookaheadUnicycle", "rollout_clearance", "two_action_plans", "unicycle_arcs"]
 
 
 class LookaheadParams(PluginParams):
@@ -61,6 +66,12 @@ class LookaheadParams(PluginParams):
     field_margin: float = Field(0.15, ge=0, description="the shortest path avoids passing closer than this, m")
     margin_weight: float = Field(4.0, ge=1, description="cost per metre within field_margin of an obstacle")
     goal_tolerance: float = Field(0.2, gt=0, description="a rollout sample this close to the goal reaches it, m")
+    switch_time: float = Field(
+        0.0,
+        ge=0,
+        description="0: each action is held for the whole horizon; > 0: it is held this long (s), then every "
+        "one of the 28 is tried for the rest, and an action costs what its best continuation does",
+    )
 
 
 def unicycle_arcs(
@@ -93,6 +104,36 @@ def unicycle_arcs(
     x = position[..., 0][..., None, None] + cos_h * local_x - sin_h * local_y
     y = position[..., 1][..., None, None] + sin_h * local_x + cos_h * local_y
     return np.stack([x, y], axis=-1), heading[..., None, None] + turn
+
+
+def two_action_plans(
+    poses: NDArray[np.float64], headings: NDArray[np.float64], switch: int, times: NDArray[np.float64]
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Plans of two actions: each of the A first actions up to sample ``switch``, then each of the A
+    actions from there on.
+
+    Args:
+        poses: (E, R, A, K, 2) m, world frame: every action held for all K samples
+            (:func:`unicycle_arcs` of ``DISCRETE_ACTIONS`` at ``times``).
+        headings: (E, R, A, K) rad, world frame.
+        switch: 0 < switch < K, the samples of the first action.
+        times: (K,) s after now, evenly spaced from one step on.
+
+    Returns:
+        (positions (E, R, A * A, K, 2) m, headings (E, R, A * A, K) rad), plan ``A i + j``
+        holding action i, then action j.
+    """
+    e_count, r_count, a_count, k_count = headings.shape
+    start = poses[:, :, :, switch - 1].reshape(e_count, r_count * a_count, 2)  # the pose at the switch
+    start_heading = headings[:, :, :, switch - 1].reshape(e_count, r_count * a_count)
+    later, later_heading = unicycle_arcs(start, start_heading, DISCRETE_ACTIONS, times[: k_count - switch])
+    later = later.reshape(e_count, r_count, a_count, a_count, k_count - switch, 2)
+    later_heading = later_heading.reshape(e_count, r_count, a_count, a_count, k_count - switch)
+    first = np.broadcast_to(poses[:, :, :, None, :switch], (e_count, r_count, a_count, a_count, switch, 2))
+    first_heading = np.broadcast_to(headings[:, :, :, None, :switch], (e_count, r_count, a_count, a_count, switch))
+    plan = np.concatenate([first, later], axis=-2).reshape(e_count, r_count, a_count * a_count, k_count, 2)
+    plan_heading = np.concatenate([first_heading, later_heading], axis=-1)
+    return plan, plan_heading.reshape(e_count, r_count, a_count * a_count, k_count)
 
 
 def rollout_clearance(
@@ -183,20 +224,64 @@ class LookaheadUnicycle(Policy[LookaheadParams]):
 
     def action_costs(self, world: WorldState) -> NDArray[np.float64]:
         """(E, R, 28) s: the cost of each of ``DISCRETE_ACTIONS`` for every robot (lower is better):
-        time to the goal plus the clearance and collision penalties (the module docstring's step 4).
+        time to the goal plus the clearance and collision penalties (the module docstring's steps 4 and 5).
         Rows of robots that are not present hold finite but meaningless values."""
         p = self.params
         r = world.robots
         steps = max(1, round(p.horizon / p.sample_dt))
         times = p.sample_dt * np.arange(1, steps + 1, dtype=np.float64)
-        poses, headings = unicycle_arcs(r.position, r.heading, DISCRETE_ACTIONS, times)
+        poses, headings = unicycle_arcs(r.position, r.heading, DISCRETE_ACTIONS, times)  # (E, R, A, K, ...)
+        switch = min(round(p.switch_time / p.sample_dt), steps)
         movers, static = rollout_clearance(world, poses, times)  # (E, R, A, K) each
+        if switch == 0 or switch == steps:
+            return self._plan_costs(world, poses, headings, movers, static, times)
+        actions = len(DISCRETE_ACTIONS)
+        plans, plan_headings = two_action_plans(poses, headings, switch, times)  # (E, R, A * A, K, ...)
+        costs = []
+        # In chunks of first actions, since the clearances hold (E, R, plans, K, movers) gaps at once;
+        # the first action's samples are the single arcs' (their gaps are taken once, above).
+        chunk = 4
+        for first in range(0, actions, chunk):
+            plan = slice(first * actions, (first + chunk) * actions)
+            later_movers, later_static = rollout_clearance(world, plans[:, :, plan, switch:], times[switch:])
+            early = slice(first, first + chunk)
+            early_movers = np.repeat(movers[:, :, early, :switch], actions, axis=2)  # plan A i + j: i's
+            early_static = np.repeat(static[:, :, early, :switch], actions, axis=2)
+            costs.append(
+                self._plan_costs(
+                    world,
+                    plans[:, :, plan],
+                    plan_headings[:, :, plan],
+                    np.concatenate([early_movers, later_movers], axis=-1),
+                    np.concatenate([early_static, later_static], axis=-1),
+                    times,
+                )
+            )
+        every_plan = np.concatenate(costs, axis=-1)  # (E, R, A * A)
+        best: NDArray[np.float64] = every_plan.reshape(*every_plan.shape[:-1], actions, actions).min(axis=-1)
+        return best
+
+    def _plan_costs(
+        self,
+        world: WorldState,
+        poses: NDArray[np.float64],
+        headings: NDArray[np.float64],
+        movers: NDArray[np.float64],
+        static: NDArray[np.float64],
+        times: NDArray[np.float64],
+    ) -> NDArray[np.float64]:
+        """(E, R, P) s: the cost of each of P rollouts, given as poses (E, R, P, K, 2) m and
+        headings (E, R, P, K) rad (world frame) at ``times`` (K,) s after now, with their gaps to
+        the movers and the static world (E, R, P, K) m (:func:`rollout_clearance`)."""
+        p = self.params
+        r = world.robots
+        steps = len(times)
         clearance = np.minimum(movers, static)
-        to_goal = np.linalg.norm(poses - r.goal[:, :, None, None, :], axis=-1)  # (E, R, A, K)
+        to_goal = np.linalg.norm(poses - r.goal[:, :, None, None, :], axis=-1)  # (E, R, P, K)
         reached = to_goal < p.goal_tolerance
         # Samples after the goal is reached do not count: the episode ends there.
-        first_reach = np.where(reached.any(axis=-1), reached.argmax(axis=-1), steps)  # (E, R, A)
-        counts = np.arange(steps) <= first_reach[..., None]  # (E, R, A, K)
+        first_reach = np.where(reached.any(axis=-1), reached.argmax(axis=-1), steps)  # (E, R, P)
+        counts = np.arange(steps) <= first_reach[..., None]  # (E, R, P, K)
         collided = (clearance < p.collision_margin) & counts
         first_hit = np.where(collided.any(axis=-1), collided.argmax(axis=-1), steps)
         # Time to the goal: the rollout's own, then turn on the spot and drive straight at full speed.

@@ -13,7 +13,12 @@ import numpy as np
 import pytest
 import yaml
 
-from pedsimkit.core.behavior_choice import BehaviorOption, check_behavior_params, parse_behavior_option
+from pedsimkit.core.behavior_choice import (
+    BehaviorOption,
+    check_behavior_params,
+    parse_behavior_option,
+    parse_plugin_call,
+)
 from pedsimkit.core.plugins import get_registry
 from pedsimkit.core.scenario_file import load_scenario_file
 from pedsimkit.core.scenarios import make_scene
@@ -197,3 +202,15 @@ def test_evaluation_scenarios_carry_strategy_parameters() -> None:
     records = evaluate(resolve_policy("straight"), chosen, episodes=2, batch=2, max_steps=5, on_step=look)
     assert len(records) == 2
     assert seen == {"orca": 3.5, "sfm": 2.5}
+
+
+def test_one_plugin_with_parameters():
+    assert parse_plugin_call("orca", "policy") == ("orca", {})
+    assert parse_plugin_call(" lookahead-unicycle(switch_time=1.0, grid_cell=0) ", "policy") == (
+        "lookahead-unicycle",
+        {"switch_time": 1.0, "grid_cell": 0},
+    )
+    with pytest.raises(ConfigError, match=r"^policy: lookahead-unicycle.horizon: given twice$"):
+        parse_plugin_call("lookahead-unicycle(horizon=2, horizon=3)", "policy")
+    with pytest.raises(ConfigError, match=r"^policy: 'orca:2': one plug-in has no weight \(':2'\)$"):
+        parse_plugin_call("orca:2", "policy")

@@ -83,3 +83,20 @@ def test_library_errors_name_the_field_and_the_cli_the_flag(cli):
         evaluate(resolve_policy("straight"), EVAL_SCENARIOS["random-orca"], episodes=0)
     bad = cli("evaluate", "straight", "--scenario", "randum", "--episodes", "1")
     assert bad.returncode == 2 and bad.stderr.startswith("error: --scenario: unknown scenario 'randum'"), bad.stderr
+
+
+def test_a_policy_plugin_takes_parameters_on_the_command_line(cli):
+    expert = resolve_policy("lookahead-unicycle(switch_time=1.0, horizon=2)")
+    assert (expert.params.switch_time, expert.params.horizon) == (1.0, 2)
+    assert resolve_policy("lookahead-unicycle").params.switch_time == 0.0
+    with pytest.raises(ConfigError, match=r"policy: 'orca:0.5': one plug-in has no weight"):
+        resolve_policy("orca:0.5")
+    with pytest.raises(ConfigError, match=r"missing '\)'"):
+        resolve_policy("lookahead-unicycle(switch_time=1")
+    for text, message in [
+        ("lookahead-unicycle(switch_time=-1)", "switch_time: Input should be greater than or equal to 0"),
+        ("lookahead-unicycle(switchtime=1)", "switchtime: Extra inputs are not permitted"),
+    ]:
+        bad = cli("evaluate", text, "--episodes", "1")
+        assert bad.returncode == 2 and bad.stderr.startswith("error: policy 'lookahead-unicycle'"), bad.stderr
+        assert message in bad.stderr and "Traceback" not in bad.stderr

@@ -10,7 +10,7 @@ from pedsimkit.envs.actions import DISCRETE_ACTIONS
 from pedsimkit.eval import evaluate, summarize
 from pedsimkit.eval.runner import EVAL_SCENARIOS
 from pedsimkit.policies._navigation_field import NavigationField
-from pedsimkit.policies.lookahead import rollout_clearance, unicycle_arcs
+from pedsimkit.policies.lookahead import rollout_clearance, two_action_plans, unicycle_arcs
 
 
 def test_rollouts_are_the_worlds_own_unicycle_motion():
@@ -83,3 +83,49 @@ def test_it_drives_the_paper_scenarios():
     assert summary.mean("success_rate") >= 0.65
     commands = expert.act({}, World([Scene(robots=[RobotSpec((0.0, 0.0), (4.0, 0.0))])]).state)
     assert any(np.allclose(commands[0, 0], action) for action in DISCRETE_ACTIONS)  # one of the 28
+
+
+def _crowded_state():
+    """The state of a random-orca scene (pedestrians, robots, polygon obstacles) after 20 steps."""
+    from pedsimkit.core.scenarios import make_scene
+
+    scene = make_scene("random", np.random.default_rng([4, 0]), behavior="orca")
+    world = World([scene], seed=4)
+    expert = get_registry().policy("lookahead-unicycle")
+    for _ in range(20):
+        world.step(expert.act({}, world.state))
+    return world.state
+
+
+def test_two_action_plans_start_as_the_single_arcs_and_turn_at_the_switch():
+    start, heading = np.array([[[1.0, -2.0], [0.0, 3.0]]]), np.array([[0.7, -2.0]])
+    times = 0.1 * np.arange(1, 31)
+    poses, headings = unicycle_arcs(start, heading, DISCRETE_ACTIONS, times)
+    plans, plan_headings = two_action_plans(poses, headings, 10, times)
+    assert plans.shape == (1, 2, 28 * 28, 30, 2)
+    for first, second in [(0, 0), (5, 5), (27, 3), (12, 20)]:
+        plan = 28 * first + second
+        np.testing.assert_allclose(plans[:, :, plan, :10], poses[:, :, first, :10])
+        # From the switch on: the second action's arc from the pose the first one reached.
+        later, _ = unicycle_arcs(plans[:, :, plan, 9], plan_headings[:, :, plan, 9], DISCRETE_ACTIONS, times[:20])
+        np.testing.assert_allclose(plans[:, :, plan, 10:], later[:, :, second], atol=1e-12)
+        if first == second:
+            np.testing.assert_allclose(plans[:, :, plan], poses[:, :, first], atol=1e-9)
+
+
+def test_an_action_costs_its_best_two_action_plan():
+    state = _crowded_state()
+    single = get_registry().policy("lookahead-unicycle")
+    planner = get_registry().policy("lookahead-unicycle", {"switch_time": 1.0})
+    # Every plan scored from scratch, without the shared first-action gaps and the chunks.
+    times = 0.1 * np.arange(1, 31)
+    poses, headings = unicycle_arcs(state.robots.position, state.robots.heading, DISCRETE_ACTIONS, times)
+    plans, plan_headings = two_action_plans(poses, headings, 10, times)
+    movers, static = rollout_clearance(state, plans, times)
+    every_plan = planner._plan_costs(state, plans, plan_headings, movers, static, times)
+    expected = every_plan.reshape(*every_plan.shape[:-1], 28, 28).min(axis=-1)
+    present = state.robots.present
+    np.testing.assert_allclose(planner.action_costs(state)[present], expected[present], rtol=1e-12)
+    # Holding the same action after the switch is one of the plans: never worse than one arc.
+    assert np.all(planner.action_costs(state)[present] <= single.action_costs(state)[present] + 1e-9)
+    assert np.any(planner.action_costs(state)[present] < single.action_costs(state)[present] - 0.1)
