@@ -93,7 +93,8 @@ def resolve_scenario(name: str, behavior: BehaviorChoice | None) -> EvalScenario
 
 def resolve_policy(text: str) -> Policy:
     """A checkpoint / policy file path, or a registered policy plug-in by name (``orca``), with
-    parameters if it takes any (``lookahead-unicycle(switch_time=1.0)``)."""
+    parameters if it takes any (``lookahead-unicycle(switch_time=1.0)``,
+    ``ppo(checkpoint=policy.pt, shield_horizon=0.3)``)."""
     registry = get_registry()
     path = Path(text)
     if path.suffix == ".pt" or path.exists():
@@ -101,8 +102,8 @@ def resolve_policy(text: str) -> Policy:
             raise ConfigError(f"{path}: policy checkpoint not found")
         return registry.policy("ppo", {"checkpoint": str(path)})
     name, params = parse_plugin_call(text, "policy")
-    if name == "ppo":
-        raise ConfigError("policy 'ppo' needs a checkpoint: pass the path of a .pt file")
+    if name == "ppo" and "checkpoint" not in params:
+        raise ConfigError("policy 'ppo' needs a checkpoint: pass the path of a .pt file or ppo(checkpoint=PATH, ...)")
     return registry.policy(name, params)
 
 

@@ -11,8 +11,14 @@ from pydantic import Field
 
 from pedsimkit.core.params import PluginParams
 from pedsimkit.core.policy import ActionSpec, ObservationSpec, Policy, PolicySpec, per_robot
+from pedsimkit.core.scene import DEFAULT_ROBOT_RADIUS
 from pedsimkit.core.state import WorldState
 from pedsimkit.envs.actions import DISCRETE_ACTIONS
+from pedsimkit.errors import ConfigError
+from pedsimkit.policies.shield import SensorMapShield
+from pedsimkit.sensors.maps import DEFAULT_VELOCITY_SCALE
+from pedsimkit.sensors.ped_map import PedestrianMapParams
+from pedsimkit.sensors.sensor_map import SensorMapParams
 
 if TYPE_CHECKING:  # the module imports torch
     from pedsimkit.policies.ppo_policy import LoadedPolicy
@@ -24,6 +30,21 @@ class PPOParams(PluginParams):
     checkpoint: str = Field(description="policy file or training checkpoint (.pt)")
     device: str = Field("cpu", description="torch device the networks run on")
     stochastic: bool = Field(False, description="sample actions instead of taking the most probable / the mean")
+    shield_horizon: float = Field(
+        0.0,
+        ge=0,
+        description="s; > 0: take the most probable of the 28 actions whose next shield_horizon seconds keep the "
+        "robot's disc off every occupied cell of its sensor map (pedsimkit.policies.shield; 0: off)",
+    )
+    shield_margin: float = Field(0.05, ge=0, description="m added to the robot's radius in the shield's check")
+    shield_movers: bool = Field(
+        True,
+        description="the shield predicts the pedestrian map's movers at their velocity (a policy that reads a "
+        "ped-map with absolute velocities; without one, or with false, it checks the sensor map as it is)",
+    )
+    shield_radius: float = Field(
+        DEFAULT_ROBOT_RADIUS, gt=0, description="m, the robot's radius in the shield's check (the scenarios': 0.17)"
+    )
 
 
 class PPOPolicy(Policy[PPOParams]):
@@ -46,6 +67,7 @@ class PPOPolicy(Policy[PPOParams]):
 
         self.loaded = load_policy(self.params.checkpoint, self.params.device)
         self._spec = _spec_of(self.loaded)
+        self.shield = _shield_of(self.loaded, self.params) if self.params.shield_horizon > 0 else None
 
     def spec(self) -> PolicySpec:
         return self._spec
@@ -55,14 +77,59 @@ class PPOPolicy(Policy[PPOParams]):
         return per_robot(self._act_stochastic_or_not, reads)
 
     def act_per_agent(self, observation: Mapping[str, NDArray[np.float32]]) -> NDArray[np.float64]:
-        """Deterministic (B, 2) (v m/s, w rad/s) commands: the most probable action, or the mean."""
+        """Deterministic (B, 2) (v m/s, w rad/s) commands: the most probable action (with the
+        shield: the most probable one it lets through), or the mean."""
+        if self.shield is not None:
+            probabilities = self.loaded.details(observation)["probabilities"]
+            chosen = self.shield.choose(probabilities, observation["sensor_map"], observation.get("ped_map"))
+            return DISCRETE_ACTIONS[chosen]
         return self.loaded.commands(self.loaded.actions(observation))
 
     def details(self, observation: Mapping[str, NDArray[np.float32]]) -> dict[str, NDArray[np.float64]]:
         return self.loaded.details(observation)
 
     def _act_stochastic_or_not(self, observation: Mapping[str, NDArray[np.float32]]) -> NDArray[np.float64]:
+        if self.shield is not None:
+            return self.act_per_agent(observation)
         return self.loaded.commands(self.loaded.actions(observation, stochastic=self.params.stochastic))
+
+
+def _shield_of(loaded: LoadedPolicy, params: PPOParams) -> SensorMapShield:
+    """The shield over the policy's own sensor map (its training config's ``sensor-map`` settings)."""
+    where = f"policy 'ppo' ({loaded.path}): shield_horizon"
+    if not loaded.discrete:
+        raise ConfigError(f"{where}: the shield chooses among the 28 discrete actions; this policy is continuous")
+    if params.stochastic:
+        raise ConfigError(f"{where}: the shield keeps the most probable safe action; it needs stochastic: false")
+    sensors = loaded.config.env.sensors
+    if "sensor_map" not in loaded.groups or "sensor-map" not in sensors:
+        raise ConfigError(f"{where}: the policy reads no sensor map for the shield to check")
+    settings = SensorMapParams.model_validate(sensors["sensor-map"])
+    footprint = settings.footprint_radius if settings.footprint else 0.0
+    velocity_scale = None
+    if params.shield_movers:
+        peds = PedestrianMapParams.model_validate(sensors["ped-map"]) if "ped-map" in sensors else None
+        usable = (
+            peds is not None
+            and "ped_map" in loaded.groups
+            and peds.velocity == "absolute"
+            and peds.map.geometry() == settings.map.geometry()
+        )
+        if usable and peds is not None:
+            velocity_scale = DEFAULT_VELOCITY_SCALE if peds.velocity_scale is None else peds.velocity_scale
+        elif "shield_movers" in params.model_fields_set:
+            raise ConfigError(
+                f"policy 'ppo' ({loaded.path}): shield_movers: needs a policy that reads a ped-map with absolute "
+                "velocities on its sensor map's grid"
+            )
+    return SensorMapShield(
+        settings.map.geometry(),
+        params.shield_horizon,
+        params.shield_radius,
+        params.shield_margin,
+        footprint_radius=params.shield_radius if footprint is None else footprint,
+        velocity_scale=velocity_scale,
+    )
 
 
 def _spec_of(loaded: LoadedPolicy) -> PolicySpec:
