@@ -43,7 +43,7 @@ TABLE2_ROWS = [
 METHODS = ["ORCA", "PPO-SD", "PPO-PSC", "PPO-PSD"]
 """The paper's methods: always a row, "-" where we have no result."""
 
-EXTRA_METHODS = ["ORCA (unicycle)"]
+EXTRA_METHODS = ["ORCA (unicycle)", "PPO-PSD + shield"]
 """Methods the paper does not have (its columns read "-"): a row only when there is a result."""
 
 PAPER_TABLE2: dict[tuple[str, str], tuple[float | None, float | None, float | None]] = {

@@ -31,7 +31,17 @@ from pedsimkit.policies.config import load_train_config, training_departures
 from pedsimkit.policies.ppo_policy import load_policy
 from pedsimkit.policies.trainer import train
 
-__all__ = ["SHIPPED_POLICY", "VARIANT_CONFIGS", "ReproduceResult", "demo", "find_policy", "reproduce", "training_of"]
+__all__ = [
+    "SHIELD_HORIZON",
+    "SHIPPED_POLICY",
+    "VARIANT_CONFIGS",
+    "ReproduceResult",
+    "demo",
+    "find_policy",
+    "reproduce",
+    "shielded",
+    "training_of",
+]
 
 SHIPPED_DIR = Path(__file__).resolve().parents[1] / "data"
 """Where the trained policies shipped with pedsimkit lie, one per config: ``<config name>.pt``."""
@@ -47,6 +57,14 @@ VARIANT_CONFIGS = {
     "PPO-SFM": "ppo_sfm_only",
 }
 """Method label -> training config (configs/<name>.yaml, runs/<name>/)."""
+
+SHIELD_HORIZON = 0.6
+"""s: the action shield of the report's "PPO-PSD + shield" row (chosen on scene seed 12345, docs/training.md)."""
+
+
+def shielded(policy_path: str) -> str:
+    """The ``ppo`` policy reference of a policy file with the sensor-map action shield on."""
+    return f"ppo(checkpoint='{policy_path}', shield_horizon={SHIELD_HORIZON})"
 
 
 def find_policy(method: str, runs_dir: Path) -> Path | None:
@@ -132,7 +150,9 @@ def reproduce(
         else:
             result.policies[method] = str(path)
             result.training[method] = training_of(path)
-    for method in ["ORCA", "ORCA (unicycle)", "PPO-SD", "PPO-PSC", "PPO-PSD"]:
+    if "PPO-PSD" in result.policies:  # the same policy file, with the shield at inference
+        result.policies["PPO-PSD + shield"] = shielded(_shown(result.policies["PPO-PSD"]))
+    for method in ["ORCA", "ORCA (unicycle)", "PPO-SD", "PPO-PSC", "PPO-PSD", "PPO-PSD + shield"]:
         if method in result.policies:
             for _, scenario in TABLE2_ROWS:
                 _run(result, method, result.policies[method], scenario, episodes, seed, log)
@@ -186,6 +206,15 @@ def _report_text(result: ReproduceResult, episodes: int, seed: int, table: str, 
         for method, (name, updates, departures) in result.training.items():
             lines.append(f"| {method} | `{name}` | {updates} | {'; '.join(departures) or 'none'} |")
         lines.append("")
+    if "PPO-PSD + shield" in result.policies:
+        lines += [
+            "PPO-PSD + shield is the PPO-PSD policy file with the `ppo` policy's action shield "
+            f"(`shield_horizon` {SHIELD_HORIZON} s): of the 28 actions it takes the most probable one whose "
+            "next seconds keep the robot's disc off the sensor map's occupied cells and the pedestrian "
+            "map's movers, predicted at their velocity. A departure at inference, not in the paper "
+            '(docs/training.md, "An action shield over the maps").',
+            "",
+        ]
     lines += ["## Table 2", "", table]
     if fig5:
         lines += ["## Fig. 5", "", "![success on five scenarios](fig5.png)", ""]

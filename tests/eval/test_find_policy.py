@@ -76,3 +76,15 @@ def test_the_report_names_how_each_policy_was_trained() -> None:
     name, updates, departures = reproduce.training_of(reproduce.SHIPPED_POLICY)
     assert name == load_policy(reproduce.SHIPPED_POLICY).config.name and updates == 600  # the run's own name
     assert any(d.startswith("starts by cloning") for d in departures)
+
+
+def test_the_report_adds_the_shipped_psd_policy_with_its_shield() -> None:
+    from pedsimkit.eval.runner import resolve_policy
+
+    reference = reproduce.shielded(str(SHIPPED_POLICY))
+    policy = resolve_policy(reference)
+    assert policy.params.shield_horizon == reproduce.SHIELD_HORIZON and policy.shield is not None
+    result = reproduce.ReproduceResult()
+    result.policies = {"PPO-PSD": str(SHIPPED_POLICY), "PPO-PSD + shield": reference}
+    text = reproduce._report_text(result, 500, 0, "table", fig5=False)
+    assert "PPO-PSD + shield is the PPO-PSD policy file with the `ppo` policy's action shield" in text
