@@ -1,21 +1,29 @@
-"""A safety filter over the sensor map: vetoes the discrete actions whose next moments would run
-the robot into something its sensor map shows.
+"""A safety filter over the policy's maps: vetoes the discrete actions whose next moments would
+run the robot into something its sensor map or pedestrian map shows.
 
-Why: most of the shipped PPO-PSD's failures on the random scenes are collisions (docs/training.md,
-"Where the 0.9 target stands"), with static obstacles among them that the sensor map shows
+Why: most of the shipped PPO-PSD's failures are collisions (docs/training.md, "Where the 0.9
+target stands"), with static obstacles and the other robot among them, which the maps show
 plainly. A learned policy spreads probability over actions; the shield keeps the most probable
 action whose swept disc stays clear, which is the shielding idea of safe RL (Alshiekh et al.
 2018) on the paper's fixed action set. It reads the observation only (no world state), so it runs
 where the policy runs: in simulation, on recorded bags, on a robot.
 
-For each of the 28 actions the cells the robot's disc (``radius`` + ``margin``) would come over,
-nearer than they are now, while holding it for ``horizon`` seconds are precomputed once, as a (28,
-H * W) mask in the map's robot frame; the cells of the robot's own footprint (which the sensor map
-draws) are left out. So turning in place is never vetoed, and a robot already near an obstacle
-may still move away from it. A batch
-of maps is then one matrix product: an action is vetoed where any occupied cell lies in its
-mask. Without a pedestrian map the moves pedestrians make in that time are not predicted: the
-sensor map shows where their legs are now.
+Static check: for each of the 28 actions, the cells that the robot's disc (``radius`` +
+``margin``) would come over, nearer than they are now, while holding the action for ``horizon``
+seconds are precomputed once, as a (28, H * W) mask in the map's robot frame; the cells of the
+robot's own footprint (which the sensor map draws) are left out. So turning in place is never
+vetoed, and a robot already near an obstacle may still move away from it. A batch of maps is one
+matrix product: an action is vetoed where any occupied cell lies in its mask.
+
+Movers (with ``velocity_scale``, the policy's pedestrian map with absolute velocities): every
+cell of the pedestrian map's occupancy channel is a point moving on at its cell's velocity,
+checked against the robot's arc sample by sample, and the sensor map's cells next to a mover
+(its legs) are left to that check. Without it the sensor map is checked as it is: legs where
+they are now.
+
+Where the movers veto every action (someone walking at a robot that cannot get away in time)
+their vetoes are dropped; where the static world vetoes every action as well, the policy's own
+choice stands.
 """
 
 from __future__ import annotations
