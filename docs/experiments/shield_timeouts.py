@@ -39,7 +39,7 @@ def main() -> None:
     last_step: dict[str, np.ndarray] = {}
 
     def act_per_agent(observation):  # the plug-in's own choice, with the network's recorded beside it
-        probabilities = policy.loaded.details(observation)["probabilities"]
+        probabilities = policy.loaded.probabilities(observation)
         chosen = shield.choose(probabilities, observation["sensor_map"], observation.get("ped_map"))
         last_step["overridden"] = chosen != probabilities.argmax(axis=1)
         last_step["speed"] = policy.loaded.commands(chosen)[:, 0]

@@ -80,7 +80,7 @@ class PPOPolicy(Policy[PPOParams]):
         """Deterministic (B, 2) (v m/s, w rad/s) commands: the most probable action (with the
         shield: the most probable one it lets through), or the mean."""
         if self.shield is not None:
-            probabilities = self.loaded.details(observation)["probabilities"]
+            probabilities = self.loaded.probabilities(observation)
             chosen = self.shield.choose(probabilities, observation["sensor_map"], observation.get("ped_map"))
             return DISCRETE_ACTIONS[chosen]
         return self.loaded.commands(self.loaded.actions(observation))

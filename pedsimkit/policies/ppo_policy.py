@@ -118,15 +118,22 @@ class LoadedPolicy:
         return out[:, 0].astype(np.float64) if self.discrete else out.astype(np.float64)
 
     @torch.inference_mode()
+    def probabilities(self, observation: Mapping[str, NDArray[np.float32]]) -> NDArray[np.float64]:
+        """(B, 28) probabilities of the discrete actions for (B, ...) observations (the actor only)."""
+        if not self.discrete:
+            raise ValueError(f"{self.path}: a continuous policy has no action probabilities")
+        self.actor(self.tensors(observation), stochastic_output=True)
+        return self.actor.distribution.probabilities.cpu().numpy().astype(np.float64)
+
+    @torch.inference_mode()
     def details(self, observation: Mapping[str, NDArray[np.float32]]) -> dict[str, NDArray[np.float64]]:
         """Action distribution (``probabilities`` (B, 28) or ``mean``/``std`` (B, 2)) and ``value`` (B,) when known."""
-        obs = self.tensors(observation)
-        self.actor(obs, stochastic_output=True)
-        dist = self.actor.distribution
         out: dict[str, NDArray[np.float64]] = {}
         if self.discrete:
-            out["probabilities"] = dist.probabilities.cpu().numpy().astype(np.float64)
+            out["probabilities"] = self.probabilities(observation)
         else:
+            self.actor(self.tensors(observation), stochastic_output=True)
+            dist = self.actor.distribution
             out["mean"] = dist.mean.cpu().numpy().astype(np.float64)
             out["std"] = dist.std.cpu().numpy().astype(np.float64)
         # A privileged critic reads the crowd-state vector, which evaluation environments do not compute.
