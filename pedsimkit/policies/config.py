@@ -20,6 +20,7 @@ from pedsimkit.errors import ConfigError
 from pedsimkit.policies.mirror import mirror_check
 from pedsimkit.policies.network import NetworkConfig
 from pedsimkit.policies.pretrain import PretrainConfig
+from pedsimkit.policies.shield import shield_for_sensors
 
 __all__ = [
     "PAPER_TRAINING",
@@ -27,6 +28,7 @@ __all__ = [
     "AlgorithmConfig",
     "PolicyConfig",
     "RunnerConfig",
+    "ShieldVetoConfig",
     "TrainConfig",
     "build_rsl_config",
     "load_train_config",
@@ -66,6 +68,23 @@ class PolicyConfig(BaseModel):
     critic_state: dict[str, Any] = Field(
         default_factory=dict,
         description="privileged critic: crowd-state sensor parameters (neighbors, scan_beams, ...)",
+    )
+
+
+class ShieldVetoConfig(BaseModel):
+    """``algorithm.shield_veto``: PPO's loss also holds ``coef`` x -log(probability of the actions the
+    action shield lets through), the shield of :mod:`pedsimkit.policies.shield` checked on every
+    mini-batch's own maps. The network learns to stop proposing what the shield would refuse, so it
+    needs no shield at inference (docs/training.md, "The shield's vetoes in PPO's loss")."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    coef: float = Field(1.0, gt=0, description="the term's weight against PPO's surrogate loss")
+    horizon: float = Field(0.6, gt=0, description="s each action is held in the shield's check")
+    margin: float = Field(0.05, ge=0, description="m added to the robot's radius")
+    radius: float = Field(0.17, gt=0, description="m, the robot's radius (the scenarios': 0.17)")
+    movers: bool = Field(
+        True, description="predict the pedestrian map's movers at their velocity (needs an absolute-velocity ped-map)"
     )
 
 
@@ -109,6 +128,11 @@ class AlgorithmConfig(BaseModel):
         description="> 0: PPO's loss also holds this x KL(pi || pi_start), pi_start the actor PPO started from "
         "(the clone of pretrain.expert, or runner.init_from's), frozen: PPO stays near it where it was sure, "
         "such as off an action it learned collides (discrete variants; 0: off)",
+    )
+    shield_veto: ShieldVetoConfig | None = Field(
+        None,
+        description="PPO's loss also penalises the probability of the actions an action shield over the "
+        "observation's maps would veto (discrete variants; not with clone_kl: one extra-loss hook)",
     )
 
     @model_validator(mode="after")
@@ -207,6 +231,29 @@ class TrainConfig(BaseModel):
                 )
             if VARIANTS[self.policy.variant]["action"] != "discrete":
                 raise ValueError("algorithm.clone_kl is for the discrete variants (psd, sd)")
+        return self
+
+    @model_validator(mode="after")
+    def _shield_veto_possible(self) -> TrainConfig:
+        veto = self.algorithm.shield_veto
+        if veto is None:
+            return self
+        if VARIANTS[self.policy.variant]["action"] != "discrete":
+            raise ValueError("algorithm.shield_veto: the shield vetoes among the 28 discrete actions (psd, sd)")
+        if self.algorithm.clone_kl > 0:
+            raise ValueError("algorithm.shield_veto and algorithm.clone_kl share rsl-rl's one extra-loss hook")
+
+        try:
+            _, predicts = shield_for_sensors(
+                self.env.sensors, self.observation_groups, veto.horizon, veto.radius, veto.margin, veto.movers
+            )
+        except ValueError as error:
+            raise ValueError(f"algorithm.shield_veto: {error}") from None
+        if veto.movers and not predicts:
+            raise ValueError(
+                "algorithm.shield_veto.movers: needs the variant to read a ped-map with absolute velocities on the "
+                "sensor map's grid (set movers: false to check the sensor map as it is)"
+            )
         return self
 
     @model_validator(mode="after")
@@ -311,6 +358,12 @@ def training_departures(config: TrainConfig) -> list[str]:
         out.append(f"policy.critic {config.policy.critic} (paper: the actor's network)")
     if config.algorithm.mirror:
         out.append("algorithm.mirror: PPO also learns every rollout sample mirrored left-right")
+    if config.algorithm.shield_veto is not None:
+        veto = config.algorithm.shield_veto
+        out.append(
+            f"algorithm.shield_veto {veto.coef:g}: PPO's loss penalises the probability of the actions a "
+            f"{veto.horizon:g} s action shield over the maps vetoes"
+        )
     if config.algorithm.clone_kl > 0:
         kl = config.algorithm.clone_kl
         out.append(f"algorithm.clone_kl {kl:g}: PPO's loss holds KL to the actor it started from")

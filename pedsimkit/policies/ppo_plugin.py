@@ -15,10 +15,7 @@ from pedsimkit.core.scene import DEFAULT_ROBOT_RADIUS
 from pedsimkit.core.state import WorldState
 from pedsimkit.envs.actions import DISCRETE_ACTIONS
 from pedsimkit.errors import ConfigError
-from pedsimkit.policies.shield import SensorMapShield
-from pedsimkit.sensors.maps import DEFAULT_VELOCITY_SCALE
-from pedsimkit.sensors.ped_map import PedestrianMapParams
-from pedsimkit.sensors.sensor_map import SensorMapParams
+from pedsimkit.policies.shield import SensorMapShield, shield_for_sensors
 
 if TYPE_CHECKING:  # the module imports torch
     from pedsimkit.policies.ppo_policy import LoadedPolicy
@@ -101,35 +98,23 @@ def _shield_of(loaded: LoadedPolicy, params: PPOParams) -> SensorMapShield:
         raise ConfigError(f"{where}: the shield chooses among the 28 discrete actions; this policy is continuous")
     if params.stochastic:
         raise ConfigError(f"{where}: the shield keeps the most probable safe action; it needs stochastic: false")
-    sensors = loaded.config.env.sensors
-    if "sensor_map" not in loaded.groups or "sensor-map" not in sensors:
-        raise ConfigError(f"{where}: the policy reads no sensor map for the shield to check")
-    settings = SensorMapParams.model_validate(sensors["sensor-map"])
-    footprint = settings.footprint_radius if settings.footprint else 0.0
-    velocity_scale = None
-    if params.shield_movers:
-        peds = PedestrianMapParams.model_validate(sensors["ped-map"]) if "ped-map" in sensors else None
-        usable = (
-            peds is not None
-            and "ped_map" in loaded.groups
-            and peds.velocity == "absolute"
-            and peds.map.geometry() == settings.map.geometry()
+    try:
+        shield, predicts_movers = shield_for_sensors(
+            loaded.config.env.sensors,
+            loaded.groups,
+            params.shield_horizon,
+            params.shield_radius,
+            params.shield_margin,
+            params.shield_movers,
         )
-        if usable and peds is not None:
-            velocity_scale = DEFAULT_VELOCITY_SCALE if peds.velocity_scale is None else peds.velocity_scale
-        elif "shield_movers" in params.model_fields_set:
-            raise ConfigError(
-                f"policy 'ppo' ({loaded.path}): shield_movers: needs a policy that reads a ped-map with absolute "
-                "velocities on its sensor map's grid"
-            )
-    return SensorMapShield(
-        settings.map.geometry(),
-        params.shield_horizon,
-        params.shield_radius,
-        params.shield_margin,
-        footprint_radius=params.shield_radius if footprint is None else footprint,
-        velocity_scale=velocity_scale,
-    )
+    except ValueError as error:
+        raise ConfigError(f"{where}: {error}") from None
+    if params.shield_movers and not predicts_movers and "shield_movers" in params.model_fields_set:
+        raise ConfigError(
+            f"policy 'ppo' ({loaded.path}): shield_movers: needs a policy that reads a ped-map with absolute "
+            "velocities on its sensor map's grid"
+        )
+    return shield
 
 
 def _spec_of(loaded: LoadedPolicy) -> PolicySpec:

@@ -13,6 +13,8 @@ Behaviour and sensor plug-ins never import rsl_rl; only this module and the VecE
   (``algorithm.mirror``) through rsl-rl's ``Symmetry`` extension.
 - :class:`CloneAnchor`: a KL term toward the actor PPO started from (``algorithm.clone_kl``),
   through the same extension's loss hook.
+- :class:`ShieldVeto`: a term against the probability of the actions an action shield vetoes
+  (``algorithm.shield_veto``), through the same hook.
 - :class:`NavRunner`: ``OnPolicyRunner`` with atomic checkpoints, safe (``weights_only``) loading,
   a tqdm progress bar and per-iteration callbacks.
 """
@@ -49,6 +51,7 @@ from pedsimkit.errors import DataError
 from pedsimkit.policies.distributed import init_process_group, process_ranks
 from pedsimkit.policies.mirror import MIRRORED_ACTION, mirror_actions, mirror_observations
 from pedsimkit.policies.network import MapEncoder, NetworkConfig
+from pedsimkit.policies.shield import SensorMapShield
 
 __all__ = [
     "CategoricalDistribution",
@@ -56,6 +59,7 @@ __all__ = [
     "MapNavModel",
     "NavRunner",
     "RolloutMirror",
+    "ShieldVeto",
     "SplitLRPPO",
     "load_checkpoint_dict",
     "load_network_state",
@@ -337,6 +341,46 @@ class CloneAnchor(Symmetry):
         return (log_now.exp() * (log_now - log_start)).sum(dim=-1).mean()
 
 
+class ShieldVeto(Symmetry):
+    """``algorithm.shield_veto``: PPO's loss also holds ``coef`` x mean over the mini-batch of
+    -log(sum of pi(a | s) over the actions a the shield lets through in s).
+
+    The vetoes are :meth:`SensorMapShield.effective_vetoes` of the mini-batch's own sensor and
+    pedestrian maps (so mirrored samples get their own), the ones an inference-time shield would
+    apply. The term is the KL from pi renormalised over the allowed actions to pi: it moves
+    probability off vetoed actions and keeps the ratios among the allowed ones; a state with
+    nothing vetoed adds 0. It rides on rsl-rl 5.5's one extra-loss hook (see :class:`CloneAnchor`),
+    logged as ``shield_veto`` (nats per sample).
+
+    Args:
+        env: the rsl-rl VecEnv (the Symmetry extension passes it to the augmentation).
+        shield: the shield over the policy's maps.
+        coef: the term's weight.
+        mirror: also append every mini-batch's mirrored samples (``algorithm.mirror``).
+    """
+
+    def __init__(self, env: Any, shield: SensorMapShield, coef: float, mirror: bool) -> None:
+        super().__init__(
+            env, mirror_rollout_batch, use_data_augmentation=mirror, use_mirror_loss=True, mirror_loss_coeff=coef
+        )
+        self.shield = shield
+
+    def vetoed(self, observations: TensorDict) -> torch.Tensor:
+        """(B, 28) bool vetoes of a batch of observations (``sensor_map``, and ``ped_map`` if read)."""
+        sensor = observations["sensor_map"].detach().cpu().numpy()
+        peds = observations["ped_map"].detach().cpu().numpy() if "ped_map" in observations else None
+        return torch.from_numpy(self.shield.effective_vetoes(sensor, peds))
+
+    def compute_loss(self, actor: MLPModel, batch: Any, original_batch_size: int) -> torch.Tensor:
+        head = actor.distribution
+        if not isinstance(head, CategoricalDistribution):
+            raise TypeError("algorithm.shield_veto needs a categorical actor (psd, sd)")
+        logits = head.params[0]  # this update's forward pass over the (possibly augmented) batch
+        vetoed = self.vetoed(batch.observations).to(logits.device)
+        allowed = torch.logsumexp(logits.masked_fill(vetoed, float("-inf")), dim=-1)
+        return (torch.logsumexp(logits, dim=-1) - allowed).mean()
+
+
 MAX_CHECKPOINT_BYTES = 4 << 30
 """Largest checkpoint read (4 GiB; pedsimkit's are a few MB)."""
 
@@ -404,6 +448,7 @@ class NavRunner(OnPolicyRunner):
         device: str = "cpu",
         checkpoint_extra: dict[str, Any] | None = None,
         clone_kl: float = 0.0,
+        shield_veto: tuple[SensorMapShield, float] | None = None,
     ) -> None:
         self.checkpoint_extra = checkpoint_extra or {}
         self.next_iteration = 0
@@ -414,6 +459,9 @@ class NavRunner(OnPolicyRunner):
         if clone_kl > 0:  # anchored to the actor as it is now; reset_anchor() once the start is loaded
             self.anchor = CloneAnchor(env, self.alg.actor, clone_kl, mirror=self.alg.symmetry is not None)
             self.alg.symmetry = self.anchor
+        elif shield_veto is not None:
+            shield, coef = shield_veto
+            self.alg.symmetry = ShieldVeto(env, shield, coef, mirror=self.alg.symmetry is not None)
         elif self.alg.symmetry is not None:  # algorithm.mirror: the same augmentation, cheaper logging
             self.alg.symmetry = RolloutMirror(env)
         if not train_cfg.get("store_code_state", False):
@@ -590,8 +638,11 @@ class NavRunner(OnPolicyRunner):
         if frozen:
             self._set_actor_lr(0.0)
         loss_dict: dict[str, float] = self.alg.update()
-        if self.anchor is not None and "symmetry" in loss_dict:  # the hook's name, not what it holds
-            loss_dict["clone_kl"] = loss_dict.pop("symmetry")
+        if "symmetry" in loss_dict:  # the hook's name, not what it holds
+            if self.anchor is not None:
+                loss_dict["clone_kl"] = loss_dict.pop("symmetry")
+            elif isinstance(self.alg.symmetry, ShieldVeto):
+                loss_dict["shield_veto"] = loss_dict.pop("symmetry")
         if frozen:
             self._set_actor_lr(self.alg.learning_rate)
         return loss_dict

@@ -28,14 +28,19 @@ choice stands.
 
 from __future__ import annotations
 
+from collections.abc import Collection, Mapping
+from typing import Any
+
 import numpy as np
 from numpy.typing import NDArray
 
 from pedsimkit.envs.actions import DISCRETE_ACTIONS
 from pedsimkit.policies.lookahead import unicycle_arcs
-from pedsimkit.sensors.maps import MapGeometry
+from pedsimkit.sensors.maps import DEFAULT_VELOCITY_SCALE, MapGeometry
+from pedsimkit.sensors.ped_map import PedestrianMapParams
+from pedsimkit.sensors.sensor_map import SensorMapParams
 
-__all__ = ["SensorMapShield"]
+__all__ = ["SensorMapShield", "shield_for_sensors"]
 
 
 class SensorMapShield:
@@ -91,6 +96,7 @@ class SensorMapShield:
         self._reach = radius + margin
         self._times = times  # (K,) s
         self._arcs = poses[0, 0]  # (A, K, 2) m, robot frame
+        self._robot_speed = float(np.abs(self.actions[:, 0]).max())  # m/s, the fastest action's
         self._centres = centres
         self._distance_now = now
         self._own = own
@@ -120,13 +126,25 @@ class SensorMapShield:
             sensor_map: (B, 1, H, W) the maps the policy saw.
             ped_map: (B, 3, H, W), as in :meth:`vetoed`.
         """
+        vetoed = self.effective_vetoes(sensor_map, ped_map)
+        chosen: NDArray[np.int64] = np.where(vetoed, -np.inf, probabilities).argmax(axis=1)
+        return chosen
+
+    def effective_vetoes(
+        self, sensor_map: NDArray[np.float32], ped_map: NDArray[np.float32] | None = None
+    ) -> NDArray[np.bool_]:
+        """(B, A) bool: the vetoes that :meth:`choose` applies. Where the movers veto every action
+        only the static vetoes are kept; where those veto every action too, none are (a row of
+        False: the policy's own choice stands).
+
+        Args: as :meth:`vetoed`.
+        """
         static, moving = self._vetoes(sensor_map, ped_map)
         vetoed = static | moving
         trapped = vetoed.all(axis=1, keepdims=True)
         vetoed = np.where(trapped, static, vetoed)
-        vetoed &= ~vetoed.all(axis=1, keepdims=True)  # nothing is clear: the policy's own choice stands
-        chosen: NDArray[np.int64] = np.where(vetoed, -np.inf, probabilities).argmax(axis=1)
-        return chosen
+        vetoed &= ~vetoed.all(axis=1, keepdims=True)
+        return vetoed
 
     def _vetoes(
         self, sensor_map: NDArray[np.float32], ped_map: NDArray[np.float32] | None
@@ -153,9 +171,59 @@ class SensorMapShield:
             occupied &= ~near.reshape(len(near), -1)
             batch, cell = np.nonzero(movers.reshape(len(movers), -1) & ~self._own[None, :])
             velocity = peds[:, 1:3].reshape(len(peds), 2, -1)[batch, :, cell] * self.velocity_scale  # (M, 2) m/s
+            # A mover farther than the robot and it can close in the horizon cannot be hit: skip it.
+            closing = (self._robot_speed + np.linalg.norm(velocity, axis=-1)) * self._times[-1]
+            near_enough = self._distance_now[cell] - self._reach <= closing + 1e-6
+            batch, cell, velocity = batch[near_enough], cell[near_enough], velocity[near_enough]
             future = self._centres[cell][:, None, :] + velocity[:, None, :] * self._times[None, :, None]  # (M, K, 2)
-            gap = np.linalg.norm(self._arcs[None] - future[:, None], axis=-1).min(axis=-1)  # (M, A)
-            hit = (gap <= self._reach) & (gap < self._distance_now[cell][:, None] - 1e-6)
+            offset = self._arcs[None] - future[:, None]  # (M, A, K, 2)
+            gap2 = np.einsum("makd,makd->mak", offset, offset).min(axis=-1)  # (M, A) squared m
+            now2 = (self._distance_now[cell] - 1e-6) ** 2
+            hit = (gap2 <= self._reach**2) & (gap2 < now2[:, None])
             np.logical_or.at(moving, batch, hit)
         static: NDArray[np.bool_] = (occupied.astype(np.float32) @ self._swept_matrix) > 0.5
         return static, moving
+
+
+def shield_for_sensors(
+    sensors: Mapping[str, Mapping[str, Any]],
+    groups: Collection[str],
+    horizon: float,
+    radius: float,
+    margin: float,
+    movers: bool,
+) -> tuple[SensorMapShield, bool]:
+    """The shield over a policy's own sensor map, from its environment's sensor settings.
+
+    Args:
+        sensors: the env config's ``sensors`` (plug-in name -> parameters); needs ``sensor-map``.
+        groups: the observation keys the policy reads (``sensor_map``, maybe ``ped_map``).
+        horizon, radius, margin: as :class:`SensorMapShield` (s, m, m).
+        movers: predict the pedestrian map's movers where the policy reads a usable one (a
+            ``ped-map`` with absolute velocities on the sensor map's grid).
+
+    Returns:
+        The shield, and whether it predicts movers (False where ``movers`` was asked for and the
+        pedestrian map is not usable: the caller decides whether that is an error).
+
+    Raises:
+        ValueError: the policy reads no sensor map.
+    """
+    if "sensor_map" not in groups or "sensor-map" not in sensors:
+        raise ValueError("the policy reads no sensor map for the shield to check")
+    settings = SensorMapParams.model_validate(sensors["sensor-map"])
+    footprint = settings.footprint_radius if settings.footprint else 0.0
+    velocity_scale = None
+    if movers and "ped-map" in sensors and "ped_map" in groups:
+        peds = PedestrianMapParams.model_validate(sensors["ped-map"])
+        if peds.velocity == "absolute" and peds.map.geometry() == settings.map.geometry():
+            velocity_scale = DEFAULT_VELOCITY_SCALE if peds.velocity_scale is None else peds.velocity_scale
+    shield = SensorMapShield(
+        settings.map.geometry(),
+        horizon,
+        radius,
+        margin,
+        footprint_radius=radius if footprint is None else footprint,
+        velocity_scale=velocity_scale,
+    )
+    return shield, velocity_scale is not None

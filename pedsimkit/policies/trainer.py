@@ -65,6 +65,7 @@ from pedsimkit.policies.pretrain import (
     truncate_demonstrations,
 )
 from pedsimkit.policies.rsl import NavRunner, load_checkpoint_dict
+from pedsimkit.policies.shield import SensorMapShield, shield_for_sensors
 
 __all__ = [
     "MonitorFactory",
@@ -493,8 +494,20 @@ def _build_runner(
             "observation_shapes": {k: list(v.shape[1:]) for k, v in env.get_observations().items()},
         },
         clone_kl=config.algorithm.clone_kl,
+        shield_veto=_veto_shield(config),
     )
     return runner, env_config
+
+
+def _veto_shield(config: TrainConfig) -> tuple[SensorMapShield, float] | None:
+    """``algorithm.shield_veto``'s shield and weight (the config validated that it can be built)."""
+    veto = config.algorithm.shield_veto
+    if veto is None:
+        return None
+    shield, _ = shield_for_sensors(
+        config.env.sensors, config.observation_groups, veto.horizon, veto.radius, veto.margin, veto.movers
+    )
+    return shield, veto.coef
 
 
 def _load_starting_weights(
