@@ -9,6 +9,7 @@ import pytest
 
 from pedsimkit.envs.actions import DISCRETE_ACTIONS
 from pedsimkit.errors import ConfigError
+from pedsimkit.policies.lookahead import unicycle_arcs
 from pedsimkit.policies.shield import SensorMapShield
 from pedsimkit.sensors.maps import MapGeometry, rasterize_pedestrian_map, rasterize_sensor_map
 
@@ -74,6 +75,32 @@ def test_movers_are_checked_where_they_will_be():
     assert shield.vetoed(empty, head_on).all()
     probabilities = np.linspace(0.0, 1.0, 28)[None, :]
     assert shield.choose(probabilities, empty, head_on).tolist() == [27]
+
+
+def test_the_movers_check_matches_every_cell_checked_at_every_sample():
+    """The check skips movers too far to close in the horizon; the vetoes are those of checking
+    every mover cell against every arc sample."""
+    geometry = MapGeometry()
+    shield = SensorMapShield(geometry, horizon=1.0, radius=RADIUS, margin=0.05, velocity_scale=0.5)
+    rng = np.random.default_rng(3)
+    positions = rng.uniform(-1.5, 1.5, size=(40, 6, 2))
+    velocities = rng.uniform(-0.5, 0.5, size=(40, 6, 2))
+    peds = rasterize_pedestrian_map(positions, velocities, np.ones((40, 6), dtype=bool), geometry)
+    empty = np.repeat(_map_with([]), 40, axis=0)
+    times = np.linspace(0.0, 1.0, 21)
+    arcs, _ = unicycle_arcs(np.zeros((1, 1, 2)), np.zeros((1, 1)), DISCRETE_ACTIONS, times)  # (1, 1, 28, 21, 2)
+    centres = geometry.cell_centers().reshape(-1, 2)
+    expected = np.zeros((40, 28), dtype=bool)
+    for b in range(40):
+        for cell in np.flatnonzero(peds[b, 0].reshape(-1) > 0.5):
+            now = np.linalg.norm(centres[cell])
+            if now <= RADIUS:  # the robot's own footprint
+                continue
+            future = centres[cell] + peds[b, 1:3].reshape(2, -1)[:, cell] * 0.5 * times[:, None]  # (21, 2)
+            gap = np.linalg.norm(arcs[0, 0] - future[None], axis=-1).min(axis=1)  # (28,)
+            expected[b] |= (gap <= RADIUS + 0.05) & (gap < now - 1e-6)
+    assert expected.any(axis=1).sum() >= 10  # enough states with a veto to compare
+    np.testing.assert_array_equal(shield.vetoed(empty, peds), expected)
 
 
 def test_the_shipped_policy_with_the_shield_hits_no_obstacle():
