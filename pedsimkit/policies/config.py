@@ -163,8 +163,9 @@ class RunnerConfig(BaseModel):
     init_from: str | None = Field(
         None,
         description="a checkpoint or policy file whose networks start the run (fine-tuning, or several PPO "
-        "settings from one clone); the optimiser and the iteration count start afresh; not with pretrain.expert "
-        "(pretrain.critic_only_iterations still applies)",
+        "settings from one clone); the optimiser and the iteration count start afresh; with pretrain.expert the "
+        "demonstration pretraining starts from these networks instead of random ones (distilling a teacher "
+        "into a trained policy); pretrain.critic_only_iterations applies either way",
     )
     rank_environments: Literal["split", "copy"] = Field(
         "split",
@@ -214,12 +215,6 @@ class TrainConfig(BaseModel):
             return check_path_component(name, "name")
         except ConfigError:  # pydantic names the field and the value
             raise ValueError("must be one directory name: no '/', no leading '.' (--run-dir goes elsewhere)") from None
-
-    @model_validator(mode="after")
-    def _one_starting_point(self) -> TrainConfig:
-        if self.runner.init_from is not None and self.pretrain.expert is not None:
-            raise ValueError("runner.init_from and pretrain.expert both set the starting networks: keep one")
-        return self
 
     @model_validator(mode="after")
     def _anchor_has_a_start(self) -> TrainConfig:
@@ -399,6 +394,8 @@ def training_departures(config: TrainConfig) -> list[str]:
             )
     if config.runner.init_from is not None:
         out.append(f"starts from the networks of {config.runner.init_from} (the paper trains from scratch)")
+        if config.pretrain.expert is not None:
+            out.append(f"pretrain.expert {config.pretrain.expert!r} is imitated from those networks on")
     return out
 
 

@@ -529,7 +529,7 @@ def _load_starting_weights(
     """
     if resume_from is not None:
         runner.load(str(resume_from))
-    elif config.runner.init_from is not None:
+    elif config.runner.init_from is not None and expert is None:
         runner.load_networks(config.runner.init_from)
     elif expert is not None and resume and (run_dir / PRETRAINED_FILE).is_file():
         # Interrupted between the pretraining and the first PPO checkpoint.
@@ -537,6 +537,8 @@ def _load_starting_weights(
         runner.load_networks(str(path))
         return float(load_checkpoint_dict(path).get("infos", {}).get("pretrain", {}).get("wall_s", 0.0))
     elif expert is not None:
+        if config.runner.init_from is not None:  # the cloning fine-tunes these networks (an interrupted
+            runner.load_networks(config.runner.init_from)  # one restores its phases' own below)
         default_threads = torch.get_num_threads()
         torch.set_num_threads(config.runner.learn_threads or default_threads)
         started = time.time()
