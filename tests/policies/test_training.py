@@ -12,7 +12,7 @@ from testsupport.training import tiny_train_config
 
 from pedsimkit.errors import ConfigError, DataError
 from pedsimkit.eval import open_training_monitor
-from pedsimkit.policies.config import load_train_config
+from pedsimkit.policies.config import load_train_config, training_departures
 from pedsimkit.policies.trainer import latest_checkpoint, train
 
 REPO = Path(__file__).resolve().parents[2]
@@ -192,6 +192,34 @@ def test_training_curves_and_evaluation_episode_in_rerun(tmp_path):
     assert any("/world/" in e for e in entities)  # the evaluation episode after iteration 2 and 4
 
 
+def test_init_from_with_an_expert_distils_it_from_those_networks(tmp_path):
+    """runner.init_from with pretrain.expert: the cloning starts from init_from's networks. The
+    expert here is the source run's own policy behind its action shield (experiment Y's recipe)."""
+    source = tmp_path / "source"
+    train(tiny(tmp_path, iterations=1), source)
+    teacher = f"{source / 'policy.pt'}"
+    settings = {
+        "pretrain.expert": "ppo",
+        "pretrain.expert_params": {"checkpoint": teacher, "shield_horizon": 0.6},
+        "pretrain.transitions": 300,
+        "pretrain.epochs": 1,
+        "pretrain.learning_rate": 1e-9,  # so small that the clone stays where it started
+        "pretrain.critic_only_iterations": 1,
+    }
+    train(tiny(tmp_path, iterations=1, **settings, **{"runner.init_from": teacher}), tmp_path / "distilled")
+    train(tiny(tmp_path, iterations=1, **settings), tmp_path / "from-scratch")
+    started = torch.load(source / "policy.pt", weights_only=True)["actor_state_dict"]
+    weights = [k for k in started if "normalizer" not in k]
+
+    def cloned(run: str) -> dict[str, torch.Tensor]:
+        return torch.load(tmp_path / run / "pretrained.pt", weights_only=True)["actor_state_dict"]
+
+    assert all(torch.allclose(cloned("distilled")[k], started[k].float(), atol=1e-5) for k in weights)
+    assert not all(torch.allclose(cloned("from-scratch")[k], started[k].float(), atol=1e-5) for k in weights)
+    departures = training_departures(tiny(tmp_path, **settings, **{"runner.init_from": teacher}))
+    assert "pretrain.expert 'ppo' is imitated from those networks on" in departures
+
+
 def test_init_from_starts_ppo_from_another_runs_networks(tmp_path):
     source = tmp_path / "source"
     train(tiny(tmp_path, iterations=1), source)
@@ -209,8 +237,6 @@ def test_init_from_starts_ppo_from_another_runs_networks(tmp_path):
     assert seen[0] and all(torch.equal(v, started[k]) for k, v in seen[0].items())
     assert any(not torch.equal(v, started[k]) for k, v in seen[1].items())  # then PPO moves it
     assert [int(r["iteration"]) for r in metrics(tmp_path / "fine-tuned")] == [0, 1]
-    with pytest.raises(ConfigError, match=re.escape("runner.init_from and pretrain.expert both set the starting")):
-        tiny(tmp_path, **{"runner.init_from": str(checkpoint), "pretrain.expert": "orca-unicycle"})
     with pytest.raises(DataError, match="checkpoint not found"):
         train(tiny(tmp_path, **{"runner.init_from": str(tmp_path / "none.pt")}), tmp_path / "never")
     assert not (tmp_path / "never").exists()  # refused before the run directory was made
