@@ -20,7 +20,11 @@ from pedsimkit.policies.shield import SensorMapShield, shield_for_sensors
 if TYPE_CHECKING:  # the module imports torch
     from pedsimkit.policies.ppo_policy import LoadedPolicy
 
-__all__ = ["PPOParams", "PPOPolicy"]
+__all__ = ["VETOED_COST", "PPOParams", "PPOPolicy"]
+
+VETOED_COST = 50.0
+"""Cost (nats) of a vetoed or all but impossible action in :meth:`PPOPolicy.observed_action_costs`:
+finite, as demonstrations require, and exp(-50) ~ 2e-22 as a soft label."""
 
 
 class PPOParams(PluginParams):
@@ -84,6 +88,24 @@ class PPOPolicy(Policy[PPOParams]):
 
     def details(self, observation: Mapping[str, NDArray[np.float32]]) -> dict[str, NDArray[np.float64]]:
         return self.loaded.details(observation)
+
+    def observed_action_costs(self, observation: Mapping[str, NDArray[np.float32]]) -> NDArray[np.float64]:
+        """(E, R, 28) -log pi(a | s) for (E, R, ...) per-slot observations, the shield's vetoes (when on)
+        excluded and the rest renormalised; a vetoed action costs :data:`VETOED_COST`. The argmin is
+        the action :meth:`act` takes; softmax(-costs) is the policy's distribution as the shield
+        leaves it (a teacher's soft labels, ``pretrain.soft_label_temperature: 1``)."""
+        if not self.loaded.discrete:
+            raise ConfigError(f"policy 'ppo' ({self.loaded.path}): a continuous policy has no action costs")
+        first = observation[self.loaded.groups[0]]
+        slots = first.shape[:2]
+        flat = {k: np.asarray(observation[k]).reshape(-1, *observation[k].shape[2:]) for k in self.loaded.groups}
+        probabilities = self.loaded.probabilities(flat)
+        if self.shield is not None:
+            vetoed = self.shield.effective_vetoes(flat["sensor_map"], flat.get("ped_map"))
+            probabilities = np.where(vetoed, 0.0, probabilities)
+            probabilities /= probabilities.sum(axis=1, keepdims=True)
+        costs: NDArray[np.float64] = -np.log(np.maximum(probabilities, np.exp(-VETOED_COST)))
+        return costs.reshape(*slots, -1)
 
     def _act_stochastic_or_not(self, observation: Mapping[str, NDArray[np.float32]]) -> NDArray[np.float64]:
         if self.shield is not None:

@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, Protocol, runtime_checkable
 
@@ -43,6 +43,7 @@ __all__ = [
     "Demonstrations",
     "PretrainConfig",
     "ScoresDiscreteActions",
+    "ScoresObservedActions",
     "collect_demonstrations",
     "greedy_student",
     "held_out_fit",
@@ -89,7 +90,8 @@ class PretrainConfig(BaseModel):
         0.0,
         ge=0,
         description="s; > 0: the discrete actor learns softmax(-cost / T) over the expert's action costs "
-        "instead of its one best action (needs an expert with action_costs, e.g. lookahead-unicycle)",
+        "instead of its one best action (needs an expert that scores actions: lookahead-unicycle, whose costs "
+        "are seconds, or ppo, whose costs are -log of its probabilities, so that T = 1 teaches them as they are)",
     )
     mirror: bool = Field(
         False,
@@ -126,6 +128,21 @@ class ScoresDiscreteActions(Protocol):
     def action_costs(self, world: Any) -> NDArray[np.float64]:
         """(E, R, 28) s, lower is better, for every robot slot of every environment."""
         ...
+
+
+@runtime_checkable
+class ScoresObservedActions(Protocol):
+    """An expert that scores the 28 discrete actions from the observation (the ``ppo`` policy does:
+    -log of its action probabilities, the shield's vetoes excluded); its choice is the argmin."""
+
+    def observed_action_costs(self, observation: Mapping[str, NDArray[np.float32]]) -> NDArray[np.float64]:
+        """(E, R, 28) costs, lower is better, for (E, R, ...) per-slot observations."""
+        ...
+
+
+def scores_actions(expert: Any) -> bool:
+    """Whether ``expert`` scores the 28 discrete actions (from the world state or the observation)."""
+    return isinstance(expert, ScoresDiscreteActions | ScoresObservedActions)
 
 
 @dataclass
@@ -224,7 +241,7 @@ def collect_demonstrations(
     stored = {k: np.empty((steps, agents, *observation[k].shape[1:]), np.float16) for k in groups}
     actions = np.empty((steps, agents), np.int64) if discrete else np.empty((steps, agents, 2), np.float32)
     # An expert that scores the 28 actions is asked for the scores, and its choice is their argmin.
-    scored = discrete and isinstance(expert, ScoresDiscreteActions)
+    scored = discrete and scores_actions(expert)
     costs = np.empty((steps, agents, len(DISCRETE_ACTIONS)), np.float32) if scored else None
     rewards = np.empty((steps, agents), np.float32)
     dones = np.empty((steps, agents), bool)
@@ -245,7 +262,12 @@ def collect_demonstrations(
                 per_slot[k] = np.zeros((*per_slot_shape, *v.shape[1:]), np.float32)
                 per_slot[k][env.agent_env, env.agent_robot] = v
         if costs is not None:
-            scores = np.asarray(expert.action_costs(env.world.state), dtype=np.float64)
+            scores = np.asarray(
+                expert.action_costs(env.world.state)
+                if isinstance(expert, ScoresDiscreteActions)
+                else expert.observed_action_costs(per_slot),
+                dtype=np.float64,
+            )
             if scores.shape != (*per_slot_shape, len(DISCRETE_ACTIONS)) or not np.all(np.isfinite(scores)):
                 raise ConfigError(
                     f"pretrain.expert {expert.name!r} returned action costs of shape {scores.shape} or a "

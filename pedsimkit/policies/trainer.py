@@ -56,12 +56,12 @@ from pedsimkit.policies.distributed import (
 from pedsimkit.policies.ppo_policy import write_policy_file
 from pedsimkit.policies.pretrain import (
     Demonstrations,
-    ScoresDiscreteActions,
     collect_demonstrations,
     greedy_student,
     merge_demonstrations,
     pretrain,
     require_unicycle,
+    scores_actions,
     truncate_demonstrations,
 )
 from pedsimkit.policies.rsl import NavRunner, load_checkpoint_dict
@@ -139,7 +139,7 @@ def _expert_policy(config: TrainConfig) -> Any:
                 raise ConfigError(
                     f"pretrain.{field}: the expert's action costs are for the discrete variants (psd, sd)"
                 )
-            if not isinstance(expert, ScoresDiscreteActions):
+            if not scores_actions(expert):
                 raise ConfigError(
                     f"pretrain.{field} needs an expert that scores the 28 actions (action_costs), "
                     f"which {name!r} does not"
