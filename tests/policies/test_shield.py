@@ -119,6 +119,46 @@ def test_the_shipped_policy_with_the_shield_hits_no_obstacle():
     assert outcomes[0.6]["pedestrian"] < outcomes[0.0]["pedestrian"]
 
 
+def test_the_shielded_policy_as_a_teacher_scores_actions_by_its_remaining_probabilities():
+    """``observed_action_costs``: -log of the policy's probabilities with the vetoed actions removed
+    and the rest renormalised; its argmin is the action ``act`` takes (a teacher's hard label), and
+    softmax(-costs) is the distribution a student learns with soft_label_temperature 1."""
+    from pedsimkit.core.plugins import get_registry
+    from pedsimkit.envs.batched import CrowdNavVecEnv
+    from pedsimkit.envs.config import EnvConfig
+    from pedsimkit.policies.ppo_plugin import VETOED_COST
+    from pedsimkit.policies.pretrain import collect_demonstrations
+
+    teacher = get_registry().policy("ppo", {"checkpoint": str(DATA / "ppo_psd_mixed.pt"), "shield_horizon": 0.6})
+    plain = get_registry().policy("ppo", {"checkpoint": str(DATA / "ppo_psd_mixed.pt")})
+    env_config = EnvConfig.model_validate(teacher.loaded.config.env.model_dump())
+    env_config.groups = env_config.groups[:1]  # random x ORCA: obstacles to veto
+    env = CrowdNavVecEnv(env_config)
+    observation = env.observe()
+    slots = (env.config.num_envs, env.world.state.robots.count)
+    seen = 0
+    for _ in range(60):
+        per_slot = {k: np.zeros((*slots, *v.shape[1:]), np.float32) for k, v in observation.items()}
+        for k, v in observation.items():
+            per_slot[k][env.agent_env, env.agent_robot] = v
+        costs = teacher.observed_action_costs(per_slot)[env.agent_env, env.agent_robot]  # (A, 28)
+        flat = dict(observation)
+        vetoed = teacher.shield.effective_vetoes(flat["sensor_map"], flat["ped_map"])
+        probabilities = np.where(vetoed, 0.0, plain.loaded.probabilities(flat))
+        probabilities /= probabilities.sum(axis=1, keepdims=True)
+        labels = np.exp(-costs)
+        np.testing.assert_allclose(labels[~vetoed], probabilities[~vetoed], rtol=1e-6, atol=1e-12)
+        assert (costs[vetoed] == VETOED_COST).all()
+        np.testing.assert_array_equal(DISCRETE_ACTIONS[costs.argmin(axis=1)], teacher.act_per_agent(flat))
+        seen += int(vetoed.any(axis=1).sum())
+        observation, *_ = env.step(costs.argmin(axis=1))
+    assert seen > 0  # some states had a veto to leave out
+    # The pretraining records these costs as the demonstrations' soft labels.
+    demos = collect_demonstrations(env, teacher, ["sensor_map", "ped_map", "goal"], 64, True, 0.99, 0.01)
+    assert demos.action_costs is not None and demos.action_costs.shape == (len(demos.actions), 28)
+    np.testing.assert_array_equal(demos.action_costs.argmin(axis=1), demos.actions)
+
+
 def test_the_shield_refuses_policies_it_cannot_guard(cli):
     from pedsimkit.core.plugins import get_registry
 
