@@ -74,8 +74,8 @@ class PolicyConfig(BaseModel):
 class ShieldVetoConfig(BaseModel):
     """``algorithm.shield_veto``: PPO's loss also holds ``coef`` x -log(probability of the actions the
     action shield lets through), the shield of :mod:`pedsimkit.policies.shield` checked on every
-    mini-batch's own maps. The network learns to stop proposing what the shield would refuse, so it
-    needs no shield at inference (docs/training.md, "The shield's vetoes in PPO's loss")."""
+    mini-batch's own maps, so that the network learns to stop proposing what the shield would refuse
+    (experiment X learned part of it: docs/training.md, "The shield's vetoes in PPO's loss")."""
 
     model_config = ConfigDict(extra="forbid")
 
@@ -237,7 +237,6 @@ class TrainConfig(BaseModel):
             raise ValueError("algorithm.shield_veto: the shield vetoes among the 28 discrete actions (psd, sd)")
         if self.algorithm.clone_kl > 0:
             raise ValueError("algorithm.shield_veto and algorithm.clone_kl share rsl-rl's one extra-loss hook")
-
         try:
             _, predicts = shield_for_sensors(
                 self.env.sensors, self.observation_groups, veto.horizon, veto.radius, veto.margin, veto.movers

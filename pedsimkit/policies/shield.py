@@ -171,7 +171,8 @@ class SensorMapShield:
             occupied &= ~near.reshape(len(near), -1)
             batch, cell = np.nonzero(movers.reshape(len(movers), -1) & ~self._own[None, :])
             velocity = peds[:, 1:3].reshape(len(peds), 2, -1)[batch, :, cell] * self.velocity_scale  # (M, 2) m/s
-            # A mover farther than the robot and it can close in the horizon cannot be hit: skip it.
+            # A mover farther away than it and the robot together can close within the horizon
+            # cannot be hit: skip it.
             closing = (self._robot_speed + np.linalg.norm(velocity, axis=-1)) * self._times[-1]
             near_enough = self._distance_now[cell] - self._reach <= closing + 1e-6
             batch, cell, velocity = batch[near_enough], cell[near_enough], velocity[near_enough]

@@ -141,7 +141,8 @@ def _expert_policy(config: TrainConfig) -> Any:
                 )
             if not scores_actions(expert):
                 raise ConfigError(
-                    f"pretrain.{field} needs an expert that scores the 28 actions (action_costs), "
+                    f"pretrain.{field} needs an expert that scores the 28 actions (action_costs or "
+                    "observed_action_costs), "
                     f"which {name!r} does not"
                 )
     return expert
@@ -521,8 +522,9 @@ def _load_starting_weights(
     is_writer: bool,
     show_progress: bool,
 ) -> float:
-    """Resume from ``resume_from``, else start from ``runner.init_from``, else clone the expert (if
-    any), resuming an interrupted pretraining or starting from its finished ``pretrained.pt``.
+    """Resume from ``resume_from``; else clone the expert (if any), starting from
+    ``runner.init_from``'s networks when set, resuming an interrupted pretraining or starting from
+    its finished ``pretrained.pt``; else start from ``runner.init_from`` (or fresh weights).
 
     Returns the wall seconds spent in pretraining before this process started (0 for a fresh run),
     so that ``metrics.csv``'s wall clock counts them. Only rank 0 (``is_writer``) writes files.
