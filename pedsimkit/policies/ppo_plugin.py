@@ -89,6 +89,11 @@ class PPOPolicy(Policy[PPOParams]):
     def details(self, observation: Mapping[str, NDArray[np.float32]]) -> dict[str, NDArray[np.float64]]:
         return self.loaded.details(observation)
 
+    @property
+    def scores_discrete_actions(self) -> bool:
+        """Whether :meth:`observed_action_costs` can score the 28 actions (a discrete policy)."""
+        return bool(self.loaded.discrete)
+
     def observed_action_costs(self, observation: Mapping[str, NDArray[np.float32]]) -> NDArray[np.float64]:
         """(E, R, 28) -log pi(a | s) for (E, R, ...) per-slot observations, the shield's vetoes (when on)
         excluded and the rest renormalised; a vetoed action costs :data:`VETOED_COST`. The argmin is

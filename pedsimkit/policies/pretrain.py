@@ -141,7 +141,10 @@ class ScoresObservedActions(Protocol):
 
 
 def scores_actions(expert: Any) -> bool:
-    """Whether ``expert`` scores the 28 discrete actions (from the world state or the observation)."""
+    """Whether ``expert`` scores the 28 discrete actions (from the world state or the observation;
+    an expert whose ``scores_discrete_actions`` is False, such as a continuous ``ppo`` policy, does not)."""
+    if not getattr(expert, "scores_discrete_actions", True):
+        return False
     return isinstance(expert, ScoresDiscreteActions | ScoresObservedActions)
 
 

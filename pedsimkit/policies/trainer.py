@@ -130,7 +130,7 @@ def _expert_policy(config: TrainConfig) -> Any:
         return None
     try:
         expert = get_registry().policy(name, config.pretrain.expert_params)
-    except (PluginError, ConfigError) as exc:
+    except (PluginError, ConfigError, DataError) as exc:
         raise ConfigError(f"pretrain.expert: {exc}") from None
     require_unicycle(expert)
     for field in ("soft_label_temperature", "regret_weight"):

@@ -218,6 +218,18 @@ def test_init_from_with_an_expert_distils_it_from_those_networks(tmp_path):
     assert not all(torch.allclose(cloned("from-scratch")[k], started[k].float(), atol=1e-5) for k in weights)
     departures = training_departures(tiny(tmp_path, **settings, **{"runner.init_from": teacher}))
     assert "pretrain.expert 'ppo' is imitated from those networks on" in departures
+    # A teacher that cannot be loaded, or cannot score the 28 actions for soft labels, is refused
+    # before the run directory is made.
+    continuous = str(Path(__file__).resolve().parents[2] / "pedsimkit" / "data" / "ppo_psc_mixed.pt")
+    refusals = [
+        ({"checkpoint": str(tmp_path / "none.pt")}, {}, "pretrain.expert: .*none.pt: checkpoint not found"),
+        ({"checkpoint": continuous}, {"pretrain.soft_label_temperature": 1.0}, "needs an expert that scores the 28"),
+    ]
+    for params, extra, message in refusals:
+        config = tiny(tmp_path, **{**settings, "pretrain.expert_params": params, **extra})
+        with pytest.raises(ConfigError, match=message):
+            train(config, tmp_path / "refused")
+        assert not (tmp_path / "refused").exists()
 
 
 def test_init_from_starts_ppo_from_another_runs_networks(tmp_path):
