@@ -10,11 +10,11 @@ from types import SimpleNamespace
 import pytest
 import torch
 from tensordict import TensorDict
-from testsupport.training import tiny_train_config
+from testsupport.training import tiny_discrete_actor, tiny_train_config
 
 from pedsimkit.errors import ConfigError
 from pedsimkit.policies.config import TrainConfig, training_departures
-from pedsimkit.policies.rsl import CloneAnchor, MapNavModel
+from pedsimkit.policies.rsl import CloneAnchor
 from pedsimkit.policies.trainer import train
 
 
@@ -36,21 +36,10 @@ def _observations(rows: int = 6) -> TensorDict:
     )
 
 
-def _actor(obs: TensorDict) -> MapNavModel:
-    return MapNavModel(
-        obs,
-        {"actor": list(obs.keys())},
-        "actor",
-        1,
-        network={"channels": [4, 4, 4], "feature_dim": 16, "hidden_dims": [16]},
-        distribution_cfg={"class_name": "pedsimkit.policies.rsl:CategoricalDistribution"},
-    )
-
-
 def test_the_anchor_is_the_kl_from_the_start_and_trains_only_the_actor():
     obs = _observations()
     torch.manual_seed(0)
-    actor = _actor(obs)
+    actor = tiny_discrete_actor(obs)
     anchor = CloneAnchor(None, actor, coef=1.0, mirror=False)
     batch = SimpleNamespace(observations=obs)
     actor(obs, stochastic_output=True)

@@ -11,11 +11,11 @@ import numpy as np
 import pytest
 import torch
 from tensordict import TensorDict
-from testsupport.training import tiny_train_config
+from testsupport.training import tiny_discrete_actor, tiny_train_config
 
 from pedsimkit.errors import ConfigError
 from pedsimkit.policies.config import TrainConfig, training_departures
-from pedsimkit.policies.rsl import MapNavModel, ShieldVeto
+from pedsimkit.policies.rsl import ShieldVeto
 from pedsimkit.policies.shield import SensorMapShield
 from pedsimkit.policies.trainer import train
 from pedsimkit.sensors.maps import MapGeometry, rasterize_pedestrian_map, rasterize_sensor_map
@@ -51,17 +51,6 @@ def _observations() -> TensorDict:
     )
 
 
-def _actor(obs: TensorDict) -> MapNavModel:
-    return MapNavModel(
-        obs,
-        {"actor": list(obs.keys())},
-        "actor",
-        1,
-        network={"channels": [4, 4, 4], "feature_dim": 16, "hidden_dims": [16]},
-        distribution_cfg={"class_name": "pedsimkit.policies.rsl:CategoricalDistribution"},
-    )
-
-
 def _shield() -> SensorMapShield:
     return SensorMapShield(MapGeometry(), horizon=1.0, radius=RADIUS, margin=0.05, velocity_scale=0.5)
 
@@ -69,7 +58,7 @@ def _shield() -> SensorMapShield:
 def test_the_term_is_minus_log_of_the_allowed_probability_and_moves_mass_off_vetoed_actions():
     obs = _observations()
     torch.manual_seed(0)
-    actor = _actor(obs)
+    actor = tiny_discrete_actor(obs)
     veto = ShieldVeto(None, _shield(), coef=1.0, mirror=False)
     vetoed = veto.vetoed(obs)
     assert vetoed.shape == (4, 28)

@@ -4,7 +4,10 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from tensordict import TensorDict
+
 from pedsimkit.policies.config import TrainConfig, load_train_config
+from pedsimkit.policies.rsl import MapNavModel
 
 SMOKE_CONFIG = Path(__file__).resolve().parents[2] / "configs" / "smoke.yaml"
 """The shipped smoke config every tiny run starts from."""
@@ -23,3 +26,15 @@ def tiny_train_config(**overrides: object) -> TrainConfig:
         **overrides,
     }
     return load_train_config(SMOKE_CONFIG, settings)
+
+
+def tiny_discrete_actor(obs: TensorDict) -> MapNavModel:
+    """A small categorical (28 actions) map actor over every key of ``obs`` (for loss-term tests)."""
+    return MapNavModel(
+        obs,
+        {"actor": list(obs.keys())},
+        "actor",
+        1,
+        network={"channels": [4, 4, 4], "feature_dim": 16, "hidden_dims": [16]},
+        distribution_cfg={"class_name": "pedsimkit.policies.rsl:CategoricalDistribution"},
+    )
