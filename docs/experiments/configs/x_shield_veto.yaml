@@ -5,6 +5,9 @@
 # shield. PPO's loss also holds coef x -log(sum of pi over the actions the shield lets through),
 # the shield checked on each mini-batch's own maps (algorithm.shield_veto). Rollouts stay
 # unshielded (on-policy). The lines marked "X" are the differences from L's PPO phase.
+# Measured (session 18): stopped after update 313 of 400 (32 min), its validation curve flat
+# since update 60; update 310, 500 greedy episodes per scenario (seed 0): 0.764 / 0.824 / 0.858 /
+# 0.978, the random scenes' time-outs doubled. Not kept.
 #   torchrun --standalone --nproc_per_node=2 -m pedsimkit.cli.main train \
 #       docs/experiments/configs/x_shield_veto.yaml --device cpu --run-dir runs/exp_x_shield_veto
 name: exp_x_shield_veto

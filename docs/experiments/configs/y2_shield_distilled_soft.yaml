@@ -6,6 +6,8 @@
 # action costs are -log of those, and soft_label_temperature 1 teaches them as they are), so the
 # student starts at its loss's minimum wherever nothing is vetoed. The lines marked "Y2" are the
 # differences from Y.
+# Measured (session 18): 26 min (metrics.csv ends at 1,548 s); 500 greedy episodes per scenario
+# (seed 0): 0.780 / 0.762 / 0.876 / 0.934 (L: 0.748 / 0.800 / 0.862 / 0.894). Not kept.
 #   torchrun --standalone --nproc_per_node=2 -m pedsimkit.cli.main train \
 #       docs/experiments/configs/y2_shield_distilled_soft.yaml --device cpu --run-dir runs/exp_y2_shield_distilled_soft
 name: exp_y2_shield_distilled_soft

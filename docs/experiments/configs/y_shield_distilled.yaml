@@ -7,6 +7,9 @@
 # shielded L labels every state with the action it would take. The labels are hard (the shield's
 # choice); PPO then only fits a critic (20 critic-only iterations: the actor is the distilled one).
 # The lines marked "Y" are the differences from L's recipe.
+# Measured (session 18): the held-out agreement with the teacher fell to 0.83 in the first epoch;
+# after the first phase 0.755 / 0.825 / 0.850 / 0.935 on validation scenes (seed 12345, 200
+# episodes per scenario); stopped during the first DAgger round (14 min in). Not kept.
 #   torchrun --standalone --nproc_per_node=2 -m pedsimkit.cli.main train \
 #       docs/experiments/configs/y_shield_distilled.yaml --device cpu --run-dir runs/exp_y_shield_distilled
 name: exp_y_shield_distilled
