@@ -386,6 +386,11 @@ def training_departures(config: TrainConfig) -> list[str]:
             )
         if pretrain.weight_decay > 0:
             out.append(f"pretrain.weight_decay {pretrain.weight_decay:g} (AdamW)")
+        if pretrain.vetoed_state_weight > 1:
+            out.append(
+                f"pretrain.vetoed_state_weight {pretrain.vetoed_state_weight:g}: states where the teacher's shield "
+                "vetoed an action weighted up"
+            )
         if pretrain.near_obstacle_weight > 1:
             out.append(
                 f"pretrain.near_obstacle_weight {pretrain.near_obstacle_weight:g}: states near obstacles weighted "

@@ -15,16 +15,12 @@ from pedsimkit.core.scene import DEFAULT_ROBOT_RADIUS
 from pedsimkit.core.state import WorldState
 from pedsimkit.envs.actions import DISCRETE_ACTIONS
 from pedsimkit.errors import ConfigError
-from pedsimkit.policies.shield import SensorMapShield, shield_for_sensors
+from pedsimkit.policies.shield import VETOED_COST, SensorMapShield, shield_for_sensors
 
 if TYPE_CHECKING:  # the module imports torch
     from pedsimkit.policies.ppo_policy import LoadedPolicy
 
-__all__ = ["VETOED_COST", "PPOParams", "PPOPolicy"]
-
-VETOED_COST = 50.0
-"""Cost (nats) of a vetoed or all but impossible action in :meth:`PPOPolicy.observed_action_costs`:
-finite, as demonstrations require, and exp(-50) ~ 2e-22 as a soft label."""
+__all__ = ["PPOParams", "PPOPolicy"]
 
 
 class PPOParams(PluginParams):

@@ -35,6 +35,7 @@ from pedsimkit.errors import ConfigError
 from pedsimkit.policies.distributed import average_gradients, global_sums
 from pedsimkit.policies.lookahead import rollout_clearance
 from pedsimkit.policies.mirror import mirror_costs, mirror_demonstrations
+from pedsimkit.policies.shield import VETOED_COST
 
 if TYPE_CHECKING:
     from pedsimkit.envs.batched import CrowdNavVecEnv
@@ -116,6 +117,13 @@ class PretrainConfig(BaseModel):
         gt=0,
         description="m; gap between the robot's disc and the nearest obstacle or wall from which on a "
         "demonstration weighs 1 (see near_obstacle_weight)",
+    )
+    vetoed_state_weight: float = Field(
+        1.0,
+        ge=1.0,
+        description="weight in the actor's cloning loss of a demonstration in which a shielded ppo teacher "
+        "vetoed some action (an action cost of VETOED_COST or more; 1: every state weighs the same); "
+        "multiplies near_obstacle_weight's",
     )
 
 
@@ -475,6 +483,12 @@ def pretrain(
         if demos.obstacle_gap is None:
             raise ConfigError("pretrain.near_obstacle_weight needs demonstrations that record the obstacle gap")
         weights = near_obstacle_weights(torch.from_numpy(demos.obstacle_gap).to(device), config)
+    if config.vetoed_state_weight > 1.0:
+        if demos.action_costs is None:
+            raise ConfigError("pretrain.vetoed_state_weight needs an expert that scores the 28 actions (a ppo teacher)")
+        vetoed = torch.from_numpy(demos.action_costs.max(axis=1) >= VETOED_COST).to(device)
+        boost = 1.0 + (config.vetoed_state_weight - 1.0) * vetoed.float()
+        weights = boost if weights is None else weights * boost
     history: list[dict[str, float]] = []
     bar = tqdm(total=epochs * math.ceil(n / config.batch_size), desc=progress, unit="batch", disable=progress is None)
     for epoch in range(epochs):

@@ -40,7 +40,12 @@ from pedsimkit.sensors.maps import DEFAULT_VELOCITY_SCALE, MapGeometry
 from pedsimkit.sensors.ped_map import PedestrianMapParams
 from pedsimkit.sensors.sensor_map import SensorMapParams
 
-__all__ = ["SensorMapShield", "shield_for_sensors"]
+__all__ = ["VETOED_COST", "SensorMapShield", "shield_for_sensors"]
+
+VETOED_COST = 50.0
+"""Cost (nats) of a vetoed action when a shielded policy scores the 28 actions as a teacher
+(``PPOPolicy.observed_action_costs``): finite, as demonstrations require, and exp(-50) ~ 2e-22 as
+a soft label. ``pretrain.vetoed_state_weight`` finds the states with a veto by it."""
 
 
 class SensorMapShield:

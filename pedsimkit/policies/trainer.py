@@ -133,8 +133,9 @@ def _expert_policy(config: TrainConfig) -> Any:
     except (PluginError, ConfigError, DataError) as exc:
         raise ConfigError(f"pretrain.expert: {exc}") from None
     require_unicycle(expert)
-    for field in ("soft_label_temperature", "regret_weight"):
-        if getattr(config.pretrain, field) > 0:
+    # vetoed_state_weight is 1 when off; the other two are 0.
+    for field in ("soft_label_temperature", "regret_weight", "vetoed_state_weight"):
+        if getattr(config.pretrain, field) > (1.0 if field == "vetoed_state_weight" else 0.0):
             if config.policy.variant not in ("psd", "sd"):
                 raise ConfigError(
                     f"pretrain.{field}: the expert's action costs are for the discrete variants (psd, sd)"

@@ -126,8 +126,8 @@ def test_the_shielded_policy_as_a_teacher_scores_actions_by_its_remaining_probab
     from pedsimkit.core.plugins import get_registry
     from pedsimkit.envs.batched import CrowdNavVecEnv
     from pedsimkit.envs.config import EnvConfig
-    from pedsimkit.policies.ppo_plugin import VETOED_COST
     from pedsimkit.policies.pretrain import collect_demonstrations
+    from pedsimkit.policies.shield import VETOED_COST
 
     teacher = get_registry().policy("ppo", {"checkpoint": str(DATA / "ppo_psd_mixed.pt"), "shield_horizon": 0.6})
     plain = get_registry().policy("ppo", {"checkpoint": str(DATA / "ppo_psd_mixed.pt")})
