@@ -1,5 +1,6 @@
 """Cloning with states near obstacles weighted up (``pretrain.near_obstacle_weight``): the gap each
-demonstration records, the weights it gives, and what they do to the clone."""
+demonstration records, the weights it gives, and what they do to the clone; and the states where a
+shielded teacher vetoed an action weighted up (``pretrain.vetoed_state_weight``)."""
 
 from __future__ import annotations
 
@@ -131,3 +132,38 @@ def test_weighting_without_recorded_gaps_is_refused_and_named_as_a_departure():
         )
     weighted = load_train_config(SMOKE, {"pretrain.expert": "lookahead-unicycle", "pretrain.near_obstacle_weight": 4.0})
     assert any("states near obstacles weighted up to 4x within 1 m" in d for d in training_departures(weighted))
+
+
+@pytest.mark.parametrize(("weight", "learned"), [(1.0, 7), (20.0, 3)])
+def test_vetoed_state_weighting_decides_which_label_a_conflicting_state_learns(weight, learned):
+    """The same conflict, with the minority marked by a vetoed action in its costs (as a shielded
+    ppo teacher scores them) instead of by its gap."""
+    from pedsimkit.policies.shield import VETOED_COST
+
+    demos = _conflicting_demos(near_share=0.25)
+    near = demos.actions == 3
+    costs = np.ones((len(demos.actions), 28), np.float32)
+    costs[near, 20] = VETOED_COST  # a veto in the minority's states only
+    demos = replace(demos, action_costs=costs, obstacle_gap=np.full(len(demos.actions), 5.0, np.float32))
+    torch.manual_seed(0)
+    actor = _small_actor(demos)
+    settings = PretrainConfig(expert="ppo", epochs=20, batch_size=16, vetoed_state_weight=weight)
+    pretrain(actor, None, demos, settings, True, torch.device("cpu"), torch.Generator().manual_seed(0))
+    actor.eval()
+    with torch.no_grad():
+        logits = actor.mlp(actor.get_latent(_batch(demos, 1)))[0]
+    assert int(logits.argmax()) == learned
+    if weight == 1.0:
+        return
+    with pytest.raises(ConfigError, match=r"pretrain\.vetoed_state_weight needs an expert that scores"):
+        pretrain(
+            _small_actor(demos),
+            None,
+            replace(demos, action_costs=None),
+            settings,
+            True,
+            torch.device("cpu"),
+            torch.Generator().manual_seed(0),
+        )
+    weighted = load_train_config(SMOKE, {"pretrain.expert": "lookahead-unicycle", "pretrain.vetoed_state_weight": 4.0})
+    assert any("pretrain.vetoed_state_weight 4: states where" in d for d in training_departures(weighted))
