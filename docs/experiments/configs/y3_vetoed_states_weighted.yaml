@@ -3,6 +3,10 @@
 # the shield replaces L's choice Y2 still proposed a vetoed action 71 % of the time, while it
 # kept 93 % of L's choices elsewhere (docs/experiments/shield_distillation.py): those states are
 # too few to move the network. The one line marked "Y3" is the difference from Y2.
+# Measured (session 18): 29 min (metrics.csv ends at 1,718 s); 500 greedy episodes per scenario
+# (seed 0): 0.784 / 0.788 / 0.882 / 0.960 (L: 0.748 / 0.800 / 0.862 / 0.894); validation (seed
+# 12345, 200 episodes): 0.775 / 0.845 / 0.870 / 0.930 (L: 0.775 / 0.845 / 0.865 / 0.910). Not
+# shipped yet (docs/training.md).
 #   torchrun --standalone --nproc_per_node=2 -m pedsimkit.cli.main train \
 #       docs/experiments/configs/y3_vetoed_states_weighted.yaml --device cpu --run-dir runs/exp_y3_vetoed_states_weighted
 name: exp_y3_vetoed_states_weighted
