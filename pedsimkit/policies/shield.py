@@ -44,8 +44,9 @@ __all__ = ["VETOED_COST", "SensorMapShield", "shield_for_sensors"]
 
 VETOED_COST = 50.0
 """Cost (nats) of a vetoed action when a shielded policy scores the 28 actions as a teacher
-(``PPOPolicy.observed_action_costs``): finite, as demonstrations require, and exp(-50) ~ 2e-22 as
-a soft label. ``pretrain.vetoed_state_weight`` finds the states with a veto by it."""
+(``PPOPolicy.observed_action_costs``; also of an allowed one below exp(-50) ~ 2e-22 probability):
+finite, as demonstrations require, and ~0 as a soft label. ``pretrain.vetoed_state_weight`` finds
+the states with a veto by it."""
 
 
 class SensorMapShield:
