@@ -100,6 +100,17 @@ def _small_actor(demos: Demonstrations) -> MapNavModel:
     )
 
 
+def _clone(demos: Demonstrations, settings: PretrainConfig) -> int:
+    """The action a small actor, cloned from ``demos`` with ``settings``, picks in their one state."""
+    torch.manual_seed(0)
+    actor = _small_actor(demos)
+    pretrain(actor, None, demos, settings, True, torch.device("cpu"), torch.Generator().manual_seed(0))
+    actor.eval()
+    with torch.no_grad():
+        logits = actor.mlp(actor.get_latent(_batch(demos, 1)))[0]
+    return int(logits.argmax())
+
+
 def _batch(demos: Demonstrations, rows: int) -> TensorDict:
     return TensorDict({k: torch.from_numpy(v[:rows].astype(np.float32)) for k, v in demos.observations.items()}, [rows])
 
@@ -107,14 +118,8 @@ def _batch(demos: Demonstrations, rows: int) -> TensorDict:
 @pytest.mark.parametrize(("weight", "learned"), [(1.0, 7), (20.0, 3)])
 def test_weighting_decides_which_label_a_conflicting_state_learns(weight, learned):
     demos = _conflicting_demos(near_share=0.25)
-    torch.manual_seed(0)
-    actor = _small_actor(demos)
     settings = PretrainConfig(expert="lookahead-unicycle", epochs=20, batch_size=16, near_obstacle_weight=weight)
-    pretrain(actor, None, demos, settings, True, torch.device("cpu"), torch.Generator().manual_seed(0))
-    actor.eval()
-    with torch.no_grad():
-        logits = actor.mlp(actor.get_latent(_batch(demos, 1)))[0]
-    assert int(logits.argmax()) == learned
+    assert _clone(demos, settings) == learned
 
 
 def test_weighting_without_recorded_gaps_is_refused_and_named_as_a_departure():
@@ -145,25 +150,11 @@ def test_vetoed_state_weighting_decides_which_label_a_conflicting_state_learns(w
     costs = np.ones((len(demos.actions), 28), np.float32)
     costs[near, 20] = VETOED_COST  # a veto in the minority's states only
     demos = replace(demos, action_costs=costs, obstacle_gap=np.full(len(demos.actions), 5.0, np.float32))
-    torch.manual_seed(0)
-    actor = _small_actor(demos)
     settings = PretrainConfig(expert="ppo", epochs=20, batch_size=16, vetoed_state_weight=weight)
-    pretrain(actor, None, demos, settings, True, torch.device("cpu"), torch.Generator().manual_seed(0))
-    actor.eval()
-    with torch.no_grad():
-        logits = actor.mlp(actor.get_latent(_batch(demos, 1)))[0]
-    assert int(logits.argmax()) == learned
+    assert _clone(demos, settings) == learned
     if weight == 1.0:
         return
     with pytest.raises(ConfigError, match=r"pretrain\.vetoed_state_weight needs an expert that scores"):
-        pretrain(
-            _small_actor(demos),
-            None,
-            replace(demos, action_costs=None),
-            settings,
-            True,
-            torch.device("cpu"),
-            torch.Generator().manual_seed(0),
-        )
+        _clone(replace(demos, action_costs=None), settings)
     weighted = load_train_config(SMOKE, {"pretrain.expert": "lookahead-unicycle", "pretrain.vetoed_state_weight": 4.0})
     assert any("pretrain.vetoed_state_weight 4: states where" in d for d in training_departures(weighted))
