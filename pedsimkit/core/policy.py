@@ -206,12 +206,14 @@ class Policy(Configurable[ParamsT], ABC):
 def per_robot(
     act_per_agent: Callable[[Mapping[str, NDArray[np.float32]]], NDArray[np.float64]],
     observation: Mapping[str, NDArray[np.float32]],
+    columns: int = 2,
 ) -> NDArray[np.float64]:
-    """:meth:`Policy.act` from :meth:`Policy.act_per_agent`: (E, R, *shape) -> (E*R, *shape) -> (E, R, 2)."""
+    """:meth:`Policy.act` from :meth:`Policy.act_per_agent`: (E, R, *shape) -> (E*R, *shape) ->
+    (E, R, ``columns``); 2 for (v, w) or (vx, vy) commands, 28 for per-action scores."""
     first = next(iter(observation.values()))
     e, r = first.shape[:2]
     flat = {k: np.asarray(v).reshape(e * r, *v.shape[2:]) for k, v in observation.items()}
-    return np.asarray(act_per_agent(flat), dtype=np.float64).reshape(e, r, 2)
+    return np.asarray(act_per_agent(flat), dtype=np.float64).reshape(e, r, columns)
 
 
 def check_policy_spec(policy: Policy) -> PolicySpec:

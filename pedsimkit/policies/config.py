@@ -20,7 +20,7 @@ from pedsimkit.errors import ConfigError
 from pedsimkit.policies.mirror import mirror_check
 from pedsimkit.policies.network import NetworkConfig
 from pedsimkit.policies.pretrain import PretrainConfig
-from pedsimkit.policies.shield import shield_for_sensors
+from pedsimkit.policies.shield import mover_velocity_scale
 
 __all__ = [
     "PAPER_TRAINING",
@@ -238,12 +238,10 @@ class TrainConfig(BaseModel):
         if self.algorithm.clone_kl > 0:
             raise ValueError("algorithm.shield_veto and algorithm.clone_kl share rsl-rl's one extra-loss hook")
         try:
-            _, predicts = shield_for_sensors(
-                self.env.sensors, self.observation_groups, veto.horizon, veto.radius, veto.margin, veto.movers
-            )
+            scale = mover_velocity_scale(self.env.sensors, self.observation_groups, veto.movers)
         except ValueError as error:
             raise ValueError(f"algorithm.shield_veto: {error}") from None
-        if veto.movers and not predicts:
+        if veto.movers and scale is None:
             raise ValueError(
                 "algorithm.shield_veto.movers: needs the variant to read a ped-map with absolute velocities on the "
                 "sensor map's grid (set movers: false to check the sensor map as it is)"

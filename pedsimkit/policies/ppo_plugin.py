@@ -97,16 +97,18 @@ class PPOPolicy(Policy[PPOParams]):
         leaves it (a teacher's soft labels, ``pretrain.soft_label_temperature: 1``)."""
         if not self.loaded.discrete:
             raise ConfigError(f"policy 'ppo' ({self.loaded.path}): a continuous policy has no action costs")
-        first = observation[self.loaded.groups[0]]
-        slots = first.shape[:2]
-        flat = {k: np.asarray(observation[k]).reshape(-1, *observation[k].shape[2:]) for k in self.loaded.groups}
-        probabilities = self.loaded.probabilities(flat)
+        reads = {k: observation[k] for k in self.loaded.groups}
+        return per_robot(self._costs_per_agent, reads, columns=len(DISCRETE_ACTIONS))
+
+    def _costs_per_agent(self, observation: Mapping[str, NDArray[np.float32]]) -> NDArray[np.float64]:
+        """(B, 28) :meth:`observed_action_costs` of (B, ...) observations."""
+        probabilities = self.loaded.probabilities(observation)
         if self.shield is not None:
-            vetoed = self.shield.effective_vetoes(flat["sensor_map"], flat.get("ped_map"))
+            vetoed = self.shield.effective_vetoes(observation["sensor_map"], observation.get("ped_map"))
             probabilities = np.where(vetoed, 0.0, probabilities)
             probabilities /= probabilities.sum(axis=1, keepdims=True)
         costs: NDArray[np.float64] = -np.log(np.maximum(probabilities, np.exp(-VETOED_COST)))
-        return costs.reshape(*slots, -1)
+        return costs
 
     def _act_stochastic_or_not(self, observation: Mapping[str, NDArray[np.float32]]) -> NDArray[np.float64]:
         if self.shield is not None:

@@ -40,7 +40,7 @@ from pedsimkit.sensors.maps import DEFAULT_VELOCITY_SCALE, MapGeometry
 from pedsimkit.sensors.ped_map import PedestrianMapParams
 from pedsimkit.sensors.sensor_map import SensorMapParams
 
-__all__ = ["VETOED_COST", "SensorMapShield", "shield_for_sensors"]
+__all__ = ["VETOED_COST", "SensorMapShield", "mover_velocity_scale", "shield_for_sensors"]
 
 VETOED_COST = 50.0
 """Cost (nats) of a vetoed action when a shielded policy scores the 28 actions as a teacher
@@ -192,6 +192,28 @@ class SensorMapShield:
         return static, moving
 
 
+def mover_velocity_scale(
+    sensors: Mapping[str, Mapping[str, Any]], groups: Collection[str], movers: bool = True
+) -> float | None:
+    """m/s that a policy's pedestrian-map velocity channels read as 1, where the shield can predict
+    its movers (a ``ped-map`` with absolute velocities on the sensor map's grid, read by the
+    policy); None where it cannot, or where ``movers`` is False. Checks the settings only,
+    without building a shield.
+
+    Raises:
+        ValueError: the policy reads no sensor map.
+    """
+    if "sensor_map" not in groups or "sensor-map" not in sensors:
+        raise ValueError("the policy reads no sensor map for the shield to check")
+    if not movers or "ped-map" not in sensors or "ped_map" not in groups:
+        return None
+    settings = SensorMapParams.model_validate(sensors["sensor-map"])
+    peds = PedestrianMapParams.model_validate(sensors["ped-map"])
+    if peds.velocity != "absolute" or peds.map.geometry() != settings.map.geometry():
+        return None
+    return DEFAULT_VELOCITY_SCALE if peds.velocity_scale is None else peds.velocity_scale
+
+
 def shield_for_sensors(
     sensors: Mapping[str, Mapping[str, Any]],
     groups: Collection[str],
@@ -206,8 +228,8 @@ def shield_for_sensors(
         sensors: the env config's ``sensors`` (plug-in name -> parameters); needs ``sensor-map``.
         groups: the observation keys the policy reads (``sensor_map``, maybe ``ped_map``).
         horizon, radius, margin: as :class:`SensorMapShield` (s, m, m).
-        movers: predict the pedestrian map's movers where the policy reads a usable one (a
-            ``ped-map`` with absolute velocities on the sensor map's grid).
+        movers: predict the pedestrian map's movers where the policy reads a usable one
+            (:func:`mover_velocity_scale`).
 
     Returns:
         The shield, and whether it predicts movers (False where ``movers`` was asked for and the
@@ -216,15 +238,9 @@ def shield_for_sensors(
     Raises:
         ValueError: the policy reads no sensor map.
     """
-    if "sensor_map" not in groups or "sensor-map" not in sensors:
-        raise ValueError("the policy reads no sensor map for the shield to check")
+    velocity_scale = mover_velocity_scale(sensors, groups, movers)
     settings = SensorMapParams.model_validate(sensors["sensor-map"])
     footprint = settings.footprint_radius if settings.footprint else 0.0
-    velocity_scale = None
-    if movers and "ped-map" in sensors and "ped_map" in groups:
-        peds = PedestrianMapParams.model_validate(sensors["ped-map"])
-        if peds.velocity == "absolute" and peds.map.geometry() == settings.map.geometry():
-            velocity_scale = DEFAULT_VELOCITY_SCALE if peds.velocity_scale is None else peds.velocity_scale
     shield = SensorMapShield(
         settings.map.geometry(),
         horizon,
