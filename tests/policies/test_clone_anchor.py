@@ -10,7 +10,7 @@ from types import SimpleNamespace
 import pytest
 import torch
 from tensordict import TensorDict
-from testsupport.training import tiny_discrete_actor, tiny_train_config
+from testsupport.training import tiny_discrete_actor, tiny_source_checkpoint, tiny_train_config
 
 from pedsimkit.errors import ConfigError
 from pedsimkit.policies.config import TrainConfig, training_departures
@@ -61,9 +61,7 @@ def test_the_anchor_is_the_kl_from_the_start_and_trains_only_the_actor():
 
 def _drift(tmp_path: Path, name: str, clone_kl: float) -> float:
     """KL (nats) of the actor after 4 fast PPO updates from a source run's actor, against that actor."""
-    source = tmp_path / "source"
-    if not source.exists():
-        train(tiny(**{"runner.iterations": 1}), source)
+    checkpoint = tiny_source_checkpoint(tmp_path)
     kept: dict[str, object] = {}
 
     def watch(runner, iteration):
@@ -76,7 +74,7 @@ def _drift(tmp_path: Path, name: str, clone_kl: float) -> float:
     config = tiny(
         **{
             "runner.iterations": 5,
-            "runner.init_from": str(source / "checkpoints" / "model_0.pt"),
+            "runner.init_from": str(checkpoint),
             "pretrain.critic_only_iterations": 1,
             "algorithm.learning_rate": 3e-3,
             "algorithm.clone_kl": clone_kl,
@@ -96,17 +94,16 @@ def test_ppo_with_the_anchor_stays_nearer_its_start(tmp_path):
 
 
 def test_a_resumed_run_keeps_its_anchor(tmp_path):
-    source = tmp_path / "source"
-    train(tiny(**{"runner.iterations": 1}), source)
+    checkpoint = tiny_source_checkpoint(tmp_path)
     settings = {
-        "runner.init_from": str(source / "checkpoints" / "model_0.pt"),
+        "runner.init_from": str(checkpoint),
         "pretrain.critic_only_iterations": 0,
         "algorithm.clone_kl": 1.0,
     }
     run = tmp_path / "run"
     train(tiny(**settings, **{"runner.iterations": 3}), run)
     first = torch.load(run / "checkpoints" / "model_2.pt", weights_only=True)
-    started = torch.load(source / "checkpoints" / "model_0.pt", weights_only=True)["actor_state_dict"]
+    started = torch.load(checkpoint, weights_only=True)["actor_state_dict"]
     anchor = first["clone_anchor_state_dict"]
     # The anchor is the actor the run started from (its weights; the normaliser's statistics are
     # copied once the start is loaded), not the actor PPO has moved since.

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 import torch
 from tensordict import TensorDict
-from testsupport.training import tiny_discrete_actor, tiny_train_config
+from testsupport.training import tiny_discrete_actor, tiny_source_checkpoint, tiny_train_config
 
 from pedsimkit.errors import ConfigError
 from pedsimkit.policies.config import TrainConfig, training_departures
@@ -88,9 +88,7 @@ def test_the_term_is_minus_log_of_the_allowed_probability_and_moves_mass_off_vet
 def _vetoed_mass_after_ppo(tmp_path: Path, name: str, coef: float | None) -> float:
     """Mass the actor puts on vetoed actions over its run's first rollout, after 5 fast updates
     from a source run's actor (every run sees the same first rollout: same seed, same start)."""
-    source = tmp_path / "source"
-    if not source.exists():
-        train(tiny(**{"runner.iterations": 1}), source)
+    checkpoint = tiny_source_checkpoint(tmp_path)
     kept: dict[str, object] = {}
 
     def watch(runner, iteration):
@@ -101,7 +99,7 @@ def _vetoed_mass_after_ppo(tmp_path: Path, name: str, coef: float | None) -> flo
 
     settings: dict[str, object] = {
         "runner.iterations": 6,
-        "runner.init_from": str(source / "checkpoints" / "model_0.pt"),
+        "runner.init_from": str(checkpoint),
         "pretrain.critic_only_iterations": 1,
         "algorithm.learning_rate": 3e-3,
         "env.groups": [{"scenario": "empty", "behavior": "static", "count": 4, "scenario_params": {"pedestrians": 20}}],

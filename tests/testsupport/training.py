@@ -38,3 +38,14 @@ def tiny_discrete_actor(obs: TensorDict) -> MapNavModel:
         network={"channels": [4, 4, 4], "feature_dim": 16, "hidden_dims": [16]},
         distribution_cfg={"class_name": "pedsimkit.policies.rsl:CategoricalDistribution"},
     )
+
+
+def tiny_source_checkpoint(tmp_path: Path) -> Path:
+    """The checkpoint of a one-update tiny run (4 learning epochs) in ``tmp_path / "source"``,
+    trained on the first call: the networks that fine-tuning tests start from."""
+    from pedsimkit.policies.trainer import train  # the trainer imports torch and rsl-rl
+
+    source = tmp_path / "source"
+    if not source.exists():
+        train(tiny_train_config(**{"runner.iterations": 1, "algorithm.num_learning_epochs": 4}), source)
+    return source / "checkpoints" / "model_0.pt"
