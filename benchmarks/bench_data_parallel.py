@@ -3,7 +3,7 @@
     python benchmarks/bench_data_parallel.py [--iterations 6] [--critics paper privileged]
 
 For each critic (the paper's conv critic, the privileged MLP critic) it runs
-``pedsimkit train configs/ppo_psd_mixed.yaml`` without pretraining for a few iterations as
+``pedsimkit train configs/ppo_psd_mixed_base.yaml`` without pretraining for a few iterations as
 
 - one process, one torch thread for the update;
 - one process, two torch threads;
@@ -28,7 +28,7 @@ from pathlib import Path
 import yaml
 
 REPO = Path(__file__).resolve().parents[1]
-CONFIG = REPO / "configs" / "ppo_psd_mixed.yaml"
+CONFIG = REPO / "configs" / "ppo_psd_mixed_base.yaml"
 
 
 def run(config: dict[str, object], ranks: int, threads: int, iterations: int) -> tuple[float, float]:

@@ -22,7 +22,7 @@ from torch.utils.flop_counter import FlopCounterMode
 from pedsimkit.policies.config import load_train_config
 from pedsimkit.policies.rsl import MapNavModel
 
-SHIPPED = Path(__file__).resolve().parents[1] / "configs" / "ppo_psd_mixed.yaml"
+SHIPPED = Path(__file__).resolve().parents[1] / "configs" / "ppo_psd_mixed_base.yaml"
 
 TRUNKS = {
     "stride 2, 3 pools (shipped)": {"strides": (2, 1, 1), "pools": (True, True, True)},

@@ -2,7 +2,7 @@
 
 Usage::
 
-    python benchmarks/bench_shield.py               # 512 observations of configs/ppo_psd_mixed.yaml's mixture
+    python benchmarks/bench_shield.py               # 512 observations of configs/ppo_psd_mixed_base.yaml's mixture
     python benchmarks/bench_shield.py --batch 2048 --repeats 9
 
 The observations come from the shipped PPO-PSD config's 16 environments driven by random actions
@@ -29,7 +29,7 @@ from pedsimkit.policies.config import load_train_config
 from pedsimkit.policies.shield import SensorMapShield, shield_for_sensors
 from pedsimkit.policies.trainer import env_config_for
 
-CONFIG = Path(__file__).resolve().parents[1] / "configs" / "ppo_psd_mixed.yaml"
+CONFIG = Path(__file__).resolve().parents[1] / "configs" / "ppo_psd_mixed_base.yaml"
 
 
 def best_ms(fn: Callable[[], object], repeats: int) -> float:

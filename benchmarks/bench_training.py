@@ -2,7 +2,7 @@
 
     python benchmarks/bench_training.py [--envs 16 64 256] [--iterations 2]
 
-Uses configs/ppo_psd_mixed.yaml (the paper's four groups, 2 robots per environment) with the
+Uses configs/ppo_psd_mixed_base.yaml (the paper's four groups, 2 robots per environment) with the
 environment count scaled; one PPO update sees runner.transitions_per_update (2048) robot steps, so
 the rollout per environment shrinks as environments grow. No files are written.
 """
@@ -30,7 +30,7 @@ def measure(num_envs: int, iterations: int) -> tuple[int, int, float, float, flo
     groups = [
         {"scenario": s, "behavior": b, "count": per_group} for s in ("random", "circular") for b in ("orca", "sfm")
     ]
-    config = load_train_config(REPO / "configs" / "ppo_psd_mixed.yaml", {"env.groups": groups})
+    config = load_train_config(REPO / "configs" / "ppo_psd_mixed_base.yaml", {"env.groups": groups})
     env = RslRlNavEnv(env_config_for(config))
     rsl = build_rsl_config(config, env.num_envs)
     with tempfile.TemporaryDirectory() as tmp:

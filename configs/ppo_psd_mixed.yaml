@@ -1,20 +1,21 @@
-# PPO-PSD (discrete actions, sensor map + pedestrian map) on the paper's training mixture:
-# {random, circular} x {ORCA, SFM}. The shipped policy (pedsimkit/data/ppo_psd_mixed.pt) is the
-# output of this recipe, run as experiment L (docs/training.md): on this project's 2-core CPU,
+# PPO-PSD, the shipped policy (pedsimkit/data/ppo_psd_mixed.pt): stage 2 of a two-stage recipe,
+# experiment Y3 of docs/training.md. Stage 1 (configs/ppo_psd_mixed_base.yaml, 97 min) trains L:
+# cloning and DAgger of the lookahead-unicycle expert, then 600 PPO updates. This stage distils
+# L *with its 0.6 s action shield* (the `ppo` policy as the teacher) back into L's network, so the
+# policy needs no shield at inference: the shielded L drives, then the student drives twice while
+# the shielded L labels (DAgger), soft labels, the states where the shield vetoed an action
+# weighted 10x; then 20 critic-only updates fit a critic to the frozen actor. On this project's
+# 2-core CPU,
 #   torchrun --standalone --nproc_per_node=2 -m pedsimkit.cli.main train configs/ppo_psd_mixed.yaml --device cpu
-# took 97 min of wall time (metrics.csv ends at 5,824 s: 49 min of demonstration pretraining with
-# short evaluations beside it, then 600 PPO updates in 48 min). One process (`pedsimkit train`)
-# runs the same recipe on other environment seeds, so its policy differs. Departures from the
-# paper's procedure, each marked "departure" below and listed in docs/report/report.md: the run
-# starts by cloning the lookahead-unicycle expert (the paper trains from scratch on a GPU: from
-# scratch, 2 CPU cores reached 0.08-0.11 success in 45 min), learning its demonstrations mirrored
-# too, its preference over all 28 actions (soft labels), and the states near obstacles weighted up;
-# PPO then fine-tunes at a fifth of the paper's policy learning rate; the other robots are drawn in
-# the pedestrian map, the proximity penalty measures d_min between centres, and the first conv has
-# stride 2 (4x cheaper). Scenes are re-sampled every 200 steps, so most training episodes start
-# together as evaluation's do (the paper does not say how its training resets). Greedy success on
-# 500 episodes per scenario (seed 0): 0.748 / 0.800 / 0.862 / 0.894 (random-ORCA, circular-ORCA,
-# random-SFM, circular-SFM). Delete the pretrain section to train from scratch.
+# took 31 min of wall time (metrics.csv ends at 1,859 s, with evaluations beside it; its first run,
+# experiment Y3, took 1,718 s and wrote the same weights, bit for bit).
+# Both stages together: 97 + 31 = 128 min, within the 2.5 h of issue 12. To train stage 2 on a
+# stage 1 of your own, point runner.init_from and pretrain.expert_params.checkpoint at its
+# policy.pt (`pedsimkit train ... --set runner.init_from=P --set pretrain.expert_params.checkpoint=P`).
+# Departures from the paper's procedure are stage 1's plus the three marked "departure" below
+# (docs/report/report.md lists them). Greedy success on 500 episodes per
+# scenario (seed 0): 0.784 / 0.788 / 0.882 / 0.960 (random-ORCA, circular-ORCA, random-SFM,
+# circular-SFM); stage 1 alone: 0.748 / 0.800 / 0.862 / 0.894.
 name: ppo_psd_mixed
 seed: 0
 device: cpu
@@ -36,7 +37,7 @@ policy:
   variant: psd
   network: {channels: [16, 32, 32], kernel_sizes: [3, 3, 3], strides: [2, 1, 1], feature_dim: 512, hidden_dims: [512, 512]}
 algorithm:
-  learning_rate: 1.0e-5           # J: a fifth of the paper's 5e-5, to stay near the clone
+  learning_rate: 1.0e-5           # unused: the actor is frozen in this stage's PPO phase
   critic_learning_rate: 1.0e-3    # paper, Table I (value)
   gamma: 0.99                     # paper, Table I
   lam: 0.95
@@ -44,20 +45,22 @@ algorithm:
   num_mini_batches: 4
   entropy_coef: 0.005
 runner:
-  iterations: 600
+  iterations: 20                  # all critic-only (pretrain.critic_only_iterations): the distilled actor is the policy
   transitions_per_update: 2048    # paper, Table I: buffer size
   save_interval: 10
   learn_threads: 1                # 2-core machine shared with other work: one thread each is faster
+  init_from: pedsimkit/data/ppo_psd_mixed_base.pt   # stage 1's policy L (its actor only); the pretraining starts from it
 pretrain:
-  expert: lookahead-unicycle      # departure: picks among the 28 actions by a 3 s rollout of each (docs/training.md)
-  transitions: 200000            # J: twice H's 100,000
-  epochs: 10
-  dagger_rounds: 2                # then the student drives and the expert labels, twice
-  dagger_transitions: 100000     # J: twice H's 50,000
+  expert: ppo                     # departure: L with its 0.6 s action shield labels the states
+  expert_params: {checkpoint: pedsimkit/data/ppo_psd_mixed_base.pt, shield_horizon: 0.6}
+  transitions: 100000             # the shielded L drives first
+  epochs: 4
+  batch_size: 256
+  learning_rate: 3.0e-5           # Y2: 3e-5 (Y: 1e-4 lost L's choices): Adam moves every weight by about this per step
+  dagger_rounds: 2                # then the student drives and the shielded L labels, twice
+  dagger_transitions: 100000
   dagger_epochs: 4
-  critic_only_iterations: 10
-  soft_label_temperature: 0.5     # H; departure: softmax(-cost / 0.5 s) over the expert's action costs
-  mirror: true                    # H; departure: each demonstration is also learned mirrored across the heading
-  validation_transitions: 20000   # H: held-out expert steps, scored after every epoch (pretrain.csv val_ columns)
-  near_obstacle_weight: 4.0       # departure: a state whose robot touches an obstacle or wall weighs 4 in the actor's loss,
-  near_obstacle_gap: 1.0          # L: ... falling linearly to 1 at a gap of 1 m (departure, docs/training.md)
+  critic_only_iterations: 20      # L's file holds no critic; the critic fits the returns, the actor stays
+  validation_transitions: 20000   # held-out expert steps, scored after every epoch (pretrain.csv val_ columns)
+  soft_label_temperature: 1.0     # departure: the shielded L's distribution as the label
+  vetoed_state_weight: 10.0       # departure: a state where the shield vetoed an action weighs 10 in the actor's loss

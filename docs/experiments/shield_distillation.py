@@ -1,7 +1,7 @@
 """How much of its teacher's shield a distilled student learned: on the states its teacher visits,
 where the shield changes the teacher's choice and where it does not.
 
-    python docs/experiments/shield_distillation.py STUDENT.pt [--teacher pedsimkit/data/ppo_psd_mixed.pt]
+    python docs/experiments/shield_distillation.py STUDENT.pt [--teacher pedsimkit/data/ppo_psd_mixed_base.pt]
         [--horizon 0.6] [--steps 300] [--seed 4242]
 
 The teacher (the shielded policy) drives the 32 robots of its training mixture for ``--steps``
@@ -23,7 +23,7 @@ from pedsimkit.envs.actions import DISCRETE_ACTIONS
 from pedsimkit.envs.batched import CrowdNavVecEnv
 from pedsimkit.envs.config import EnvConfig
 
-SHIPPED_L = "pedsimkit/data/ppo_psd_mixed.pt"
+SHIPPED_L = "pedsimkit/data/ppo_psd_mixed_base.pt"
 
 
 def index_of(commands: np.ndarray) -> np.ndarray:

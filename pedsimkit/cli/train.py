@@ -27,6 +27,12 @@ def train(
     behavior: str = typer.Option(
         "", help="pedestrians of every group: 'orca', 'orca:0.5,sfm:0.5' or 'sfm(social_factor=3):0.5,orca:0.5'"
     ),
+    set_fields: list[str] = typer.Option(
+        [],
+        "--set",
+        help="override one config field, KEY=VALUE with a dotted key and a YAML value "
+        "(e.g. --set runner.init_from=runs/ppo_psd_mixed_base/policy.pt); repeatable",
+    ),
 ) -> None:
     """Train a map-based PPO policy (progress bar, TensorBoard, atomic checkpoints, --resume)."""
     # torch, rsl-rl and the evaluator load only for the command that needs them (`pedsimkit --help` stays fast).
@@ -35,7 +41,7 @@ def train(
     from pedsimkit.policies.distributed import process_ranks
     from pedsimkit.policies.trainer import train as run_training
 
-    overrides: dict[str, object] = {}
+    overrides = parse_set_options(set_fields)
     if iterations is not None:
         overrides["runner.iterations"] = iterations
     if seed is not None:
@@ -63,6 +69,27 @@ def train(
         f"mean reward {result.final_reward:.1f}"
     )
     typer.echo(f"policy: {result.policy_path}\ncheckpoint: {result.last_checkpoint}")
+
+
+def parse_set_options(assignments: list[str]) -> dict[str, object]:
+    """``--set KEY=VALUE`` options as load_train_config overrides: ``{dotted key: YAML value}``.
+
+    Raises:
+        ConfigError: an option without ``=``, with an empty key part, or whose value is not YAML.
+    """
+    import yaml
+
+    overrides: dict[str, object] = {}
+    for assignment in assignments:
+        key, sep, text = assignment.partition("=")
+        key = key.strip()
+        if not sep or not key or any(not part for part in key.split(".")):
+            raise ConfigError(f"--set {assignment!r}: expected KEY=VALUE with a dotted key, e.g. runner.iterations=10")
+        try:
+            overrides[key] = yaml.safe_load(text) if text.strip() else None
+        except yaml.YAMLError:
+            raise ConfigError(f"--set {key}: the value {text!r} is not YAML") from None
+    return overrides
 
 
 _CHANNELS = {"sensor-map": 1, "ped-map": 3}

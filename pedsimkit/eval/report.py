@@ -20,6 +20,7 @@ __all__ = [
     "FIG5_SCENARIOS",
     "PAPER_ORDERINGS",
     "PAPER_TABLE2",
+    "PSD_STAGE_1",
     "TABLE2_ROWS",
     "Ordering",
     "OrderingCheck",
@@ -43,7 +44,11 @@ TABLE2_ROWS = [
 METHODS = ["ORCA", "PPO-SD", "PPO-PSC", "PPO-PSD"]
 """The paper's methods: always a row, "-" where we have no result."""
 
-EXTRA_METHODS = ["ORCA (unicycle)", "PPO-PSD + shield"]
+PSD_STAGE_1 = "PPO-PSD (stage 1)"
+"""PPO-PSD before its last training stage: trained with the same recipe as PPO-SD, PPO-PSC,
+PPO-ORCA and PPO-SFM, so the paper's orderings can be checked like for like."""
+
+EXTRA_METHODS = ["ORCA (unicycle)", PSD_STAGE_1, "PPO-PSD + shield"]
 """Methods the paper does not have (its columns read "-"): a row only when there is a result."""
 
 PAPER_TABLE2: dict[tuple[str, str], tuple[float | None, float | None, float | None]] = {
@@ -112,6 +117,20 @@ PAPER_ORDERINGS = [
         "PPO-ORCA",
         ("random-sfm", "circular-sfm"),
     ),
+]
+# Each claim about PPO-PSD once more with PSD's first stage in its place: the shipped PPO-PSD has
+# one training stage the other policies do not (configs/ppo_psd_mixed.yaml), its first stage has
+# their recipe.
+PAPER_ORDERINGS += [
+    Ordering(
+        f"{o.claim}, like for like",
+        PSD_STAGE_1 if o.better == "PPO-PSD" else o.better,
+        PSD_STAGE_1 if o.worse == "PPO-PSD" else o.worse,
+        o.scenarios,
+        o.variable,
+    )
+    for o in PAPER_ORDERINGS
+    if "PPO-PSD" in (o.better, o.worse)
 ]
 """The orderings the paper reports in Table 2 and for Fig. 5 (Sec. IV-C), as checks on our results."""
 

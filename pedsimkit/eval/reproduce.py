@@ -13,9 +13,11 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from pedsimkit._atomic import atomic_write_text
+from pedsimkit.errors import PedsimkitError
 from pedsimkit.eval.metrics import EpisodeRecord, MetricSummary, summarize
 from pedsimkit.eval.report import (
     FIG5_SCENARIOS,
+    PSD_STAGE_1,
     TABLE2_ROWS,
     check_orderings,
     fig5_chart,
@@ -47,11 +49,13 @@ SHIPPED_DIR = Path(__file__).resolve().parents[1] / "data"
 """Where the trained policies shipped with pedsimkit lie, one per config: ``<config name>.pt``."""
 
 SHIPPED_POLICY = SHIPPED_DIR / "ppo_psd_mixed.pt"
-"""The pretrained PPO-PSD policy shipped with pedsimkit (trained by configs/ppo_psd_mixed.yaml)."""
+"""The pretrained PPO-PSD policy shipped with pedsimkit (trained by configs/ppo_psd_mixed.yaml,
+which starts from configs/ppo_psd_mixed_base.yaml's policy)."""
 
 VARIANT_CONFIGS = {
     "PPO-SD": "ppo_sd_mixed",
     "PPO-PSC": "ppo_psc_mixed",
+    PSD_STAGE_1: "ppo_psd_mixed_base",
     "PPO-PSD": "ppo_psd_mixed",
     "PPO-ORCA": "ppo_orca_only",
     "PPO-SFM": "ppo_sfm_only",
@@ -90,14 +94,30 @@ class ReproduceResult:
     """Method -> (config name, PPO updates, departures from the paper's procedure) of each PPO policy."""
 
 
-def training_of(path: str | Path) -> tuple[str, int, list[str]]:
+def training_of(path: str | Path, _seen: frozenset[Path] = frozenset()) -> tuple[str, int, list[str]]:
     """(config name, PPO updates, :func:`training_departures`) of a policy file, from the config it stores.
+
+    A policy trained from another policy file (``runner.init_from``, relative to the working
+    directory) was trained in stages: where that file can be read, its training is part of this
+    one, so the name is both stages' (``first → second``), the updates add up and the earlier
+    stage's departures come first (each once).
 
     Raises:
         DataError: the file is not a pedsimkit checkpoint or its config is unreadable.
     """
     loaded = load_policy(path)
-    return loaded.config.name, loaded.iteration + 1, training_departures(loaded.config)
+    name, updates, departures = loaded.config.name, loaded.iteration + 1, training_departures(loaded.config)
+    start = loaded.config.runner.init_from
+    seen = _seen | {Path(path).resolve()}
+    if start is not None and Path(start).is_file() and Path(start).resolve() not in seen:
+        try:
+            earlier_name, earlier_updates, earlier = training_of(start, seen)
+        except PedsimkitError:  # a plain rsl-rl file, or unreadable: "starts from the networks of" says it
+            pass
+        else:
+            name, updates = f"{earlier_name} → {name}", earlier_updates + updates
+            departures = [*earlier, *(d for d in departures if d not in earlier)]
+    return name, updates, departures
 
 
 def _run(
@@ -152,11 +172,11 @@ def reproduce(
             result.training[method] = training_of(path)
     if "PPO-PSD" in result.policies:  # the same policy file, with the shield at inference
         result.policies["PPO-PSD + shield"] = shielded(_shown(result.policies["PPO-PSD"]))
-    for method in ["ORCA", "ORCA (unicycle)", "PPO-SD", "PPO-PSC", "PPO-PSD", "PPO-PSD + shield"]:
+    for method in ["ORCA", "ORCA (unicycle)", "PPO-SD", "PPO-PSC", PSD_STAGE_1, "PPO-PSD", "PPO-PSD + shield"]:
         if method in result.policies:
             for _, scenario in TABLE2_ROWS:
                 _run(result, method, result.policies[method], scenario, episodes, seed, log)
-    fig5_methods = [m for m in ["PPO-PSD", "PPO-ORCA", "PPO-SFM"] if m in result.policies]
+    fig5_methods = [m for m in ["PPO-PSD", PSD_STAGE_1, "PPO-ORCA", "PPO-SFM"] if m in result.policies]
     for method in fig5_methods:
         for _, scenario in FIG5_SCENARIOS:
             _run(result, method, result.policies[method], scenario, episodes, seed, log)
@@ -165,7 +185,12 @@ def reproduce(
     atomic_write_text(out_dir / "table2.md", md)
     atomic_write_text(out_dir / "table2.csv", csv_text)
     success = scenario_success(result.results, fig5_methods)
-    labels = {"PPO-PSD": "PPO-multi (PSD)", "PPO-ORCA": "PPO-ORCA", "PPO-SFM": "PPO-SFM"}
+    labels = {
+        "PPO-PSD": "PPO-multi (PSD)",
+        PSD_STAGE_1: "PPO-multi (PSD, stage 1)",
+        "PPO-ORCA": "PPO-ORCA",
+        "PPO-SFM": "PPO-SFM",
+    }
     fig5_chart({labels[m]: success[m] for m in fig5_methods}, out_dir / "fig5.png")
     write_jsonl(result.records, out_dir / "episodes.jsonl")
     atomic_write_text(out_dir / "report.md", _report_text(result, episodes, seed, md))

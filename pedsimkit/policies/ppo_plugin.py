@@ -15,6 +15,7 @@ from pedsimkit.core.scene import DEFAULT_ROBOT_RADIUS
 from pedsimkit.core.state import WorldState
 from pedsimkit.envs.actions import DISCRETE_ACTIONS
 from pedsimkit.errors import ConfigError
+from pedsimkit.policies.goal_capture import GoalCapture
 from pedsimkit.policies.shield import VETOED_COST, SensorMapShield, shield_for_sensors
 
 if TYPE_CHECKING:  # the module imports torch
@@ -42,6 +43,15 @@ class PPOParams(PluginParams):
     shield_radius: float = Field(
         DEFAULT_ROBOT_RADIUS, gt=0, description="m, the robot's radius in the shield's check (the scenarios': 0.17)"
     )
+    capture_horizon: float = Field(
+        0.0,
+        ge=0,
+        description="s; > 0: where some of the 28 actions held this long bring the robot within its arrival "
+        "tolerance of the goal, take the most probable of those (pedsimkit.policies.goal_capture; 0: off)",
+    )
+    capture_margin: float = Field(
+        0.02, ge=0, description="m taken off the training world's arrival tolerance in the goal capture's check"
+    )
 
 
 class PPOPolicy(Policy[PPOParams]):
@@ -65,6 +75,7 @@ class PPOPolicy(Policy[PPOParams]):
         self.loaded = load_policy(self.params.checkpoint, self.params.device)
         self._spec = _spec_of(self.loaded)
         self.shield = _shield_of(self.loaded, self.params) if self.params.shield_horizon > 0 else None
+        self.capture = _capture_of(self.loaded, self.params) if self.params.capture_horizon > 0 else None
 
     def spec(self) -> PolicySpec:
         return self._spec
@@ -75,12 +86,23 @@ class PPOPolicy(Policy[PPOParams]):
 
     def act_per_agent(self, observation: Mapping[str, NDArray[np.float32]]) -> NDArray[np.float64]:
         """Deterministic (B, 2) (v m/s, w rad/s) commands: the most probable action (with the
-        shield: the most probable one it lets through), or the mean."""
-        if self.shield is not None:
-            probabilities = self.loaded.probabilities(observation)
-            chosen = self.shield.choose(probabilities, observation["sensor_map"], observation.get("ped_map"))
-            return DISCRETE_ACTIONS[chosen]
-        return self.loaded.commands(self.loaded.actions(observation))
+        shield: the most probable one it lets through; with goal capture: of those, the most
+        probable one that reaches the goal, where one does), or the mean."""
+        if self.shield is None and self.capture is None:
+            return self.loaded.commands(self.loaded.actions(observation))
+        probabilities = self.loaded.probabilities(observation)
+        allowed = self._allowed(observation)
+        if self.capture is not None:
+            chosen = self.capture.choose(probabilities, observation["goal"], allowed)
+        else:
+            chosen = np.where(allowed, probabilities, -np.inf).argmax(axis=1)
+        return DISCRETE_ACTIONS[chosen]
+
+    def _allowed(self, observation: Mapping[str, NDArray[np.float32]]) -> NDArray[np.bool_]:
+        """(B, 28) the actions the shield lets through (all of them without a shield)."""
+        if self.shield is None:
+            return np.ones((len(observation["goal"]), len(DISCRETE_ACTIONS)), dtype=bool)
+        return ~self.shield.effective_vetoes(observation["sensor_map"], observation.get("ped_map"))
 
     def details(self, observation: Mapping[str, NDArray[np.float32]]) -> dict[str, NDArray[np.float64]]:
         return self.loaded.details(observation)
@@ -92,9 +114,11 @@ class PPOPolicy(Policy[PPOParams]):
 
     def observed_action_costs(self, observation: Mapping[str, NDArray[np.float32]]) -> NDArray[np.float64]:
         """(E, R, 28) -log pi(a | s) for (E, R, ...) per-slot observations, the shield's vetoes (when on)
-        excluded and the rest renormalised; a vetoed action costs :data:`VETOED_COST`. The argmin is
-        the action :meth:`act` takes; softmax(-costs) is the policy's distribution as the shield
-        leaves it (a teacher's soft labels, ``pretrain.soft_label_temperature: 1``)."""
+        excluded and the rest renormalised; a vetoed action costs :data:`VETOED_COST`. Where goal
+        capture takes an action, that action is the only one left (cost 0, every other
+        :data:`VETOED_COST`). The argmin is the action :meth:`act` takes; softmax(-costs) is the
+        policy's distribution as the shield and the capture leave it (a teacher's soft labels,
+        ``pretrain.soft_label_temperature: 1``)."""
         if not self.loaded.discrete:
             raise ConfigError(f"policy 'ppo' ({self.loaded.path}): a continuous policy has no action costs")
         reads = {k: observation[k] for k in self.loaded.groups}
@@ -103,15 +127,20 @@ class PPOPolicy(Policy[PPOParams]):
     def _costs_per_agent(self, observation: Mapping[str, NDArray[np.float32]]) -> NDArray[np.float64]:
         """(B, 28) :meth:`observed_action_costs` of (B, ...) observations."""
         probabilities = self.loaded.probabilities(observation)
+        allowed = self._allowed(observation)
         if self.shield is not None:
-            vetoed = self.shield.effective_vetoes(observation["sensor_map"], observation.get("ped_map"))
-            probabilities = np.where(vetoed, 0.0, probabilities)
+            probabilities = np.where(allowed, probabilities, 0.0)
             probabilities /= probabilities.sum(axis=1, keepdims=True)
+        if self.capture is not None:
+            reaching = self.capture.reaching(observation["goal"]) & allowed
+            taken = self.capture.choose(probabilities, observation["goal"], allowed)
+            only = np.eye(len(DISCRETE_ACTIONS), dtype=np.float64)[taken]
+            probabilities = np.where(reaching.any(axis=1, keepdims=True), only, probabilities)
         costs: NDArray[np.float64] = -np.log(np.maximum(probabilities, np.exp(-VETOED_COST)))
         return costs
 
     def _act_stochastic_or_not(self, observation: Mapping[str, NDArray[np.float32]]) -> NDArray[np.float64]:
-        if self.shield is not None:
+        if self.shield is not None or self.capture is not None:
             return self.act_per_agent(observation)
         return self.loaded.commands(self.loaded.actions(observation, stochastic=self.params.stochastic))
 
@@ -140,6 +169,22 @@ def _shield_of(loaded: LoadedPolicy, params: PPOParams) -> SensorMapShield:
             "velocities on its sensor map's grid"
         )
     return shield
+
+
+def _capture_of(loaded: LoadedPolicy, params: PPOParams) -> GoalCapture:
+    """Goal capture in the policy's training world (its step and arrival tolerance)."""
+    where = f"policy 'ppo' ({loaded.path}): capture_horizon"
+    if not loaded.discrete:
+        raise ConfigError(f"{where}: goal capture chooses among the 28 discrete actions; this policy is continuous")
+    if params.stochastic:
+        raise ConfigError(f"{where}: goal capture keeps the most probable reaching action; it needs stochastic: false")
+    if "goal" not in loaded.groups:
+        raise ConfigError(f"{where}: needs a policy that reads the goal sensor")
+    world = loaded.config.env.world
+    try:
+        return GoalCapture(params.capture_horizon, world.dt, world.robot_goal_tolerance, params.capture_margin)
+    except ValueError as error:
+        raise ConfigError(f"policy 'ppo' ({loaded.path}): capture_margin: {error}") from None
 
 
 def _spec_of(loaded: LoadedPolicy) -> PolicySpec:

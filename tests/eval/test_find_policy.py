@@ -73,9 +73,46 @@ def test_the_report_names_how_each_policy_was_trained() -> None:
     text = reproduce._report_text(result, 500, 0, "table", fig5=False)
     assert "| PPO-PSD | `ppo_psd_mixed` | 600 | starts by cloning x; env.reward.distance 'center' |" in text
     # From a shipped file: the config it stores, its updates, and its departures.
-    name, updates, departures = reproduce.training_of(reproduce.SHIPPED_POLICY)
-    assert name == load_policy(reproduce.SHIPPED_POLICY).config.name and updates == 600  # the run's own name
-    assert any(d.startswith("starts by cloning") for d in departures)
+    base = reproduce.SHIPPED_DIR / "ppo_psd_mixed_base.pt"
+    name, updates, departures = reproduce.training_of(base)
+    assert name == load_policy(base).config.name and updates == 600  # the run's own name
+    assert any(d.startswith("starts by cloning lookahead-unicycle") for d in departures)
+
+
+def test_a_policy_trained_from_another_policy_file_names_both_stages() -> None:
+    """The shipped PPO-PSD is stage 2 of its recipe: the report names stage 1's training too."""
+    from pedsimkit.policies.ppo_policy import load_policy
+
+    shipped = load_policy(reproduce.SHIPPED_POLICY)
+    base = reproduce.SHIPPED_DIR / "ppo_psd_mixed_base.pt"
+    assert shipped.config.runner.init_from == "pedsimkit/data/ppo_psd_mixed_base.pt"
+    base_name, base_updates, base_departures = reproduce.training_of(base)
+    name, updates, departures = reproduce.training_of(SHIPPED_POLICY)
+    assert name == f"{base_name} → {shipped.config.name}"
+    assert updates == base_updates + shipped.iteration + 1
+    assert departures[: len(base_departures)] == base_departures  # stage 1's first, each once
+    assert len(set(departures)) == len(departures)
+    assert any(d.startswith("pretrain.vetoed_state_weight 10") for d in departures[len(base_departures) :])
+
+
+def test_a_first_stage_that_cannot_be_read_leaves_the_stage_alone(tmp_path: Path) -> None:
+    """init_from naming a missing or unreadable file, or the policy itself, ends the chain there."""
+    import torch
+
+    from pedsimkit.policies.ppo_policy import load_policy
+    from pedsimkit.policies.rsl import load_checkpoint_dict
+
+    data = load_checkpoint_dict(SHIPPED_POLICY)
+    own = reproduce.training_of(reproduce.SHIPPED_POLICY)
+    for start in (tmp_path / "missing.pt", tmp_path / "garbage.pt", tmp_path / "self.pt"):
+        (tmp_path / "garbage.pt").write_bytes(b"not a checkpoint")
+        config = dict(data["infos"]["pedsimkit_config"])
+        config["runner"] = {**config["runner"], "init_from": str(start)}
+        torch.save({**data, "infos": {**data["infos"], "pedsimkit_config": config}}, tmp_path / "self.pt")
+        name, updates, departures = reproduce.training_of(tmp_path / "self.pt")
+        assert name == load_policy(tmp_path / "self.pt").config.name and updates == data["iter"] + 1
+        assert f"starts from the networks of {start} (the paper trains from scratch)" in departures
+        assert len(departures) < len(own[2])
 
 
 def test_the_report_adds_the_shipped_psd_policy_with_its_shield() -> None:

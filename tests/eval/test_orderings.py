@@ -3,7 +3,7 @@
 import math
 
 from pedsimkit.eval.metrics import MetricSummary, wilson_interval
-from pedsimkit.eval.report import PAPER_ORDERINGS, Ordering, check_orderings, orderings_table
+from pedsimkit.eval.report import PAPER_ORDERINGS, PSD_STAGE_1, Ordering, check_orderings, orderings_table
 
 
 def summary(successes: int, episodes: int) -> MetricSummary:
@@ -37,6 +37,21 @@ def test_paper_orderings_cover_table2_and_fig5():
     # The single-strategy policies are compared on their own strategy's scenes.
     own = {o.better: o.scenarios for o in PAPER_ORDERINGS if {o.better, o.worse} == {"PPO-ORCA", "PPO-SFM"}}
     assert own == {"PPO-ORCA": ("random-orca", "circular-orca"), "PPO-SFM": ("random-sfm", "circular-sfm")}
+
+
+def test_every_claim_about_ppo_psd_is_also_checked_with_its_first_stage():
+    """The shipped PPO-PSD has a training stage the others lack; its first stage has their recipe."""
+    about_psd = [o for o in PAPER_ORDERINGS if "PPO-PSD" in (o.better, o.worse)]
+    twins = [o for o in PAPER_ORDERINGS if PSD_STAGE_1 in (o.better, o.worse)]
+    assert about_psd and len(twins) == len(about_psd)
+    for ordering, twin in zip(about_psd, twins, strict=True):
+        swap = {"PPO-PSD": PSD_STAGE_1}
+        assert (twin.better, twin.worse) == (
+            swap.get(ordering.better, ordering.better),
+            swap.get(ordering.worse, ordering.worse),
+        )
+        assert twin.scenarios == ordering.scenarios and twin.variable == ordering.variable
+        assert twin.claim == f"{ordering.claim}, like for like"
 
 
 def test_a_comparison_of_different_recipes_is_flagged_with_what_differs():

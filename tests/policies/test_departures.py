@@ -66,9 +66,9 @@ def test_the_experiment_configs_name_their_marked_departures():
 
 def test_shipped_psd_and_psc_recipes_differ_in_the_soft_labels_alone():
     """Each cloning option is its own phrase, so the report's list of what else differs between
-    PPO-PSD and PPO-PSC (the same recipe but for the action space) names the one option a
-    continuous head cannot use, not the whole pretraining."""
-    psd = training_departures(load_train_config(REPO / "configs" / "ppo_psd_mixed.yaml"))
+    PPO-PSD's first stage and PPO-PSC (the same recipe but for the action space) names the one
+    option a continuous head cannot use, not the whole pretraining."""
+    psd = training_departures(load_train_config(REPO / "configs" / "ppo_psd_mixed_base.yaml"))
     psc = training_departures(load_train_config(REPO / "configs" / "ppo_psc_mixed.yaml"))
     only_psd = [d for d in psd if d not in psc]
     assert [d for d in psc if d not in psd] == []

@@ -104,12 +104,14 @@ def test_the_movers_check_matches_every_cell_checked_at_every_sample():
 
 
 def test_the_shipped_policy_with_the_shield_hits_no_obstacle():
+    """PPO-PSD's first stage (L, trained without any shield) hits obstacles; with the shield it does not."""
     from pedsimkit.core.plugins import get_registry
     from pedsimkit.eval import EVAL_SCENARIOS, evaluate, summarize
 
     outcomes = {}
     for horizon in (0.0, 0.6):
-        policy = get_registry().policy("ppo", {"checkpoint": str(DATA / "ppo_psd_mixed.pt"), "shield_horizon": horizon})
+        params = {"checkpoint": str(DATA / "ppo_psd_mixed_base.pt"), "shield_horizon": horizon}
+        policy = get_registry().policy("ppo", params)
         summary = summarize(evaluate(policy, EVAL_SCENARIOS["random-orca"], episodes=40, seed=3, batch=20))
         outcomes[horizon] = {key: summary.mean(f"collision_{key}_rate") for key in ("obstacle", "robot", "pedestrian")}
     # On these 40 episodes: 0.075 obstacle, 0.05 robot and 0.175 pedestrian collisions without the

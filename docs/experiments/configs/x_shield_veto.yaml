@@ -45,6 +45,6 @@ runner:
   save_interval: 10
   keep_checkpoints: 50            # X: every 10th kept, to evaluate along the way
   learn_threads: 1                # 2-core machine shared with other work: one thread each is faster
-  init_from: pedsimkit/data/ppo_psd_mixed.pt   # X: L's policy (the shipped PPO-PSD of sessions 10-17; its actor only)
+  init_from: pedsimkit/data/ppo_psd_mixed_base.pt   # X: L's policy (the shipped PPO-PSD of sessions 10-17; its actor only)
 pretrain:
   critic_only_iterations: 20      # X: L's file holds no critic: a fresh one learns L's returns first

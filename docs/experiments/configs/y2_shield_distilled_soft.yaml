@@ -43,10 +43,10 @@ runner:
   transitions_per_update: 2048    # paper, Table I: buffer size
   save_interval: 10
   learn_threads: 1                # 2-core machine shared with other work: one thread each is faster
-  init_from: pedsimkit/data/ppo_psd_mixed.pt   # Y: L's policy (its actor only); the pretraining starts from it
+  init_from: pedsimkit/data/ppo_psd_mixed_base.pt   # Y: L's policy (its actor only); the pretraining starts from it
 pretrain:
   expert: ppo                     # Y: L with its 0.6 s action shield labels the states (departure)
-  expert_params: {checkpoint: pedsimkit/data/ppo_psd_mixed.pt, shield_horizon: 0.6}
+  expert_params: {checkpoint: pedsimkit/data/ppo_psd_mixed_base.pt, shield_horizon: 0.6}
   transitions: 100000             # Y: the shielded L drives first
   epochs: 4
   batch_size: 256

@@ -5,8 +5,8 @@
 # too few to move the network. The one line marked "Y3" is the difference from Y2.
 # Measured (session 18): 29 min (metrics.csv ends at 1,718 s); 500 greedy episodes per scenario
 # (seed 0): 0.784 / 0.788 / 0.882 / 0.960 (L: 0.748 / 0.800 / 0.862 / 0.894); validation (seed
-# 12345, 200 episodes): 0.775 / 0.845 / 0.870 / 0.930 (L: 0.775 / 0.845 / 0.865 / 0.910). Not
-# shipped yet (docs/training.md).
+# 12345, 200 episodes): 0.775 / 0.845 / 0.870 / 0.930 (L: 0.775 / 0.845 / 0.865 / 0.910).
+# Shipped in session 19 as configs/ppo_psd_mixed.yaml (stage 2 of PPO-PSD; the same settings).
 #   torchrun --standalone --nproc_per_node=2 -m pedsimkit.cli.main train \
 #       docs/experiments/configs/y3_vetoed_states_weighted.yaml --device cpu --run-dir runs/exp_y3_vetoed_states_weighted
 name: exp_y3_vetoed_states_weighted
@@ -42,10 +42,10 @@ runner:
   transitions_per_update: 2048    # paper, Table I: buffer size
   save_interval: 10
   learn_threads: 1                # 2-core machine shared with other work: one thread each is faster
-  init_from: pedsimkit/data/ppo_psd_mixed.pt   # Y: L's policy (its actor only); the pretraining starts from it
+  init_from: pedsimkit/data/ppo_psd_mixed_base.pt   # Y: L's policy (its actor only); the pretraining starts from it
 pretrain:
   expert: ppo                     # Y: L with its 0.6 s action shield labels the states (departure)
-  expert_params: {checkpoint: pedsimkit/data/ppo_psd_mixed.pt, shield_horizon: 0.6}
+  expert_params: {checkpoint: pedsimkit/data/ppo_psd_mixed_base.pt, shield_horizon: 0.6}
   transitions: 100000             # Y: the shielded L drives first
   epochs: 4
   batch_size: 256
