@@ -21,6 +21,7 @@ __all__ = [
     "PAPER_ORDERINGS",
     "PAPER_TABLE2",
     "PSD_STAGE_1",
+    "SHIELD_AND_CAPTURE",
     "TABLE2_ROWS",
     "Ordering",
     "OrderingCheck",
@@ -48,7 +49,10 @@ PSD_STAGE_1 = "PPO-PSD (stage 1)"
 """PPO-PSD before its last training stage: trained with the same recipe as PPO-SD, PPO-PSC,
 PPO-ORCA and PPO-SFM, so the paper's orderings can be checked like for like."""
 
-EXTRA_METHODS = ["ORCA (unicycle)", PSD_STAGE_1, "PPO-PSD + shield"]
+SHIELD_AND_CAPTURE = "PPO-PSD + shield + capture"
+"""The shipped PPO-PSD with its action shield and goal capture at inference (not the paper's policy)."""
+
+EXTRA_METHODS = ["ORCA (unicycle)", PSD_STAGE_1, "PPO-PSD + shield", SHIELD_AND_CAPTURE]
 """Methods the paper does not have (its columns read "-"): a row only when there is a result."""
 
 PAPER_TABLE2: dict[tuple[str, str], tuple[float | None, float | None, float | None]] = {

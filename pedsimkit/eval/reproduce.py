@@ -18,6 +18,7 @@ from pedsimkit.eval.metrics import EpisodeRecord, MetricSummary, summarize
 from pedsimkit.eval.report import (
     FIG5_SCENARIOS,
     PSD_STAGE_1,
+    SHIELD_AND_CAPTURE,
     TABLE2_ROWS,
     check_orderings,
     fig5_chart,
@@ -29,11 +30,12 @@ from pedsimkit.eval.report import (
 )
 from pedsimkit.eval.runner import EVAL_SCENARIOS, evaluate, resolve_policy
 from pedsimkit.eval.training_monitor import open_training_monitor
-from pedsimkit.policies.config import load_train_config, training_departures
+from pedsimkit.policies.config import TrainConfig, load_train_config, training_departures
 from pedsimkit.policies.ppo_policy import load_policy
 from pedsimkit.policies.trainer import train
 
 __all__ = [
+    "CAPTURE_HORIZON",
     "SHIELD_HORIZON",
     "SHIPPED_POLICY",
     "VARIANT_CONFIGS",
@@ -66,9 +68,15 @@ SHIELD_HORIZON = 0.6
 """s: the action shield of the report's "PPO-PSD + shield" row (chosen on scene seed 12345, docs/training.md)."""
 
 
-def shielded(policy_path: str) -> str:
-    """The ``ppo`` policy reference of a policy file with the sensor-map action shield on."""
-    return f"ppo(checkpoint='{policy_path}', shield_horizon={SHIELD_HORIZON})"
+CAPTURE_HORIZON = 1.5
+"""s: the goal capture of the report's "PPO-PSD + shield + capture" row (chosen on scene seed 12345, training.md)."""
+
+
+def shielded(policy_path: str, capture: bool = False) -> str:
+    """The ``ppo`` policy reference of a policy file with the sensor-map action shield on (and,
+    with ``capture``, goal capture too)."""
+    captured = f", capture_horizon={CAPTURE_HORIZON}" if capture else ""
+    return f"ppo(checkpoint='{policy_path}', shield_horizon={SHIELD_HORIZON}{captured})"
 
 
 def find_policy(method: str, runs_dir: Path) -> Path | None:
@@ -162,7 +170,7 @@ def reproduce(
         path = find_policy(method, runs_dir)
         if path is None and train_missing:
             log(f"training {method} with {configs_dir / (config_name + '.yaml')}")
-            config = load_train_config(configs_dir / f"{config_name}.yaml")
+            config = _with_earlier_stages(load_train_config(configs_dir / f"{config_name}.yaml"), result.policies)
             trained = train(config, runs_dir / config_name, monitor=open_training_monitor)
             path = trained.policy_path
         if path is None:
@@ -170,9 +178,11 @@ def reproduce(
         else:
             result.policies[method] = str(path)
             result.training[method] = training_of(path)
-    if "PPO-PSD" in result.policies:  # the same policy file, with the shield at inference
+    if "PPO-PSD" in result.policies:  # the same policy file, with the shield (and goal capture) at inference
         result.policies["PPO-PSD + shield"] = shielded(_shown(result.policies["PPO-PSD"]))
-    for method in ["ORCA", "ORCA (unicycle)", "PPO-SD", "PPO-PSC", PSD_STAGE_1, "PPO-PSD", "PPO-PSD + shield"]:
+        result.policies[SHIELD_AND_CAPTURE] = shielded(_shown(result.policies["PPO-PSD"]), capture=True)
+    table2_methods = ["ORCA", "ORCA (unicycle)", "PPO-SD", "PPO-PSC", PSD_STAGE_1, "PPO-PSD"]
+    for method in [*table2_methods, "PPO-PSD + shield", SHIELD_AND_CAPTURE]:
         if method in result.policies:
             for _, scenario in TABLE2_ROWS:
                 _run(result, method, result.policies[method], scenario, episodes, seed, log)
@@ -195,6 +205,29 @@ def reproduce(
     write_jsonl(result.records, out_dir / "episodes.jsonl")
     atomic_write_text(out_dir / "report.md", _report_text(result, episodes, seed, md))
     return result
+
+
+def _with_earlier_stages(config: TrainConfig, found: dict[str, str]) -> TrainConfig:
+    """A config that starts from a shipped policy file (``runner.init_from``, a ``ppo`` teacher's
+    checkpoint) of a method found earlier in this run starts from the policy found for it instead,
+    so that ``--train`` trains a later stage on the earlier stage it just trained."""
+    replace = {
+        str(SHIPPED_DIR / f"{VARIANT_CONFIGS[method]}.pt"): path
+        for method, path in found.items()
+        if method in VARIANT_CONFIGS
+    }
+
+    def moved(reference: str | None) -> str | None:
+        if reference is None:
+            return None
+        return replace.get(str(Path(reference).resolve()), reference)
+
+    runner = config.runner.model_copy(update={"init_from": moved(config.runner.init_from)})
+    params = dict(config.pretrain.expert_params)
+    if isinstance(params.get("checkpoint"), str):
+        params["checkpoint"] = moved(params["checkpoint"])
+    pretrain = config.pretrain.model_copy(update={"expert_params": params})
+    return config.model_copy(update={"runner": runner, "pretrain": pretrain})
 
 
 def _shown(reference: str) -> str:
@@ -238,6 +271,14 @@ def _report_text(result: ReproduceResult, episodes: int, seed: int, table: str, 
             "next seconds keep the robot's disc off the sensor map's occupied cells and the pedestrian "
             "map's movers, predicted at their velocity. A departure at inference, not in the paper "
             '(docs/training.md, "An action shield over the maps").',
+            "",
+        ]
+    if SHIELD_AND_CAPTURE in result.policies:
+        lines += [
+            f"{SHIELD_AND_CAPTURE} adds the `ppo` policy's goal capture (`capture_horizon` {CAPTURE_HORIZON} s): "
+            "where some of the shield's allowed actions, held that long, bring the robot within its arrival "
+            "tolerance of the goal, it takes the most probable of those. Another departure at inference "
+            '(docs/training.md, "Goal capture").',
             "",
         ]
     lines += ["## Table 2", "", table]

@@ -418,8 +418,6 @@ def open_loop(policy: Policy, dataset: Dataset, config: OpenLoopConfig | None = 
     )
 
 
-
-
 def _choice_indices(commands: np.ndarray, choices: Sequence[tuple[float, float]]) -> np.ndarray:
     """(T,) int64: the index of each (T, 2) command among a discrete policy's ``choices`` (K, 2),
     exact for commands taken from them (the nearest one otherwise)."""

@@ -125,3 +125,39 @@ def test_the_report_adds_the_shipped_psd_policy_with_its_shield() -> None:
     result.policies = {"PPO-PSD": str(SHIPPED_POLICY), "PPO-PSD + shield": reference}
     text = reproduce._report_text(result, 500, 0, "table", fig5=False)
     assert "PPO-PSD + shield is the PPO-PSD policy file with the `ppo` policy's action shield" in text
+
+
+def test_the_report_adds_the_shipped_psd_policy_with_its_shield_and_goal_capture() -> None:
+    from pedsimkit.eval.report import SHIELD_AND_CAPTURE
+    from pedsimkit.eval.runner import resolve_policy
+
+    reference = reproduce.shielded(str(SHIPPED_POLICY), capture=True)
+    policy = resolve_policy(reference)
+    assert policy.params.capture_horizon == reproduce.CAPTURE_HORIZON and policy.capture is not None
+    assert policy.shield is not None
+    result = reproduce.ReproduceResult()
+    result.policies = {"PPO-PSD": str(SHIPPED_POLICY), SHIELD_AND_CAPTURE: reference}
+    text = reproduce._report_text(result, 500, 0, "table", fig5=False)
+    assert f"{SHIELD_AND_CAPTURE} adds the `ppo` policy's goal capture (`capture_horizon` 1.5 s)" in text
+
+
+def test_training_a_missing_stage_2_starts_from_the_stage_1_found(monkeypatch: pytest.MonkeyPatch) -> None:
+    """`reproduce --train` trains stage 2 on the stage 1 it found or trained, not on the shipped file."""
+    from pedsimkit.eval.report import PSD_STAGE_1
+    from pedsimkit.policies.config import load_train_config
+
+    repo = Path(__file__).resolve().parents[2]
+    monkeypatch.chdir(repo)  # the configs name the shipped files relative to the repository
+    config = load_train_config(repo / "configs" / "ppo_psd_mixed.yaml")
+    moved = reproduce._with_earlier_stages(config, {"ORCA": "orca", PSD_STAGE_1: "runs/ppo_psd_mixed_base/policy.pt"})
+    assert moved.runner.init_from == "runs/ppo_psd_mixed_base/policy.pt"
+    assert moved.pretrain.expert_params == {
+        **config.pretrain.expert_params,
+        "checkpoint": "runs/ppo_psd_mixed_base/policy.pt",
+    }
+    unchanged = reproduce._with_earlier_stages(
+        config, {PSD_STAGE_1: str(reproduce.SHIPPED_DIR / "ppo_psd_mixed_base.pt")}
+    )
+    assert unchanged.runner.init_from == str(reproduce.SHIPPED_DIR / "ppo_psd_mixed_base.pt")
+    sd = load_train_config(repo / "configs" / "ppo_sd_mixed.yaml")
+    assert reproduce._with_earlier_stages(sd, {PSD_STAGE_1: "runs/x/policy.pt"}) == sd  # it starts from no file

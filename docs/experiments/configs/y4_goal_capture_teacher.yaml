@@ -2,7 +2,10 @@
 # with goal capture in the teacher. About half of Y3's time-outs on the random scenes are robots
 # that came within 0.5 m of their goal and circled it; goal capture (the `ppo` policy's
 # capture_horizon) takes, where one exists, the most probable action that reaches the goal within
-# 1.5 s. The one line marked "Y4" is the difference from Y3.
+# 1.5 s. The one line marked "Y4" is the difference from Y3. Measured (session 19): 28 min
+# (metrics.csv ends at 1,682 s); 500 greedy episodes per scenario (seed 0): 0.814 / 0.782 / 0.928 /
+# 0.932 (Y3: 0.784 / 0.788 / 0.882 / 0.960); validation (seed 12345, 200 episodes): 0.775 / 0.805 /
+# 0.905 / 0.915 (Y3: 0.775 / 0.845 / 0.870 / 0.930). Not kept.
 #   torchrun --standalone --nproc_per_node=2 -m pedsimkit.cli.main train \
 #       docs/experiments/configs/y4_goal_capture_teacher.yaml --device cpu --run-dir runs/exp_y4_goal_capture_teacher
 name: exp_y4_goal_capture_teacher
