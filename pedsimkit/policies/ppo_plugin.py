@@ -91,17 +91,17 @@ class PPOPolicy(Policy[PPOParams]):
         if self.shield is None and self.capture is None:
             return self.loaded.commands(self.loaded.actions(observation))
         probabilities = self.loaded.probabilities(observation)
-        allowed = self._allowed(observation)
+        allowed = self._allowed(observation, len(probabilities))
         if self.capture is not None:
             chosen = self.capture.choose(probabilities, observation["goal"], allowed)
         else:
             chosen = np.where(allowed, probabilities, -np.inf).argmax(axis=1)
         return DISCRETE_ACTIONS[chosen]
 
-    def _allowed(self, observation: Mapping[str, NDArray[np.float32]]) -> NDArray[np.bool_]:
+    def _allowed(self, observation: Mapping[str, NDArray[np.float32]], batch: int) -> NDArray[np.bool_]:
         """(B, 28) the actions the shield lets through (all of them without a shield)."""
         if self.shield is None:
-            return np.ones((len(observation["goal"]), len(DISCRETE_ACTIONS)), dtype=bool)
+            return np.ones((batch, len(DISCRETE_ACTIONS)), dtype=bool)
         return ~self.shield.effective_vetoes(observation["sensor_map"], observation.get("ped_map"))
 
     def details(self, observation: Mapping[str, NDArray[np.float32]]) -> dict[str, NDArray[np.float64]]:
@@ -127,7 +127,7 @@ class PPOPolicy(Policy[PPOParams]):
     def _costs_per_agent(self, observation: Mapping[str, NDArray[np.float32]]) -> NDArray[np.float64]:
         """(B, 28) :meth:`observed_action_costs` of (B, ...) observations."""
         probabilities = self.loaded.probabilities(observation)
-        allowed = self._allowed(observation)
+        allowed = self._allowed(observation, len(probabilities))
         if self.shield is not None:
             probabilities = np.where(allowed, probabilities, 0.0)
             probabilities /= probabilities.sum(axis=1, keepdims=True)

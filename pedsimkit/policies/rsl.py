@@ -393,7 +393,10 @@ def load_checkpoint_dict(path: str | Path, map_location: str | torch.device = "c
     """
     path = Path(path)
     if not path.exists():
-        raise DataError(f"{path}: checkpoint not found")
+        # A relative path is read from the working directory: say which, since the shipped configs
+        # name the shipped files relative to the repository's root.
+        where = "" if path.is_absolute() else f" (relative to the working directory {Path.cwd()})"
+        raise DataError(f"{path}: checkpoint not found{where}")
     check_input_file(path, "checkpoint", MAX_CHECKPOINT_BYTES)  # not a FIFO, a device or a 100 GB file
     try:
         data = torch.load(path, map_location=map_location, weights_only=True)

@@ -252,3 +252,16 @@ def test_init_from_starts_ppo_from_another_runs_networks(tmp_path):
     with pytest.raises(DataError, match="checkpoint not found"):
         train(tiny(tmp_path, **{"runner.init_from": str(tmp_path / "none.pt")}), tmp_path / "never")
     assert not (tmp_path / "never").exists()  # refused before the run directory was made
+
+
+def test_a_missing_relative_checkpoint_names_the_working_directory(tmp_path, monkeypatch):
+    """The shipped configs name the shipped files relative to the repository: run elsewhere, the
+    error says where the path was looked for."""
+    from pedsimkit.errors import DataError
+    from pedsimkit.policies.rsl import load_checkpoint_dict
+
+    monkeypatch.chdir(tmp_path)
+    with pytest.raises(DataError, match=r"^nope\.pt: checkpoint not found \(relative to the working directory .+\)$"):
+        load_checkpoint_dict("nope.pt")
+    with pytest.raises(DataError, match=r"nope\.pt: checkpoint not found$"):
+        load_checkpoint_dict(tmp_path / "nope.pt")
