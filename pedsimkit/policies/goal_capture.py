@@ -16,6 +16,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from pedsimkit.envs.actions import DISCRETE_ACTIONS
+from pedsimkit.policies.lookahead import unicycle_arcs
 
 __all__ = ["GoalCapture"]
 
@@ -45,14 +46,10 @@ class GoalCapture:
             raise ValueError(f"margin must lie in [0, tolerance {tolerance}), got {margin}")
         self.horizon, self.dt, self.reach = float(horizon), float(dt), float(tolerance - margin)
         steps = max(1, int(np.floor(horizon / dt + 1e-9)))
-        times = dt * np.arange(1, steps + 1)  # (K,) s: the world's step ends within the horizon
-        v, w = actions[:, 0][:, None], actions[:, 1][:, None]
-        turn = w * times[None, :]
-        straight = np.abs(w) < 1e-9
-        safe_w = np.where(straight, 1.0, w)
-        # (A, K) the exact unicycle arc in the robot frame at the start (x ahead, y to the left)
-        self.arc_x = np.where(straight, v * times, v / safe_w * np.sin(turn))
-        self.arc_y = np.where(straight, 0.0, v / safe_w * (1.0 - np.cos(turn)))
+        times = dt * np.arange(1, steps + 1, dtype=np.float64)  # (K,) s: the world's step ends within the horizon
+        # (A, K) the exact unicycle arcs from a robot at the origin heading along x: the robot frame
+        arcs, _ = unicycle_arcs(np.zeros((1, 1, 2)), np.zeros((1, 1)), actions, times)
+        self.arc_x, self.arc_y = arcs[0, 0, ..., 0], arcs[0, 0, ..., 1]
         # The farthest any action gets: goals beyond it need no arcs checked.
         self.max_reach = float(np.hypot(self.arc_x, self.arc_y).max(initial=0.0)) + self.reach
 

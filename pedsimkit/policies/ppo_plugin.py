@@ -145,13 +145,20 @@ class PPOPolicy(Policy[PPOParams]):
         return self.loaded.commands(self.loaded.actions(observation, stochastic=self.params.stochastic))
 
 
+def _refuse_unless_greedy_discrete(
+    loaded: LoadedPolicy, params: PPOParams, where: str, filter_: str, kind: str
+) -> None:
+    """A filter over the 28 actions (the shield, goal capture) needs a discrete, greedy policy."""
+    if not loaded.discrete:
+        raise ConfigError(f"{where}: {filter_} chooses among the 28 discrete actions; this policy is continuous")
+    if params.stochastic:
+        raise ConfigError(f"{where}: {filter_} keeps the most probable {kind} action; it needs stochastic: false")
+
+
 def _shield_of(loaded: LoadedPolicy, params: PPOParams) -> SensorMapShield:
     """The shield over the policy's own sensor map (its training config's ``sensor-map`` settings)."""
     where = f"policy 'ppo' ({loaded.path}): shield_horizon"
-    if not loaded.discrete:
-        raise ConfigError(f"{where}: the shield chooses among the 28 discrete actions; this policy is continuous")
-    if params.stochastic:
-        raise ConfigError(f"{where}: the shield keeps the most probable safe action; it needs stochastic: false")
+    _refuse_unless_greedy_discrete(loaded, params, where, "the shield", "safe")
     try:
         shield, predicts_movers = shield_for_sensors(
             loaded.config.env.sensors,
@@ -174,10 +181,7 @@ def _shield_of(loaded: LoadedPolicy, params: PPOParams) -> SensorMapShield:
 def _capture_of(loaded: LoadedPolicy, params: PPOParams) -> GoalCapture:
     """Goal capture in the policy's training world (its step and arrival tolerance)."""
     where = f"policy 'ppo' ({loaded.path}): capture_horizon"
-    if not loaded.discrete:
-        raise ConfigError(f"{where}: goal capture chooses among the 28 discrete actions; this policy is continuous")
-    if params.stochastic:
-        raise ConfigError(f"{where}: goal capture keeps the most probable reaching action; it needs stochastic: false")
+    _refuse_unless_greedy_discrete(loaded, params, where, "goal capture", "reaching")
     if "goal" not in loaded.groups:
         raise ConfigError(f"{where}: needs a policy that reads the goal sensor")
     world = loaded.config.env.world
