@@ -6,6 +6,7 @@ from pathlib import Path
 from typing import Any
 
 import typer
+import yaml
 
 from pedsimkit._atomic import check_output_file, current_outputs
 from pedsimkit._limits import check_device, check_memory
@@ -77,8 +78,6 @@ def parse_set_options(assignments: list[str]) -> dict[str, object]:
     Raises:
         ConfigError: an option without ``=``, with an empty key part, or whose value is not YAML.
     """
-    import yaml
-
     overrides: dict[str, object] = {}
     for assignment in assignments:
         key, sep, text = assignment.partition("=")
