@@ -1,7 +1,7 @@
 # PPO-ORCA (paper, Fig. 5): PPO-PSD trained with ORCA pedestrians only, same scenarios and counts.
-# Trained with PPO-PSD's recipe (configs/ppo_psd_mixed.yaml, experiment L): this is that config
+# Trained with PPO-PSD's recipe (configs/ppo_psd_mixed_base.yaml, experiment L): this is that config
 # with the two SFM groups made ORCA groups, so the demonstrations, the DAgger rounds and PPO all see
-# ORCA pedestrians only, and nothing else changed; PPO-PSD against PPO-ORCA is a like-for-like test
+# ORCA pedestrians only, and nothing else changed; PPO-PSD (stage 1) against PPO-ORCA is a like-for-like test
 # of "training on both strategies beats ORCA only". The shipped policy
 # (pedsimkit/data/ppo_orca_only.pt) is the output of this recipe, run as experiment P (docs/training.md):
 #   torchrun --standalone --nproc_per_node=2 -m pedsimkit.cli.main train configs/ppo_orca_only.yaml --device cpu

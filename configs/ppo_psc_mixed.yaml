@@ -1,8 +1,8 @@
 # PPO-PSC (paper, Table 2): sensor map + pedestrian map, continuous (v, w) actions; the paper's
 # training mixture {random, circular} x {ORCA, SFM}. Trained with PPO-PSD's recipe
-# (configs/ppo_psd_mixed.yaml, experiment L): this is that config with continuous actions and one
+# (configs/ppo_psd_mixed_base.yaml, experiment L): this is that config with continuous actions and one
 # line less (soft labels need the expert's costs over the 28 discrete actions, so the continuous
-# head clones the expert's chosen (v, w) by mean squared error), and nothing else changed; PPO-PSD
+# head clones the expert's chosen (v, w) by mean squared error), and nothing else changed; PPO-PSD (stage 1)
 # against PPO-PSC is a like-for-like test of "discrete actions beat continuous ones", PPO-PSC
 # against PPO-SD of "the pedestrian map helps". The shipped policy (pedsimkit/data/ppo_psc_mixed.pt)
 # is the output of this recipe, run as experiment V (docs/training.md):

@@ -1,7 +1,7 @@
 # PPO-PSD (discrete actions, sensor map + pedestrian map) among crowds whose strategies were fitted to
 # real pedestrians: every scene mixes ORCA and SFM with their default parameters and with the presets
 # calibrated on ETH + zara01 (orca@eth-ucy, sfm@eth-ucy; docs/realism.md), each pedestrian drawing one.
-# Otherwise the settings of configs/ppo_psd_mixed.yaml (the paper's Table I), with its demonstration
+# Otherwise the settings of configs/ppo_psd_mixed_base.yaml (the paper's Table I), with its demonstration
 # pretraining. Not trained for the shipped results: `pedsimkit train configs/ppo_psd_realistic.yaml`.
 name: ppo_psd_realistic
 seed: 0

@@ -1,7 +1,7 @@
 # PPO-SD (paper, Table 2 ablation): sensor map only, no pedestrian map; discrete actions; the
 # paper's training mixture {random, circular} x {ORCA, SFM}. Trained with PPO-PSD's recipe
-# (configs/ppo_psd_mixed.yaml, experiment L): this is that config with the pedestrian map removed
-# (policy.variant sd; sensors sensor-map and goal) and nothing else changed, so PPO-PSD against
+# (configs/ppo_psd_mixed_base.yaml, experiment L): this is that config with the pedestrian map removed
+# (policy.variant sd; sensors sensor-map and goal) and nothing else changed, so PPO-PSD (stage 1) against
 # PPO-SD is a like-for-like test of "the pedestrian map helps". The shipped policy
 # (pedsimkit/data/ppo_sd_mixed.pt) is the output of this recipe, run as experiment O (docs/training.md):
 #   torchrun --standalone --nproc_per_node=2 -m pedsimkit.cli.main train configs/ppo_sd_mixed.yaml --device cpu

@@ -1,7 +1,7 @@
 # PPO-SFM (paper, Fig. 5): PPO-PSD trained with SFM pedestrians only, same scenarios and counts.
-# Trained with PPO-PSD's recipe (configs/ppo_psd_mixed.yaml, experiment L): this is that config
+# Trained with PPO-PSD's recipe (configs/ppo_psd_mixed_base.yaml, experiment L): this is that config
 # with the two ORCA groups made SFM groups, so the demonstrations, the DAgger rounds and PPO all see
-# SFM pedestrians only, and nothing else changed; PPO-PSD against PPO-SFM is a like-for-like test
+# SFM pedestrians only, and nothing else changed; PPO-PSD (stage 1) against PPO-SFM is a like-for-like test
 # of "training on both strategies beats SFM only". The shipped policy
 # (pedsimkit/data/ppo_sfm_only.pt) is the output of this recipe, run as experiment Q (docs/training.md):
 #   torchrun --standalone --nproc_per_node=2 -m pedsimkit.cli.main train configs/ppo_sfm_only.yaml --device cpu
