@@ -69,6 +69,26 @@ class GoalCapture:
             out[near] = (dx * dx + dy * dy < self.reach * self.reach).any(axis=-1)
         return out
 
+    def captured_action(
+        self,
+        probabilities: NDArray[np.floating],
+        goal: NDArray[np.floating],
+        allowed: NDArray[np.bool_] | None = None,
+    ) -> NDArray[np.int64]:
+        """(B,) the most probable allowed action that reaches the goal; -1 where none does.
+
+        Args:
+            probabilities: (B, A) the policy's action probabilities.
+            goal: (B, >= 2) target poses in the robot frame.
+            allowed: (B, A) the actions another filter (the shield) lets through; all by default.
+        """
+        reaching = self.reaching(goal)
+        if allowed is not None:
+            reaching &= allowed
+        best = np.where(reaching, np.asarray(probabilities, dtype=np.float64), -np.inf).argmax(axis=1)
+        captured: NDArray[np.int64] = np.where(reaching.any(axis=1), best, -1)
+        return captured
+
     def choose(
         self,
         probabilities: NDArray[np.floating],
@@ -76,19 +96,10 @@ class GoalCapture:
         allowed: NDArray[np.bool_] | None = None,
     ) -> NDArray[np.int64]:
         """(B,) the most probable allowed action that reaches the goal, else the most probable
-        allowed action.
-
-        Args:
-            probabilities: (B, A) the policy's action probabilities.
-            goal: (B, >= 2) target poses in the robot frame.
-            allowed: (B, A) the actions another filter (the shield) lets through; all by default.
-        """
+        allowed action. Args as :meth:`captured_action`."""
         scores = np.asarray(probabilities, dtype=np.float64)
         if allowed is not None:
             scores = np.where(allowed, scores, -np.inf)
-        reaching = self.reaching(goal)
-        if allowed is not None:
-            reaching &= allowed
-        captured = np.where(reaching, scores, -np.inf).argmax(axis=1)
-        chosen: NDArray[np.int64] = np.where(reaching.any(axis=1), captured, scores.argmax(axis=1))
+        captured = self.captured_action(probabilities, goal, allowed)
+        chosen: NDArray[np.int64] = np.where(captured >= 0, captured, scores.argmax(axis=1))
         return chosen

@@ -132,10 +132,9 @@ class PPOPolicy(Policy[PPOParams]):
             probabilities = np.where(allowed, probabilities, 0.0)
             probabilities /= probabilities.sum(axis=1, keepdims=True)
         if self.capture is not None:
-            reaching = self.capture.reaching(observation["goal"]) & allowed
-            taken = self.capture.choose(probabilities, observation["goal"], allowed)
-            only = np.eye(len(DISCRETE_ACTIONS), dtype=np.float64)[taken]
-            probabilities = np.where(reaching.any(axis=1, keepdims=True), only, probabilities)
+            captured = self.capture.captured_action(probabilities, observation["goal"], allowed)
+            only = np.eye(len(DISCRETE_ACTIONS), dtype=np.float64)[np.maximum(captured, 0)]
+            probabilities = np.where(captured[:, None] >= 0, only, probabilities)
         costs: NDArray[np.float64] = -np.log(np.maximum(probabilities, np.exp(-VETOED_COST)))
         return costs
 

@@ -133,9 +133,9 @@ def _expert_policy(config: TrainConfig) -> Any:
     except (PluginError, ConfigError, DataError) as exc:
         raise ConfigError(f"pretrain.expert: {exc}") from None
     require_unicycle(expert)
-    # vetoed_state_weight is 1 when off; the other two are 0.
-    for field in ("soft_label_temperature", "regret_weight", "vetoed_state_weight"):
-        if getattr(config.pretrain, field) > (1.0 if field == "vetoed_state_weight" else 0.0):
+    # The options that read the expert's action costs, each with the value that turns it off.
+    for field, off in (("soft_label_temperature", 0.0), ("regret_weight", 0.0), ("vetoed_state_weight", 1.0)):
+        if getattr(config.pretrain, field) > off:
             if config.policy.variant not in ("psd", "sd"):
                 raise ConfigError(
                     f"pretrain.{field}: the expert's action costs are for the discrete variants (psd, sd)"
@@ -143,8 +143,7 @@ def _expert_policy(config: TrainConfig) -> Any:
             if not scores_actions(expert):
                 raise ConfigError(
                     f"pretrain.{field} needs an expert that scores the 28 actions (action_costs or "
-                    "observed_action_costs), "
-                    f"which {name!r} does not"
+                    f"observed_action_costs), which {name!r} does not"
                 )
     return expert
 
@@ -184,9 +183,7 @@ def _pretrain_rows(round_index: int, epochs: list[dict[str, float]], success: fl
     ]
 
 
-PRETRAIN_HEADER = (
-    "round,epoch,actor_loss,accuracy,critic_loss,demo_success_rate,val_actor_loss,val_accuracy,val_regret"
-)
+PRETRAIN_HEADER = "round,epoch,actor_loss,accuracy,critic_loss,demo_success_rate,val_actor_loss,val_accuracy,val_regret"
 """Columns of ``pretrain.csv``; the ``val_`` ones are NaN without ``pretrain.validation_transitions``."""
 
 VALIDATION_SEED_OFFSET = 500_009

@@ -50,6 +50,7 @@ def test_choose_takes_the_most_probable_allowed_reaching_action():
     fast_straight, medium_straight = 7 * 3 + 3, 7 * 2 + 3
     probabilities[:, medium_straight] = 0.2
     assert capture.choose(probabilities, goal).tolist() == [medium_straight, 0]
+    assert capture.captured_action(probabilities, goal).tolist() == [medium_straight, -1]  # the far goal: none
     allowed = np.ones((2, 28), dtype=bool)
     allowed[:, medium_straight] = False  # the shield removed it: the next reaching one
     allowed[1, 0] = False
